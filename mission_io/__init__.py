@@ -1,0 +1,1 @@
+"""Mission items, file formats (.plan, QGC WPL 110, fleet.json) and the MAVLink mission protocol."""

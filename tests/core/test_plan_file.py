@@ -1,0 +1,74 @@
+import json
+
+import numpy as np
+import pytest
+
+from gcs_planner.errors import PlanFileError
+from gcs_planner.plan import GeoOrigin, NoFlyZoneM, Plan
+from gcs_planner.plan_file import read_plan, write_plan
+
+
+def _plan() -> Plan:
+    wp = np.zeros((2, 4, 3))
+    wp[:, :, 0] = [0, 100, 200, 300]
+    wp[1, :, 1] = 30.0
+    wp[:, :, 2] = [50, 60, 60, 50]
+    return Plan(
+        scenario_name="t",
+        origin=GeoOrigin(lat_deg=47.397742, lon_deg=8.545594, alt_m=488.0),
+        waypoints_m=wp,
+        times_s=np.array([0.0, 10.0, 20.0, 30.0]),
+        nfz=(NoFlyZoneM(x_m=150, y_m=80, radius_m=20, height_m=200),),
+        safety_distance_m=5.0,
+        fitness=float("nan"),
+        costs={"length": 1.0},
+        convergence_best=np.array([3.0, 2.0]),
+    )
+
+
+def test_round_trip_keeps_paths_times_and_geodetic(tmp_path):
+    p = _plan()
+    path = write_plan(p, tmp_path / "r.json")
+    q = read_plan(path)
+    np.testing.assert_allclose(q.waypoints_m, p.waypoints_m)
+    np.testing.assert_allclose(q.times_s, p.times_s)
+    assert q.nfz == p.nfz and q.origin == p.origin and np.isnan(q.fitness)
+    tree = json.loads(path.read_text())
+    geo = np.array(tree["vehicles"][0]["waypoints_geo"])
+    assert abs(geo[0, 0] - 47.397742) < 1e-9 and abs(geo[0, 2] - 538.0) < 1e-3
+    # 300 m east moves the longitude, not the latitude
+    assert geo[-1, 1] > geo[0, 1] and abs(geo[-1, 0] - geo[0, 0]) < 1e-5
+    assert list(tmp_path.iterdir()) == [path]  # no temp file left behind
+
+
+def test_position_at_interpolates_legs():
+    p = _plan()
+    np.testing.assert_allclose(p.position_at(15.0)[0], [150.0, 0.0, 60.0])
+    assert p.position_at(np.array([0.0, 30.0, 99.0])).shape == (2, 3, 3)
+    np.testing.assert_allclose(p.leg_speeds_mps()[0, 0], np.hypot(100, 10) / 10)
+
+
+@pytest.mark.parametrize(
+    "mutate, key",
+    [
+        (lambda t: t.pop("plan"), "plan"),
+        (lambda t: t["plan"].__setitem__("times_s", "x"), "times_s"),
+        (lambda t: t["plan"]["origin"].__setitem__("lat_deg", "north"), "plan.origin.lat_deg"),
+        (lambda t: t.__setitem__("version", 9), "version"),
+    ],
+)
+def test_malformed_file_names_the_key(tmp_path, mutate, key):
+    path = write_plan(_plan(), tmp_path / "r.json")
+    tree = json.loads(path.read_text())
+    mutate(tree)
+    path.write_text(json.dumps(tree))
+    with pytest.raises(PlanFileError) as ei:
+        read_plan(path)
+    assert str(path) in str(ei.value) and (key in str(ei.value) or "times" in str(ei.value))
+
+
+def test_not_json_is_a_clear_error(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{nope")
+    with pytest.raises(PlanFileError, match="invalid JSON at line 1"):
+        read_plan(bad)
