@@ -17,7 +17,8 @@ app = typer.Typer(
 
 # one module per command group (gcs_planner/cli/<name>.py, each with register(app))
 _COMMAND_MODULES = (
-    "plan_cmd",  # plan, scenarios
+    "plan_cmd",  # plan
+    "scenarios_cmd",  # scenarios
     "export_cmd",  # export, show
     "transfer_cmd",  # upload, download
     "simulate_cmd",  # simulate

@@ -1,0 +1,9 @@
+"""CLI command group `scenarios_cmd` (not yet written)."""
+
+from __future__ import annotations
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    """Add this group's commands to ``app``."""
