@@ -1,0 +1,291 @@
+"""The front door :func:`minimize` over steppable solver classes (scipy's layout).
+
+Template method: a solver's :meth:`Solver.step` does exactly one iteration (propose rows, evaluate
+them, update the state); the driver loops over iterations only, records the histories, calls the
+callback and builds the one result type.  Every algorithm module subclasses :class:`Solver`.
+
+Budget rule shared by all five methods: iteration ``i = 0`` evaluates the initial population, each
+later iteration evaluates one population's worth of moved rows, so a run of ``maxiter`` iterations
+evaluates exactly ``n_agents * maxiter`` rows (GWO family 245 x 60 = 14,700; PSO and ABC
+300 x 100 = 30,000).  This is the loop of Mirjalili's reference GWO code (evaluate, update the
+leaders, move): the move after the last evaluation would never be evaluated and is not made.
+
+Pure module: numpy only, no I/O, no global RNG.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable, ClassVar
+
+import numpy as np
+
+from gcs_planner.errors import ConfigError
+from gcs_planner.optimize.result import OptimizeResult
+
+ALGORITHMS: tuple[str, ...] = ("ni-gwo", "gwo", "mp-gwo", "pso", "abc")
+
+#: (n_agents, maxiter) per method, Table A2 of the paper.
+DEFAULT_BUDGETS: dict[str, tuple[int, int]] = {
+    "ni-gwo": (245, 60),
+    "gwo": (245, 60),
+    "mp-gwo": (245, 60),
+    "pso": (300, 100),
+    "abc": (300, 100),
+}
+
+Objective = Callable[[np.ndarray], np.ndarray]
+
+
+class Evaluator:
+    """Wraps the user objective: clips rows into the bounds, maps NaN to inf, counts rows.
+
+    ``__call__(X)`` with X ``(n, dim)`` returns ``(Xc, f)``: the clipped rows actually evaluated
+    ``(n, dim)`` and their fitness ``(n,)`` float64.  ``components(X)`` (MP-GWO only) is called
+    on the same clipped rows and returns ``(n, k)``.
+    """
+
+    def __init__(self, fun: Objective, low: np.ndarray, high: np.ndarray,
+                 components: Objective | None = None) -> None:
+        self.fun = fun
+        self.low = low  # (dim,)
+        self.high = high  # (dim,)
+        self.components_fun = components
+        self.nfev = 0  # rows evaluated by `fun`
+        self.ncalls = 0  # calls of `fun`
+
+    def clip(self, X: np.ndarray) -> np.ndarray:
+        """(n, dim) -> (n, dim) clipped into [low, high] (NaN coordinates go to the low bound)."""
+        X = np.clip(np.asarray(X, dtype=np.float64), self.low, self.high)
+        bad = np.isnan(X)
+        if bad.any():
+            X = np.where(bad, self.low, X)
+        return X
+
+    def __call__(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        Xc = self.clip(X)
+        n = Xc.shape[0]
+        if n == 0:
+            return Xc, np.empty(0)
+        f = np.asarray(self.fun(Xc.copy()), dtype=np.float64)
+        if f.shape != (n,):
+            f = f.reshape(-1) if f.size == n else f
+            if f.shape != (n,):
+                raise ConfigError(
+                    f"objective returned shape {np.shape(f)} for a population of shape "
+                    f"{Xc.shape}; it must return ({n},)", field="fun")
+        self.nfev += n
+        self.ncalls += 1
+        return Xc, np.where(np.isnan(f), np.inf, f)
+
+    def components(self, Xc: np.ndarray) -> np.ndarray:
+        """Per-term costs ``(n, k)`` of already clipped rows; NaN -> inf."""
+        assert self.components_fun is not None
+        c = np.asarray(self.components_fun(Xc.copy()), dtype=np.float64)
+        if c.ndim == 1:
+            c = c[:, None]
+        if c.ndim != 2 or c.shape[0] != Xc.shape[0]:
+            raise ConfigError(
+                f"components returned shape {np.shape(c)}; it must be ({Xc.shape[0]}, k)",
+                field="components")
+        return np.where(np.isnan(c), np.inf, c)
+
+
+class Solver:
+    """Steppable base class: state, budget and result building shared by all methods.
+
+    Subclasses set ``method`` and ``DEFAULT_OPTIONS`` and implement :meth:`_iterate`, which
+    performs iteration ``self.nit`` (0-based) and must leave ``population``/``population_fun``
+    set.  The base keeps the best-so-far point, the histories and the timing.
+    """
+
+    method: ClassVar[str] = ""
+    DEFAULT_OPTIONS: ClassVar[dict[str, Any]] = {}
+
+    def __init__(self, fun: Objective, bounds: Any, *, n_agents: int | None = None,
+                 maxiter: int | None = None, rng: Any = None, init: Any = None,
+                 components: Objective | None = None,
+                 repair: Callable[[np.ndarray], np.ndarray] | None = None,
+                 options: dict[str, Any] | None = None) -> None:
+        self._t0 = time.perf_counter()
+        self.low, self.high = _check_bounds(bounds)
+        self.dim = self.low.shape[0]
+        default_n, default_it = DEFAULT_BUDGETS[self.method]
+        self.n_agents = _positive_int(default_n if n_agents is None else n_agents, "n_agents",
+                                      minimum=self._min_agents())
+        self.maxiter = _positive_int(default_it if maxiter is None else maxiter, "maxiter")
+        self.rng = np.random.default_rng(rng)
+        unknown = set(options or {}) - set(self.DEFAULT_OPTIONS)
+        if unknown:
+            raise ConfigError(
+                f"unknown option(s) {sorted(unknown)} for method {self.method!r}; "
+                f"known: {sorted(self.DEFAULT_OPTIONS)}", field="options")
+        self.options: dict[str, Any] = {**self.DEFAULT_OPTIONS, **(options or {})}
+        self.evaluator = Evaluator(fun, self.low, self.high, components)
+        self.repair = repair
+        self._init = None if init is None else np.asarray(init, dtype=np.float64)
+        if self._init is not None and (self._init.ndim != 2 or self._init.shape[1] != self.dim):
+            raise ConfigError(f"init must have shape (m, {self.dim}), got {self._init.shape}",
+                              field="init")
+        self.nit = 0
+        self.best_x = np.full(self.dim, np.nan)
+        self.best_f = np.inf
+        self.population = np.empty((0, self.dim))
+        self.population_fun = np.empty(0)
+        self._best_hist: list[float] = []
+        self._mean_hist: list[float] = []
+        self._setup()
+
+    # -- hooks ------------------------------------------------------------------------------
+    @classmethod
+    def _min_agents(cls) -> int:
+        return 1
+
+    def _setup(self) -> None:
+        """Validate options, derive constants (called at the end of __init__)."""
+
+    def _iterate(self) -> None:
+        raise NotImplementedError
+
+    def params(self) -> dict[str, Any]:
+        """Every parameter used, including the budget."""
+        return {"n_agents": self.n_agents, "maxiter": self.maxiter, **self.options}
+
+    # -- shared machinery -------------------------------------------------------------------
+    def initial_population(self, n: int) -> np.ndarray:
+        """(n, dim): the user's ``init`` rows first (clipped), the rest uniform in the bounds."""
+        X = self.rng.uniform(self.low, self.high, size=(n, self.dim))
+        if self._init is not None:
+            m = min(n, self._init.shape[0])
+            X[:m] = self.evaluator.clip(self._init[:m])
+        return X
+
+    def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Clip and evaluate rows; keeps the best-so-far point.  Returns (Xc, f)."""
+        Xc, f = self.evaluator(X)
+        if f.size:
+            j = int(np.argmin(f))
+            if f[j] < self.best_f or np.isnan(self.best_x[0]):
+                self.best_f = float(f[j])
+                self.best_x = Xc[j].copy()
+        return Xc, f
+
+    @property
+    def nfev(self) -> int:
+        return self.evaluator.nfev
+
+    def step(self) -> None:
+        """Do one iteration (``self.nit`` is its 0-based index) and record the histories."""
+        if self.nit >= self.maxiter:
+            raise RuntimeError(f"{self.method}: all {self.maxiter} iterations are done")
+        self._iterate()
+        self.nit += 1
+        self._best_hist.append(self.best_f)
+        finite = self.population_fun[np.isfinite(self.population_fun)]
+        self._mean_hist.append(float(finite.mean()) if finite.size else np.inf)
+
+    def result(self, message: str = "") -> OptimizeResult:
+        """Snapshot of the current state as an :class:`OptimizeResult` (arrays are copies)."""
+        success = bool(np.isfinite(self.best_f))
+        if not message:
+            message = ("maximum number of iterations reached" if self.nit >= self.maxiter
+                       else f"in progress: iteration {self.nit} of {self.maxiter}")
+        if not success:
+            message += "; no finite fitness value was found"
+        x = self.best_x if not np.isnan(self.best_x[0]) else self.low.copy()
+        return OptimizeResult(
+            x=np.array(x, dtype=np.float64), fun=float(self.best_f), nit=self.nit,
+            nfev=self.nfev, success=success, message=message,
+            population=self.population.copy(), population_fun=self.population_fun.copy(),
+            best_history=np.array(self._best_hist, dtype=np.float64),
+            mean_history=np.array(self._mean_hist, dtype=np.float64),
+            wall_time_s=time.perf_counter() - self._t0, method=self.method,
+            params=self.params())
+
+
+def _check_bounds(bounds: Any) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        b = np.asarray(bounds, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"bounds must be a (dim, 2) array of [low, high]: {exc}",
+                          field="bounds") from None
+    if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
+        raise ConfigError(f"bounds must have shape (dim, 2), got {b.shape}", field="bounds")
+    if not np.all(np.isfinite(b)):
+        raise ConfigError("bounds must be finite", field="bounds")
+    if np.any(b[:, 0] > b[:, 1]):
+        rows = np.flatnonzero(b[:, 0] > b[:, 1])[:5].tolist()
+        raise ConfigError(f"bounds have low > high in row(s) {rows}", field="bounds")
+    return b[:, 0].copy(), b[:, 1].copy()
+
+
+def _positive_int(value: Any, name: str, minimum: int = 1) -> int:
+    if isinstance(value, bool) or int(value) != value or int(value) < minimum:
+        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}", field=name)
+    return int(value)
+
+
+def solver_class(method: str) -> type[Solver]:
+    """The :class:`Solver` subclass implementing ``method`` (one of :data:`ALGORITHMS`)."""
+    from gcs_planner.optimize.abc import ABCSolver
+    from gcs_planner.optimize.gwo import GWOSolver
+    from gcs_planner.optimize.mp_gwo import MPGWOSolver
+    from gcs_planner.optimize.ni_gwo import NIGWOSolver
+    from gcs_planner.optimize.pso import PSOSolver
+
+    table: dict[str, type[Solver]] = {
+        "ni-gwo": NIGWOSolver, "gwo": GWOSolver, "mp-gwo": MPGWOSolver,
+        "pso": PSOSolver, "abc": ABCSolver,
+    }
+    key = str(method).lower().replace("_", "-")
+    if key not in table:
+        raise ConfigError(f"unknown method {method!r}; choose one of {', '.join(ALGORITHMS)}",
+                          field="method")
+    return table[key]
+
+
+def minimize(fun: Objective, bounds: Any, *, method: str = "ni-gwo",
+             n_agents: int | None = None, maxiter: int | None = None, rng: Any = None,
+             callback: Callable[[OptimizeResult], bool | None] | None = None,
+             init: Any = None, components: Objective | None = None,
+             repair: Callable[[np.ndarray], np.ndarray] | None = None,
+             options: dict[str, Any] | None = None) -> OptimizeResult:
+    """Minimise a population-vectorised objective inside a box.
+
+    Parameters
+    ----------
+    fun : ``fun(X) -> f``, X float64 ``(n, dim)`` (n varies by call), f ``(n,)``. May return inf;
+        NaN is treated as inf.  Receives a copy of the (clipped) rows.
+    bounds : ``(dim, 2)`` array of [low, high]; every evaluated row lies inside (rows are clipped).
+    method : one of :data:`ALGORITHMS` (``"ni-gwo"``, ``"gwo"``, ``"mp-gwo"``, ``"pso"``, ``"abc"``).
+    n_agents, maxiter : population size and iterations; default :data:`DEFAULT_BUDGETS` (Table A2).
+        Exactly ``n_agents * maxiter`` rows are evaluated (ABC: ``2 * food_number * maxiter``).
+    rng : None, int seed or ``np.random.Generator`` (``np.random.default_rng(rng)`` once); the
+        same seed gives a bit-identical result.
+    callback : ``callback(intermediate: OptimizeResult) -> bool | None`` after each iteration;
+        returning True or raising StopIteration ends the run with ``success`` unchanged (True iff
+        a finite value was found) and ``message`` "stopped by callback at iteration k".
+    init : optional ``(m, dim)`` initial rows (m <= population size; the rest are random).
+    components : ``components(X) -> (n, k)`` per-term costs, used by MP-GWO only.
+    repair : ``repair(X) -> X`` problem-specific repair, used by MP-GWO only (before evaluation).
+    options : method-specific parameters; unknown keys raise :class:`ConfigError`.
+
+    Returns
+    -------
+    OptimizeResult
+    """
+    solver = solver_class(method)(fun, bounds, n_agents=n_agents, maxiter=maxiter, rng=rng,
+                                  init=init, components=components, repair=repair,
+                                  options=options)
+    message = ""
+    while solver.nit < solver.maxiter:
+        solver.step()
+        if callback is not None:
+            try:
+                stop = callback(solver.result())
+            except StopIteration:
+                stop = True
+            if stop:
+                message = f"stopped by callback at iteration {solver.nit}"
+                break
+    return solver.result(message)
