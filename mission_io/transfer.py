@@ -1,0 +1,581 @@
+"""The MAVLink mission protocol, ground-station side: upload, download, clear, verify.
+
+Protocol (mavlink.io "Mission Protocol"), mission types MISSION (0), FENCE (1), RALLY (2):
+
+* **upload**: GCS ``MISSION_COUNT`` -> vehicle ``MISSION_REQUEST_INT(seq)`` (or the deprecated
+  ``MISSION_REQUEST``; ArduPilot still sends it) -> GCS ``MISSION_ITEM_INT(seq)`` ... -> vehicle
+  ``MISSION_ACK``.  The vehicle drives: requests are served in whatever order they arrive and
+  re-requests are answered again.
+* **download**: GCS ``MISSION_REQUEST_LIST`` -> vehicle ``MISSION_COUNT`` -> GCS
+  ``MISSION_REQUEST_INT(seq)`` -> vehicle ``MISSION_ITEM_INT(seq)`` ... -> GCS ``MISSION_ACK``.
+  Items of another seq are dropped and the wanted one re-requested.
+* **clear**: ``MISSION_CLEAR_ALL`` -> ``MISSION_ACK``.
+
+Timeouts and retries are QGC's / MAVSDK's: 1.5 s for the first answer (count phase), 250 ms per
+item afterwards, at most 5 retries.  In the upload item phase the vehicle drives (it re-requests
+what it did not get), so the GCS only waits: it gives up when the vehicle stays silent for
+``retries + 1`` re-request periods of ``2 * item_s`` (3 s by default: MAVSDK's vehicle side
+re-requests every 500 ms; QGC's single 1.5 s window failed about one 31-item upload in two at 20 %
+loss each way against it) and then sends ``MISSION_ACK(OPERATION_CANCELLED)`` to end the vehicle's
+side.
+
+Error ACKs: an error ``MISSION_ACK`` ends the transfer and is reported with its name and meaning
+(``MAV_MISSION_INVALID_PARAM1 (param1 has an invalid value)``) and the item it answered, except
+``MAV_MISSION_INVALID_SEQUENCE``: ArduPilot sends it spuriously on lossy links when a duplicate
+item (our answer to a re-request) arrives after it moved on, and it keeps requesting; so that ack is
+logged and the transfer continues (if the vehicle really gave up, the silence that follows fails the
+transfer and the message names that ack).
+
+:func:`upload_verified` uploads, downloads and compares with :meth:`MissionItem.same_as`.  On
+ArduPilot, mission item 0 is home and the vehicle overwrites it with its real home, so the
+comparison starts at seq 1 there (the report says so).  Transfers that fail from loss (timeouts,
+``INVALID_SEQUENCE``, ``OPERATION_CANCELLED``) are repeated as a whole, up to ``attempts`` times;
+an error ACK about an item's content or a mismatch is not.  A failed upload says which vehicle, type
+and item failed and what the vehicle holds afterwards (ArduPilot uploads are not atomic).
+
+A fence (rally) upload is refused unless the vehicle reports MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+(_RALLY) in AUTOPILOT_VERSION (requested with MAV_CMD_REQUEST_MESSAGE 512, param1 = 148).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from dataclasses import dataclass, replace
+from typing import Callable, Sequence
+
+from gcs_planner.errors import GcsPlannerError, LinkError, LinkTimeout, MissionTransferError
+from mission_io.items import MissionItem, MissionType
+from mission_io.mavconn import MavConn, Mailbox, mavlink
+
+log = logging.getLogger(__name__)
+
+COUNT_TIMEOUT_S = 1.5  # wait for the first answer (MISSION_COUNT / first request) [s]
+ITEM_TIMEOUT_S = 0.25  # wait per item afterwards [s]
+RETRIES = 5  # resends per step (QGC, MAVSDK)
+HEARTBEAT_TIMEOUT_S = 5.0  # wait for a vehicle's heartbeat before a transfer [s]
+
+ProgressFn = Callable[[int, int], None]  # (items done, items total)
+
+_ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
+_INVALID_SEQUENCE = mavlink.MAV_MISSION_INVALID_SEQUENCE
+_CANCELLED = mavlink.MAV_MISSION_OPERATION_CANCELLED
+_RETRYABLE_RESULTS = frozenset({_INVALID_SEQUENCE, _CANCELLED})
+
+_CAPABILITY = {
+    MissionType.FENCE: ("MAV_PROTOCOL_CAPABILITY_MISSION_FENCE", mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE),
+    MissionType.RALLY: ("MAV_PROTOCOL_CAPABILITY_MISSION_RALLY", mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY),
+}
+
+# INT-frame spellings a vehicle may hand back for the frame we sent (PX4 stores 6 for 3, ...)
+_FRAME_CANON = {5: 0, 6: 3, 11: 10}
+_GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
+
+
+def result_text(code: int) -> str:
+    """``MAV_MISSION_RESULT`` code -> ``"NAME (meaning)"``, e.g. ``MAV_MISSION_NO_SPACE (Mission
+    items exceed storage space)``."""
+    entry = mavlink.enums["MAV_MISSION_RESULT"].get(int(code))
+    if entry is None or entry.name.endswith("ENUM_END"):
+        return f"unknown MAV_MISSION_RESULT {int(code)}"
+    meaning = entry.description.strip().rstrip(".")
+    return f"{entry.name} ({meaning})" if meaning else entry.name
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Timeouts:
+    """Transfer timing (defaults: QGC / MAVSDK)."""
+
+    count_s: float = COUNT_TIMEOUT_S  # first answer of a transfer [s]
+    item_s: float = ITEM_TIMEOUT_S  # each item afterwards [s]
+    retries: int = RETRIES  # resends per step [count]
+    heartbeat_s: float = HEARTBEAT_TIMEOUT_S  # wait for the vehicle's heartbeat [s]
+
+    def __post_init__(self) -> None:
+        if not (self.count_s > 0 and self.item_s > 0 and self.heartbeat_s > 0):
+            raise ValueError("timeouts must be positive")
+        if self.retries < 0:
+            raise ValueError("retries must be >= 0")
+
+
+DEFAULT_TIMEOUTS = Timeouts()
+
+
+def _fail(message: str, *, sysid: int, mt: MissionType, seq: int | None = None, result: int | None = None,
+          retryable: bool = False) -> MissionTransferError:
+    exc = MissionTransferError(message, sysid=sysid, mission_type=mt.label, seq=seq,
+                               result=result_text(result) if result is not None else None)
+    exc.retryable = retryable  # type: ignore[attr-defined]
+    return exc
+
+
+def _target_compid(link: MavConn, sysid: int, compid: int | None, t: Timeouts) -> int:
+    if compid is not None:
+        return compid
+    return link.wait_autopilot(sysid, timeout_s=t.heartbeat_s).compid
+
+
+def _checked_items(items: Sequence[MissionItem], mt: MissionType, sysid: int) -> list[MissionItem]:
+    out = []
+    for i, it in enumerate(items):
+        if it.seq != i:
+            raise _fail(f"items must be numbered 0..{len(items) - 1} in order; item {i} has seq {it.seq}",
+                        sysid=sysid, mt=mt, seq=i)
+        out.append(it if it.mission_type == mt else replace(it, mission_type=int(mt)))
+    if len(out) > 65535:
+        raise _fail(f"{len(out)} items exceed the protocol limit of 65535", sysid=sysid, mt=mt)
+    return out
+
+
+def _item_msg(link: MavConn, sysid: int, compid: int, it: MissionItem) -> object:
+    return link.mav.mission_item_int_encode(
+        sysid, compid, it.seq, it.frame, it.command, it.current, it.autocontinue,
+        it.param1, it.param2, it.param3, it.param4, int(it.x), int(it.y), float(it.z), int(it.mission_type))
+
+
+def _from_msg(msg: object, mt: MissionType) -> MissionItem:
+    """MISSION_ITEM_INT (or deprecated float MISSION_ITEM) -> MissionItem."""
+    x, y = msg.x, msg.y  # type: ignore[attr-defined]
+    if msg.get_type() == "MISSION_ITEM" and msg.frame in _GLOBAL_FRAMES:  # type: ignore[attr-defined]
+        x, y = round(x * 1e7), round(y * 1e7)
+    return MissionItem(seq=msg.seq, frame=msg.frame, command=msg.command,  # type: ignore[attr-defined]
+                       current=msg.current, autocontinue=msg.autocontinue,  # type: ignore[attr-defined]
+                       param1=msg.param1, param2=msg.param2, param3=msg.param3,  # type: ignore[attr-defined]
+                       param4=msg.param4, x=int(x), y=int(y), z=float(msg.z),  # type: ignore[attr-defined]
+                       mission_type=int(mt))
+
+
+def _mt_of(msg: object) -> int:
+    return int(getattr(msg, "mission_type", 0))
+
+
+# ------------------------------------------------------------------------------------- upload
+def upload(link: MavConn, sysid: int, items: Sequence[MissionItem],
+           mission_type: MissionType | int = MissionType.MISSION, *, compid: int | None = None,
+           timeouts: Timeouts = DEFAULT_TIMEOUTS, progress: ProgressFn | None = None) -> None:
+    """Upload ``items`` (seq 0..n-1) of ``mission_type`` to vehicle ``sysid``; returns when the
+    vehicle acknowledged with MAV_MISSION_ACCEPTED.  ``len(items) == 0`` clears that type.
+
+    Raises :class:`MissionTransferError` (vehicle, type, item, result) on an error ACK or when the
+    vehicle stops answering; :class:`LinkTimeout` if no heartbeat from ``sysid`` arrives.
+    """
+    mt = MissionType(mission_type)
+    its = _checked_items(items, mt, sysid)
+    n = len(its)
+    comp = _target_compid(link, sysid, compid, timeouts)
+    count_msg = link.mav.mission_count_encode(sysid, comp, n, int(mt))
+    with link.mailbox(sysid) as box:
+        link.send(count_msg)
+        requested_any = False
+        last_sent: int | None = None
+        sent: set[int] = set()
+        misses = 0
+        last_nack: int | None = None
+        while True:
+            msg = box.get(timeout_s=2 * timeouts.item_s if requested_any else timeouts.count_s)
+            if msg is None:
+                misses += 1
+                if misses <= timeouts.retries:
+                    if not requested_any:
+                        log.debug("sysid %d %s: resending MISSION_COUNT(%d)", sysid, mt.label, n)
+                        link.send(count_msg)
+                    continue
+                _cancel(link, sysid, comp, mt)
+                if not requested_any:
+                    raise _fail(f"upload of {n} items: no answer to MISSION_COUNT after {timeouts.retries + 1} "
+                                f"tries ({timeouts.count_s:.2f} s each)", sysid=sysid, mt=mt, retryable=True)
+                waited = (timeouts.retries + 1) * 2 * timeouts.item_s
+                nxt = (max(sent) + 1) if sent else 0
+                why = f"; its last ack was {result_text(last_nack)}" if last_nack is not None else ""
+                if nxt >= n:
+                    raise _fail(f"upload of {n} items: all items sent but no MISSION_ACK within {waited:.2f} s"
+                                f"{why}", sysid=sysid, mt=mt, seq=n - 1, retryable=True)
+                raise _fail(f"upload of {n} items: vehicle stopped requesting items for {waited:.2f} s "
+                            f"(items 0..{nxt - 1} sent, item {nxt} never requested){why}",
+                            sysid=sysid, mt=mt, seq=nxt, retryable=True)
+            mtype = msg.get_type()
+            if mtype in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+                if _mt_of(msg) != mt:
+                    continue
+                seq = msg.seq
+                if not 0 <= seq < n:
+                    log.warning("sysid %d %s: vehicle requested item %d of %d; ignored", sysid, mt.label, seq, n)
+                    continue
+                requested_any = True
+                misses = 0
+                link.send(_item_msg(link, sysid, comp, its[seq]))
+                last_sent = seq
+                if seq not in sent:
+                    sent.add(seq)
+                    if progress is not None:
+                        progress(len(sent), n)
+            elif mtype == "MISSION_ACK":
+                if _mt_of(msg) != mt:
+                    continue
+                code = msg.type
+                if code == _ACCEPTED:
+                    if n == 0 or (n - 1) in sent:
+                        if n == 0 and progress is not None:
+                            progress(0, 0)
+                        return
+                    log.debug("sysid %d %s: ACCEPTED before item %d was sent: stale ack ignored", sysid, mt.label,
+                              n - 1)
+                    continue
+                if code == _INVALID_SEQUENCE and n > 0:
+                    log.info("sysid %d %s: spurious %s after item %s; continuing", sysid, mt.label,
+                             result_text(code), last_sent)
+                    last_nack = code
+                    continue
+                where = f"item {last_sent}" if last_sent is not None else "MISSION_COUNT"
+                raise _fail(f"vehicle rejected the upload of {n} items at {where}: {result_text(code)}",
+                            sysid=sysid, mt=mt, seq=last_sent, result=code, retryable=code in _RETRYABLE_RESULTS)
+
+
+def _cancel(link: MavConn, sysid: int, compid: int, mt: MissionType) -> None:
+    """Tell the vehicle we gave up (ends its side of the transfer)."""
+    try:
+        link.send(link.mav.mission_ack_encode(sysid, compid, _CANCELLED, int(mt)))
+    except LinkError:  # pragma: no cover - the link is already gone
+        pass
+
+
+# ------------------------------------------------------------------------------------- download
+def download(link: MavConn, sysid: int, mission_type: MissionType | int = MissionType.MISSION, *,
+             compid: int | None = None, timeouts: Timeouts = DEFAULT_TIMEOUTS,
+             progress: ProgressFn | None = None) -> list[MissionItem]:
+    """Read vehicle ``sysid``'s ``mission_type`` items (seq 0..n-1); MissionTransferError naming the
+    item that never arrived, or the vehicle's error ACK; LinkTimeout without heartbeat."""
+    mt = MissionType(mission_type)
+    comp = _target_compid(link, sysid, compid, timeouts)
+    with link.mailbox(sysid) as box:
+        req_list = link.mav.mission_request_list_encode(sysid, comp, int(mt))
+        count = _await_count(link, box, req_list, sysid, comp, mt, timeouts)
+        out: list[MissionItem] = []
+        for seq in range(count):
+            out.append(_await_item(link, box, sysid, comp, mt, seq, count, timeouts))
+            if progress is not None:
+                progress(seq + 1, count)
+        if count == 0 and progress is not None:
+            progress(0, 0)
+        link.send(link.mav.mission_ack_encode(sysid, comp, _ACCEPTED, int(mt)))
+        return out
+
+
+def _await_count(link: MavConn, box: Mailbox, req_list: object, sysid: int, comp: int, mt: MissionType,
+                 t: Timeouts) -> int:
+    for _attempt in range(t.retries + 1):
+        link.send(req_list)
+        deadline = time.monotonic() + t.count_s
+        while (left := deadline - time.monotonic()) > 0:
+            msg = box.get(timeout_s=left)
+            if msg is None:
+                break
+            mtype = msg.get_type()
+            if mtype == "MISSION_COUNT" and _mt_of(msg) == mt:
+                return int(msg.count)
+            if mtype == "MISSION_ACK" and _mt_of(msg) == mt and msg.type != _ACCEPTED:
+                raise _fail(f"vehicle refused the download: {result_text(msg.type)}", sysid=sysid, mt=mt,
+                            result=msg.type, retryable=msg.type in _RETRYABLE_RESULTS)
+    raise _fail(f"download: no MISSION_COUNT after {t.retries + 1} MISSION_REQUEST_LIST "
+                f"({t.count_s:.2f} s each)", sysid=sysid, mt=mt, retryable=True)
+
+
+def _await_item(link: MavConn, box: Mailbox, sysid: int, comp: int, mt: MissionType, seq: int, count: int,
+                t: Timeouts) -> MissionItem:
+    req = link.mav.mission_request_int_encode(sysid, comp, seq, int(mt))
+    for _attempt in range(t.retries + 1):
+        link.send(req)
+        deadline = time.monotonic() + (t.count_s if seq == 0 else t.item_s)
+        while (left := deadline - time.monotonic()) > 0:
+            msg = box.get(timeout_s=left)
+            if msg is None:
+                break
+            mtype = msg.get_type()
+            if mtype in ("MISSION_ITEM_INT", "MISSION_ITEM") and _mt_of(msg) == mt:
+                if msg.seq == seq:
+                    return _from_msg(msg, mt)
+                log.debug("sysid %d %s: got item %d while waiting for %d: dropped", sysid, mt.label, msg.seq, seq)
+            elif mtype == "MISSION_ACK" and _mt_of(msg) == mt and msg.type != _ACCEPTED:
+                raise _fail(f"vehicle aborted the download of {count} items: {result_text(msg.type)}",
+                            sysid=sysid, mt=mt, seq=seq, result=msg.type,
+                            retryable=msg.type in _RETRYABLE_RESULTS)
+    _cancel(link, sysid, comp, mt)
+    raise _fail(f"download of {count} items: item {seq} not received after {t.retries + 1} requests",
+                sysid=sysid, mt=mt, seq=seq, retryable=True)
+
+
+# ------------------------------------------------------------------------------------- clear
+def clear(link: MavConn, sysid: int, mission_type: MissionType | int = MissionType.MISSION, *,
+          compid: int | None = None, timeouts: Timeouts = DEFAULT_TIMEOUTS) -> None:
+    """MISSION_CLEAR_ALL for one mission type; returns on MAV_MISSION_ACCEPTED."""
+    mt = MissionType(mission_type)
+    comp = _target_compid(link, sysid, compid, timeouts)
+    msg_out = link.mav.mission_clear_all_encode(sysid, comp, int(mt))
+    with link.mailbox(sysid) as box:
+        for _attempt in range(t_retries := timeouts.retries + 1):
+            link.send(msg_out)
+            deadline = time.monotonic() + timeouts.count_s
+            while (left := deadline - time.monotonic()) > 0:
+                msg = box.get(timeout_s=left)
+                if msg is None:
+                    break
+                if msg.get_type() == "MISSION_ACK" and _mt_of(msg) == mt:
+                    if msg.type == _ACCEPTED:
+                        return
+                    raise _fail(f"vehicle refused to clear: {result_text(msg.type)}", sysid=sysid, mt=mt,
+                                result=msg.type)
+    raise _fail(f"clear: no MISSION_ACK after {t_retries} MISSION_CLEAR_ALL", sysid=sysid, mt=mt, retryable=True)
+
+
+# ------------------------------------------------------------------------------------- capabilities
+def autopilot_capabilities(link: MavConn, sysid: int, *, compid: int | None = None,
+                           timeouts: Timeouts = DEFAULT_TIMEOUTS) -> int:
+    """The vehicle's MAV_PROTOCOL_CAPABILITY bitmask from AUTOPILOT_VERSION (cached per link).
+
+    Asks with MAV_CMD_REQUEST_MESSAGE (512, param1 = 148); if the vehicle answers that command
+    with anything but ACCEPTED, falls back to MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES (520).
+    Raises :class:`LinkTimeout` if no AUTOPILOT_VERSION arrives after the retries.
+    """
+    cache = link.cache.setdefault("capabilities", {})
+    if sysid in cache:
+        return cache[sysid]
+    comp = _target_compid(link, sysid, compid, timeouts)
+    cmd512 = link.mav.command_long_encode(sysid, comp, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                          mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+    cmd520 = link.mav.command_long_encode(sysid, comp, mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 0,
+                                          1, 0, 0, 0, 0, 0, 0)
+    cmd = cmd512
+    with link.mailbox(sysid) as box:
+        for _attempt in range(timeouts.retries + 1):
+            link.send(cmd)
+            deadline = time.monotonic() + timeouts.count_s
+            while (left := deadline - time.monotonic()) > 0:
+                msg = box.get(timeout_s=left)
+                if msg is None:
+                    break
+                mtype = msg.get_type()
+                if mtype == "AUTOPILOT_VERSION":
+                    cache[sysid] = int(msg.capabilities)
+                    return cache[sysid]
+                if (mtype == "COMMAND_ACK" and msg.command == mavlink.MAV_CMD_REQUEST_MESSAGE
+                        and msg.result not in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS)):
+                    cmd = cmd520
+                    break
+    raise LinkTimeout(f"vehicle sysid {sysid}: no AUTOPILOT_VERSION after {timeouts.retries + 1} requests "
+                      f"({timeouts.count_s:.2f} s each)")
+
+
+def require_capability(link: MavConn, sysid: int, mission_type: MissionType | int, *,
+                       compid: int | None = None, timeouts: Timeouts = DEFAULT_TIMEOUTS) -> None:
+    """Refuse a fence / rally transfer to a vehicle that does not report support for it."""
+    mt = MissionType(mission_type)
+    if mt not in _CAPABILITY:
+        return
+    name, bit = _CAPABILITY[mt]
+    try:
+        caps = autopilot_capabilities(link, sysid, compid=compid, timeouts=timeouts)
+    except LinkTimeout as exc:
+        raise _fail(f"cannot confirm {mt.label} support ({exc}); not uploading", sysid=sysid, mt=mt) from None
+    if not caps & bit:
+        raise _fail(f"vehicle does not report {name} in AUTOPILOT_VERSION (capabilities 0x{caps:x}): "
+                    f"it does not take {mt.label} uploads", sysid=sysid, mt=mt)
+
+
+# ------------------------------------------------------------------------------------- verify
+def _canon(it: MissionItem) -> MissionItem:
+    return replace(it, frame=_FRAME_CANON.get(it.frame, it.frame), current=0)
+
+
+def compare_items(sent: Sequence[MissionItem], held: Sequence[MissionItem], *, sysid: int,
+                  mission_type: MissionType | int, skip_home: bool = False) -> None:
+    """Raise MissionTransferError naming the first item the vehicle holds differently.
+
+    ``skip_home``: do not compare item 0 (ArduPilot replaces the mission's item 0 with its home).
+    Frames 5/6/11 compare equal to 0/3/10 (the INT spellings of the same frame)."""
+    mt = MissionType(mission_type)
+    if len(held) != len(sent):
+        raise _fail(f"vehicle holds {len(held)} items after an upload of {len(sent)}", sysid=sysid, mt=mt)
+    for a, b in zip(sent, held):
+        if skip_home and a.seq == 0:
+            continue
+        if not _canon(a).same_as(_canon(b)):
+            raise _fail(f"vehicle holds a different item: sent {_short(a)}, holds {_short(b)}",
+                        sysid=sysid, mt=mt, seq=a.seq)
+
+
+def _short(it: MissionItem) -> str:
+    p = ", ".join("nan" if math.isnan(v) else f"{v:g}" for v in it.params)
+    return f"(cmd {it.command}, frame {it.frame}, params [{p}], x {it.x}, y {it.y}, z {it.z:g})"
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class VerifiedUpload:
+    """Outcome of :func:`upload_verified`."""
+
+    sysid: int  # vehicle system id
+    mission_type: MissionType
+    n_items: int  # items uploaded and read back [count]
+    attempts: int  # whole-transfer attempts used [count]
+    home_skipped: bool  # item 0 not compared (ArduPilot home)
+    elapsed_s: float  # wall time [s]
+
+
+def upload_verified(link: MavConn, sysid: int, items: Sequence[MissionItem],
+                    mission_type: MissionType | int = MissionType.MISSION, *, compid: int | None = None,
+                    home_at_seq0: bool | None = None, attempts: int = 3,
+                    timeouts: Timeouts = DEFAULT_TIMEOUTS,
+                    progress: ProgressFn | None = None) -> VerifiedUpload:
+    """Upload, download and compare; repeat the whole transfer after a loss-type failure.
+
+    ``home_at_seq0``: item 0 is home and the vehicle may overwrite it (ArduPilot); None decides from
+    the vehicle's heartbeat (MAV_AUTOPILOT_ARDUPILOTMEGA).  Only the MISSION type has a home item.
+    ``progress(done, total)`` counts upload then read-back items (total = 2 n).
+
+    On failure the MissionTransferError names the vehicle, type and item, and tells what the
+    vehicle holds afterwards (read back once more, best effort).
+    """
+    mt = MissionType(mission_type)
+    its = _checked_items(items, mt, sysid)
+    n = len(its)
+    t0 = time.monotonic()
+    if compid is None or home_at_seq0 is None:
+        info = link.wait_autopilot(sysid, timeout_s=timeouts.heartbeat_s)
+        compid = info.compid if compid is None else compid
+        home_at_seq0 = info.is_ardupilot if home_at_seq0 is None else home_at_seq0
+    skip_home = bool(home_at_seq0) and mt is MissionType.MISSION and n > 0
+    up = (lambda d, _t: progress(d, 2 * n)) if progress is not None else None
+    down = (lambda d, _t: progress(n + d, 2 * n)) if progress is not None else None
+    for attempt in range(1, attempts + 1):
+        try:
+            upload(link, sysid, its, mt, compid=compid, timeouts=timeouts, progress=up)
+            held = download(link, sysid, mt, compid=compid, timeouts=timeouts, progress=down)
+            compare_items(its, held, sysid=sysid, mission_type=mt, skip_home=skip_home)
+            return VerifiedUpload(sysid=sysid, mission_type=mt, n_items=n, attempts=attempt,
+                                  home_skipped=skip_home, elapsed_s=time.monotonic() - t0)
+        except MissionTransferError as exc:
+            if getattr(exc, "retryable", False) and attempt < attempts:
+                log.info("sysid %d %s: attempt %d of %d failed (%s); retrying", sysid, mt.label, attempt,
+                         attempts, exc)
+                continue
+            raise _annotated(exc, link, sysid, compid, mt, n, attempt, timeouts) from None
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _annotated(exc: MissionTransferError, link: MavConn, sysid: int, compid: int, mt: MissionType, n: int,
+               attempt: int, timeouts: Timeouts) -> MissionTransferError:
+    """Append what the vehicle holds now, so nothing half-written goes unreported."""
+    text = str(exc).split(": ", 1)[1] if ": " in str(exc) else str(exc)
+    try:
+        held = download(link, sysid, mt, compid=compid, timeouts=timeouts)
+        state = f"the vehicle now holds {len(held)} {mt.label} items (sent {n})"
+    except GcsPlannerError as exc2:
+        state = f"what the vehicle holds now is unknown ({exc2})"
+    tries = f" after {attempt} attempt{'s' if attempt > 1 else ''}"
+    new = MissionTransferError(f"{text}{tries}; {state}", sysid=exc.sysid, mission_type=exc.mission_type,
+                               seq=exc.seq, result=exc.result)
+    new.retryable = False  # type: ignore[attr-defined]
+    return new
+
+
+# ------------------------------------------------------------------------------------- fleet
+@dataclass(frozen=True, slots=True, kw_only=True)
+class VehicleUpload:
+    """What to upload to one vehicle (seq 0..n-1 per type; an empty fence / rally clears it when the
+    vehicle supports that type and is otherwise skipped)."""
+
+    sysid: int  # target system id
+    mission: tuple[MissionItem, ...]
+    fence: tuple[MissionItem, ...] = ()
+    rally: tuple[MissionItem, ...] = ()
+    home_at_seq0: bool | None = None  # ArduPilot-style home at mission seq 0 (None: from heartbeat)
+    upload_fence: bool = True  # False: leave fence and rally untouched (--no-fence)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class VehicleResult:
+    """Per-vehicle outcome of :func:`upload_fleet`."""
+
+    sysid: int
+    ok: bool
+    detail: str  # "mission 31, fence 2, rally 1 verified" or the error message
+    done: tuple[VerifiedUpload, ...] = ()  # the transfers that completed and verified
+    error: GcsPlannerError | None = None
+    exit_code: int = 0  # the error's exit code (0 if ok)
+    elapsed_s: float = 0.0  # [s]
+
+
+FleetProgressFn = Callable[[int, str, int, int], None]  # (sysid, mission-type label, done, total)
+
+
+def upload_vehicle(link: MavConn, job: VehicleUpload, *, attempts: int = 3, timeouts: Timeouts = DEFAULT_TIMEOUTS,
+                   progress: FleetProgressFn | None = None) -> VehicleResult:
+    """Mission, then fence, then rally (QGC's order), each verified; never raises a
+    GcsPlannerError (it is in the result)."""
+    t0 = time.monotonic()
+    done: list[VerifiedUpload] = []
+    try:
+        todo: list[tuple[MissionType, tuple[MissionItem, ...]]] = [(MissionType.MISSION, job.mission)]
+        if job.upload_fence:
+            todo += [(MissionType.FENCE, job.fence), (MissionType.RALLY, job.rally)]
+        for mt, items in todo:
+            if mt is not MissionType.MISSION:
+                if not items:
+                    try:
+                        require_capability(link, job.sysid, mt, timeouts=timeouts)
+                    except MissionTransferError:
+                        continue  # nothing to upload and the vehicle has no such store
+                else:
+                    require_capability(link, job.sysid, mt, timeouts=timeouts)
+            cb = (lambda d, tot, _mt=mt: progress(job.sysid, _mt.label, d, tot)) if progress else None
+            done.append(upload_verified(link, job.sysid, items, mt, home_at_seq0=job.home_at_seq0,
+                                        attempts=attempts, timeouts=timeouts, progress=cb))
+    except GcsPlannerError as exc:
+        ok_part = ", ".join(f"{d.mission_type.label} {d.n_items}" for d in done)
+        tail = f" (verified before the failure: {ok_part})" if ok_part else ""
+        return VehicleResult(sysid=job.sysid, ok=False, detail=f"{exc}{tail}", done=tuple(done), error=exc,
+                             exit_code=exc.exit_code, elapsed_s=time.monotonic() - t0)
+    detail = ", ".join(f"{d.mission_type.label} {d.n_items}" for d in done) + " verified"
+    if any(d.home_skipped for d in done):
+        detail += " (item 0 = home not compared)"
+    return VehicleResult(sysid=job.sysid, ok=True, detail=detail, done=tuple(done),
+                         elapsed_s=time.monotonic() - t0)
+
+
+def upload_fleet(jobs: Sequence[tuple[MavConn, VehicleUpload]], *, attempts: int = 3,
+                 timeouts: Timeouts = DEFAULT_TIMEOUTS, progress: FleetProgressFn | None = None,
+                 parallel: bool = True) -> list[VehicleResult]:
+    """Upload to several vehicles (one thread per vehicle when ``parallel``; vehicles may share a
+    link).  Returns one :class:`VehicleResult` per job, in job order."""
+    results: list[VehicleResult | None] = [None] * len(jobs)
+    bugs: list[BaseException] = []
+
+    def run(i: int) -> None:
+        link, job = jobs[i]
+        try:
+            results[i] = upload_vehicle(link, job, attempts=attempts, timeouts=timeouts, progress=progress)
+        except BaseException as exc:  # a bug: re-raised in the caller's thread below
+            bugs.append(exc)
+
+    if not parallel:
+        for i in range(len(jobs)):
+            run(i)
+    else:
+        threads = [threading.Thread(target=run, args=(i,), name=f"upload-{jobs[i][1].sysid}", daemon=True)
+                   for i in range(len(jobs))]
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
+    if bugs:
+        raise bugs[0]
+    return [r for r in results if r is not None]
+
+
+__all__ = [
+    "COUNT_TIMEOUT_S", "ITEM_TIMEOUT_S", "RETRIES", "Timeouts", "DEFAULT_TIMEOUTS", "result_text",
+    "upload", "download", "clear", "autopilot_capabilities", "require_capability", "compare_items",
+    "upload_verified", "VerifiedUpload", "VehicleUpload", "VehicleResult", "upload_vehicle", "upload_fleet",
+]
+
