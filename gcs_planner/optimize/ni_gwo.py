@@ -17,9 +17,10 @@ GWO (:mod:`gcs_planner.optimize.gwo`) with three changes, each with a named read
       X_delta' = X_delta + 2 a rand (X_alpha - X_delta)
 
   "rand" is one U(0, 1) number per leader (the paper: "a random number"), so each leader takes
-  a step along one direction.  Reading "greedy leaders": the three moved leaders are evaluated
-  first and a moved leader replaces its old position only where it is strictly better
-  (``greedy_keep``); the paper does not say.
+  a step along one direction (``options={"leader_rand": "vector"}``: one per dimension).
+  Reading "greedy leaders": the three moved leaders are evaluated first and a moved leader
+  replaces its old position only where it is strictly better (``greedy_keep``); the paper does
+  not say.
 * **eq. 29-30, fitness-weighted position update** (``leader_weights``): the other ``n - 3``
   wolves move to ``(w_a X_1 + w_b X_2 + w_d X_3) / (w_a + w_b + w_d)`` with ``w ∝ 1 / f`` of the
   (already updated) leaders.  Guards: a leader with f = inf gets weight 0 (all inf: 1/3 each);
@@ -36,6 +37,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from gcs_planner.errors import ConfigError
 from gcs_planner.optimize.driver import Solver
 from gcs_planner.optimize.gwo import best_three, leader_candidates
 
@@ -60,7 +62,7 @@ def leader_weights(f: np.ndarray) -> np.ndarray:
     lo = ff.min()
     if lo <= 0.0:
         f = np.where(finite, f - lo + max(float(ff.max() - lo), 1e-12), f)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):
         inv = np.where(finite, 1.0 / np.where(finite, f, 1.0), 0.0)
     s = inv.sum()
     if not np.isfinite(s) or s <= 0.0:  # f so tiny that 1/f overflowed
@@ -70,14 +72,15 @@ def leader_weights(f: np.ndarray) -> np.ndarray:
 
 
 def move_leaders(leaders: np.ndarray, pack: np.ndarray, a: float,
-                 rng: np.random.Generator) -> np.ndarray:
+                 rng: np.random.Generator, *, per_dimension: bool = False) -> np.ndarray:
     """Eq. 28: candidate positions ``(3, dim)`` of alpha, beta, delta.
 
     leaders ``(3, dim)`` (alpha, beta, delta), pack ``(n, dim)`` with n >= 2 (r1 != r2 drawn
-    from it).  Randomness: one draw of two distinct wolf indices, one of shape ``(3, 1)``.
+    from it).  Randomness: one draw of two distinct wolf indices, one of shape ``(3, 1)``
+    ("rand" is one number per leader) or ``(3, dim)`` with ``per_dimension=True``.
     """
     r1, r2 = rng.choice(pack.shape[0], size=2, replace=False)
-    step = 2.0 * a * rng.random((3, 1))
+    step = 2.0 * a * rng.random((3, leaders.shape[1] if per_dimension else 1))
     direction = np.stack([pack[r1] - pack[r2], leaders[0] - leaders[1], leaders[0] - leaders[2]])
     return leaders + step * direction
 
@@ -96,11 +99,17 @@ class NIGWOSolver(Solver):
     """NI-GWO, vectorised over the pack; see the module docstring for every reading."""
 
     method = "ni-gwo"
-    DEFAULT_OPTIONS = {"a_init": 2.0}
+    DEFAULT_OPTIONS = {"a_init": 2.0, "leader_rand": "scalar"}
 
     @classmethod
     def _min_agents(cls) -> int:
         return 4  # three leaders and at least one other wolf
+
+    def _setup(self) -> None:
+        if self.options["leader_rand"] not in ("scalar", "vector"):
+            raise ConfigError(
+                f"leader_rand must be 'scalar' or 'vector', got {self.options['leader_rand']!r}",
+                field="options.leader_rand")
 
     def _iterate(self) -> None:
         if self.nit == 0:
@@ -111,7 +120,8 @@ class NIGWOSolver(Solver):
         X, f = self.population.copy(), self.population_fun.copy()
         lead = best_three(f)
         # eq. 28: leaders explore, evaluated first, kept only where they improve.
-        cand, cand_f = self.evaluate(move_leaders(X[lead], X, a, self.rng))
+        per_dim = self.options["leader_rand"] == "vector"
+        cand, cand_f = self.evaluate(move_leaders(X[lead], X, a, self.rng, per_dimension=per_dim))
         X[lead], f[lead] = greedy_keep(X[lead], f[lead], cand, cand_f)
         # eq. 29-30: the others follow the updated leaders with fitness weights.
         others = np.ones(self.n_agents, dtype=bool)
