@@ -1,0 +1,339 @@
+"""Plan -> one :class:`VehicleMission` per vehicle (timing, flavour, frames, fence, geodesy).
+
+Per vehicle ``i`` with nodes ``P = plan.waypoints_m[i]`` (N, 3) and shared times ``T`` (N,):
+
+``items`` (home-less body; ArduPilot gets its home item at seq 0 in front)::
+
+    NAV_TAKEOFF (22)        at the start, to node 0's altitude
+    NAV_WAYPOINT (16)       node 0
+    DO_CHANGE_SPEED (178)   speed of leg 0 (param1 1 = ground speed, param2 m/s, param3 -1)
+    NAV_WAYPOINT (16)       node 1
+    [DO_CHANGE_SPEED]       only where flying leg k at the speed in force would reach node k+1
+                            off its time by more than ``speed_tolerance`` x the leg duration
+    ...
+    NAV_WAYPOINT (16)       node N-1 (the goal)
+    end action              NAV_LAND (21) at the goal | NAV_RETURN_TO_LAUNCH (20) | NAV_LOITER_UNLIM (17)
+
+Leg speed = 3-D leg length / leg duration, so a vehicle that flies each leg at its speed reaches
+node k at ``T[k]``: that shared clock is what keeps the formation coordinated.  A zero-length leg
+(the plan waits at a node) becomes a hold time (param1) on that node's waypoint instead.
+
+Geodesy: every ENU point goes through :func:`gcs_planner.geo.enu_to_geodetic` (pymap3d) about the
+plan's origin, so ``geodetic_to_enu`` gives the plan's points back exactly.  Home is the ground
+under the start: ENU ``(x0, y0, ground_z)`` with ``ground_z`` = ``home_ground_m`` (the terrain
+height under the start above the frame's z = 0; default 0, i.e. launch at the origin's altitude).
+Relative altitudes (frame 3) are geodetic altitude minus home AMSL; AMSL (frame 0) on request.
+Altitudes and speeds are rounded to 1 mm and 1 mm/s, home lat/lon to 1e-7 deg (the wire's unit).
+
+Fence: every no-fly zone becomes an exclusion circle (5004).  An onboard fence has no height, so a
+leg that crosses a zone's disc (over its top, or through it) would breach it: ``over_zone``
+decides (:class:`OverZonePolicy`).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, replace
+from enum import Enum
+from typing import Sequence
+
+import numpy as np
+
+from gcs_planner.errors import ConfigError
+from gcs_planner.geo import enu_to_geodetic, geodetic_to_enu
+from gcs_planner.plan import GeoOrigin, Plan
+from mission_io.fleet import LegTiming
+from mission_io.items import Autopilot, Cmd, Frame, MissionItem, MissionType, deg_to_e7
+from mission_io.mission import (
+    MAV_TYPE_QUADROTOR, AltitudeFrame, EndAction, HomePosition, VehicleMission, build_items, parse_flavour, renumber,
+)
+from mission_io.plan_json import fence_item
+
+log = logging.getLogger(__name__)
+
+HOLD_LENGTH_M = 0.01  # legs shorter than this are holds [m]
+
+
+class OverZonePolicy(Enum):
+    """What to do with a no-fly zone a vehicle's path crosses (its fence would be breached)."""
+
+    ERROR = "error"  # refuse to export; the message names the vehicle and zone (default)
+    EXCLUDE = "exclude"  # leave that zone out of that vehicle's fence (warned, recorded in fleet.json)
+    INCLUDE = "include"  # keep it: the vehicle will breach its fence (warned, recorded)
+
+
+def _enum(cls, value, field: str):
+    if isinstance(value, cls):
+        return value
+    try:
+        return cls(str(value).strip().lower())
+    except ValueError:
+        names = ", ".join(m.value for m in cls)
+        raise ConfigError(f"unknown {field} {value!r} (one of {names})", field=field) from None
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ConvertOptions:
+    """How a plan becomes missions (all export options but the file formats)."""
+
+    flavour: Autopilot = Autopilot.PX4  # PX4: no home item; ArduPilot: home at seq 0
+    end_action: EndAction = EndAction.LAND
+    frame: AltitudeFrame = AltitudeFrame.RELATIVE
+    over_zone: OverZonePolicy = OverZonePolicy.ERROR
+    speed_tolerance: float = 0.01  # relative speed change that emits a DO_CHANGE_SPEED [-]
+    acceptance_radius_m: float | None = None  # waypoint param2 [m]; None -> 10 % of the shortest leg in [0.5, 5]
+    rally_at_goal: bool = False  # one rally point at each vehicle's goal
+    home_ground_m: float | tuple[float, ...] = 0.0  # ground z under each start above the frame's z = 0 [m]
+    vehicle_type: int = MAV_TYPE_QUADROTOR  # MAV_TYPE
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "flavour", parse_flavour(self.flavour))
+        object.__setattr__(self, "end_action", _enum(EndAction, self.end_action, "end_action"))
+        object.__setattr__(self, "frame", _enum(AltitudeFrame, self.frame, "frame"))
+        object.__setattr__(self, "over_zone", _enum(OverZonePolicy, self.over_zone, "over_zone"))
+        if not (0.0 <= self.speed_tolerance < 0.5):
+            raise ConfigError(f"speed_tolerance must be in [0, 0.5), got {self.speed_tolerance}", field="speed_tolerance")
+        if self.acceptance_radius_m is not None and not self.acceptance_radius_m > 0:
+            raise ConfigError("acceptance_radius_m must be > 0", field="acceptance_radius_m")
+        if not isinstance(self.home_ground_m, (int, float)):
+            object.__setattr__(self, "home_ground_m", tuple(float(v) for v in self.home_ground_m))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ZoneCrossing:
+    """A leg whose horizontal track enters a no-fly zone's disc."""
+
+    vehicle: int  # vehicle index
+    sysid: int
+    zone: int  # plan.nfz index
+    leg: int  # leg index k (node k -> k + 1)
+    over: bool  # True: above the zone's top where inside the disc; False: through the zone
+    min_alt_above_top_m: float  # lowest (z - height) inside the disc [m] (< 0: through)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class VehicleExport:
+    """One vehicle's mission plus the timing and fence decisions that go into fleet.json."""
+
+    index: int
+    mission: VehicleMission
+    legs: tuple[LegTiming, ...]
+    crossings: tuple[ZoneCrossing, ...]
+    excluded_zones: tuple[int, ...]
+    breached_zones: tuple[int, ...]
+    warnings: tuple[str, ...]
+
+
+def zone_crossings(plan: Plan) -> tuple[ZoneCrossing, ...]:
+    """Every (vehicle, zone, leg) whose horizontal track enters the zone's disc (vectorized)."""
+    if not plan.nfz:
+        return ()
+    p0 = plan.waypoints_m[:, :-1, :]  # (M, L, 3)
+    d = np.diff(plan.waypoints_m, axis=1)  # (M, L, 3)
+    c = np.array([[z.x_m, z.y_m] for z in plan.nfz])  # (Z, 2)
+    r = np.array([z.radius_m for z in plan.nfz])  # (Z,)
+    h = np.array([z.height_m for z in plan.nfz])  # (Z,)
+    rel = p0[:, :, None, :2] - c[None, None, :, :]  # (M, L, Z, 2)
+    dxy = d[:, :, None, :2]
+    a = np.sum(dxy * dxy, axis=-1)  # (M, L, 1)
+    b = 2.0 * np.sum(dxy * rel, axis=-1)  # (M, L, Z)
+    cc = np.sum(rel * rel, axis=-1) - r ** 2  # (M, L, Z)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        disc = b * b - 4.0 * a * cc
+        sq = np.sqrt(np.maximum(disc, 0.0))
+        t0 = np.where(a > 0, (-b - sq) / (2 * a), 0.0)
+        t1 = np.where(a > 0, (-b + sq) / (2 * a), 1.0)
+    t0, t1 = np.clip(t0, 0.0, 1.0), np.clip(t1, 0.0, 1.0)
+    hit = np.where(a[..., 0:1] > 0, (disc > 0) & (t1 > t0), cc < 0)
+    z0 = p0[:, :, None, 2]
+    dz = d[:, :, None, 2]
+    lowest = np.minimum(z0 + t0 * dz, z0 + t1 * dz) - h[None, None, :]  # z linear: extremes at the ends
+    out = []
+    sysids = plan.vehicle_sysids
+    for m, leg, zone in zip(*np.nonzero(hit)):
+        out.append(ZoneCrossing(vehicle=int(m), sysid=int(sysids[m]), zone=int(zone), leg=int(leg),
+                                over=bool(lowest[m, leg, zone] >= 0.0),
+                                min_alt_above_top_m=float(lowest[m, leg, zone])))
+    return tuple(out)
+
+
+def _yaw(flavour: Autopilot) -> float:
+    """Waypoint yaw: NaN (keep the heading mode) on PX4 as QGC writes it; 0 (ignored) on ArduPilot."""
+    return 0.0 if flavour is Autopilot.ARDUPILOTMEGA else float("nan")
+
+
+def _pos_item(cmd: int, frame: int, geo: np.ndarray, z: float, *, p1=0.0, p2=0.0, p3=0.0, p4=0.0) -> MissionItem:
+    return MissionItem(seq=0, frame=frame, command=int(cmd), param1=float(p1), param2=float(p2), param3=float(p3),
+                       param4=float(p4), x=deg_to_e7(float(geo[0])), y=deg_to_e7(float(geo[1])), z=round(float(z), 3))
+
+
+def _speed_item(speed_mps: float) -> MissionItem:
+    return MissionItem(seq=0, frame=int(Frame.MISSION), command=int(Cmd.DO_CHANGE_SPEED),
+                       param1=1.0, param2=float(speed_mps), param3=-1.0, param4=0.0)
+
+
+def _ground(options: ConvertOptions, n: int) -> np.ndarray:
+    g = options.home_ground_m
+    if isinstance(g, tuple):
+        if len(g) != n:
+            raise ConfigError(f"home_ground_m needs one value per vehicle ({n}), got {len(g)}", field="home_ground_m")
+        return np.asarray(g, dtype=float)
+    return np.full(n, float(g))
+
+
+def acceptance_radius(plan: Plan, options: ConvertOptions) -> float:
+    """Waypoint acceptance radius [m]: the option, or 10 % of the shortest flown leg in [0.5, 5]."""
+    if options.acceptance_radius_m is not None:
+        return float(options.acceptance_radius_m)
+    seg = np.linalg.norm(np.diff(plan.waypoints_m, axis=1), axis=2)
+    flown = seg[seg >= HOLD_LENGTH_M]
+    shortest = float(flown.min()) if flown.size else 5.0
+    return float(np.clip(0.1 * shortest, 0.5, 5.0))
+
+
+def convert_vehicle(plan: Plan, i: int, options: ConvertOptions, *, ground_z_m: float = 0.0,
+                    accept_radius_m: float | None = None, excluded: Sequence[int] = ()) -> tuple[VehicleMission, tuple[LegTiming, ...]]:
+    """Vehicle ``i`` of ``plan`` -> its mission and leg timings (fence without ``excluded`` zones)."""
+    flav = options.flavour
+    sysid = plan.vehicle_sysids[i]
+    P = plan.waypoints_m[i]  # (N, 3)
+    T = plan.times_s  # (N,)
+    geo = enu_to_geodetic(P, plan.origin)  # (N, 3) lat, lon, alt AMSL
+    hgeo = enu_to_geodetic(np.array([P[0, 0], P[0, 1], ground_z_m]), plan.origin)
+    home = HomePosition(lat_deg=deg_to_e7(float(hgeo[0])) / 1e7, lon_deg=deg_to_e7(float(hgeo[1])) / 1e7,
+                        alt_amsl_m=round(float(hgeo[2]), 3))
+    frame = options.frame.mav_frame
+    ref = home.alt_amsl_m if options.frame is AltitudeFrame.RELATIVE else 0.0
+    alt = geo[:, 2] - ref  # (N,) altitude in ``frame``
+    yaw = _yaw(flav)
+    radius = acceptance_radius(plan, options) if accept_radius_m is None else accept_radius_m
+
+    seg = np.linalg.norm(np.diff(P, axis=0), axis=1)  # (N-1,)
+    dur = np.diff(T)  # (N-1,)
+    hold = seg < HOLD_LENGTH_M
+    speed = np.where(hold, 0.0, seg / dur)
+
+    # body items; the index in ``body`` + offset = the seq once built (offset 1 with the ArduPilot home)
+    offset = 1 if flav is Autopilot.ARDUPILOTMEGA else 0
+    body: list[MissionItem] = [_pos_item(Cmd.NAV_TAKEOFF, frame, geo[0], alt[0], p4=yaw)]
+    wp_index = [len(body)]
+    body.append(_pos_item(Cmd.NAV_WAYPOINT, frame, geo[0], alt[0], p2=radius, p4=yaw))
+    legs: list[LegTiming] = []
+    in_force: float | None = None  # speed commanded so far [m/s]
+    t_flown = float(T[0])  # arrival time at node k flying the commanded speeds [s]
+    for k in range(len(seg)):
+        if hold[k]:
+            # wait at node k: hold time on its waypoint (holds add up if several legs are holds)
+            w = body[wp_index[-1]]
+            body[wp_index[-1]] = replace(w, param1=round(w.param1 + float(dur[k]), 3))
+            t_flown += float(dur[k])
+        else:
+            # keep the speed in force while the arrival at node k+1 stays within tol x leg duration
+            drift = math.inf if in_force is None else abs(t_flown + seg[k] / in_force - T[k + 1])
+            if drift > options.speed_tolerance * dur[k]:
+                in_force = round(float(speed[k]), 3)
+                body.append(_speed_item(in_force))
+            t_flown += float(seg[k]) / in_force
+        wp_index.append(len(body))
+        body.append(_pos_item(Cmd.NAV_WAYPOINT, frame, geo[k + 1], alt[k + 1], p2=radius, p4=yaw))
+        legs.append(LegTiming(
+            index=k, from_node=k, to_node=k + 1, start_s=float(T[k]), end_s=float(T[k + 1]), length_m=float(seg[k]),
+            planned_speed_mps=float(speed[k]), commanded_speed_mps=0.0 if hold[k] else float(in_force),
+            hold_s=float(dur[k]) if hold[k] else 0.0, waypoint_seq=wp_index[-1] + offset,
+        ))
+    ground_goal = enu_to_geodetic(np.array([P[-1, 0], P[-1, 1], ground_z_m]), plan.origin)
+    if options.end_action is EndAction.LAND:
+        body.append(_pos_item(Cmd.NAV_LAND, frame, geo[-1], ground_goal[2] - ref, p4=yaw))
+    elif options.end_action is EndAction.LOITER:
+        body.append(_pos_item(Cmd.NAV_LOITER_UNLIM, frame, geo[-1], alt[-1], p4=yaw))
+    else:
+        body.append(MissionItem(seq=0, frame=int(Frame.MISSION), command=int(Cmd.NAV_RETURN_TO_LAUNCH)))
+
+    fence = []
+    for z_idx, zone in enumerate(plan.nfz):
+        if z_idx in excluded:
+            continue
+        c = enu_to_geodetic(np.array([zone.x_m, zone.y_m, 0.0]), plan.origin)
+        fence.append(fence_item(Cmd.NAV_FENCE_CIRCLE_EXCLUSION, float(c[0]), float(c[1]), param1=zone.radius_m))
+    rally = []
+    if options.rally_at_goal:
+        rel_goal = round(float(geo[-1, 2] - home.alt_amsl_m), 3)
+        rally.append(MissionItem(seq=0, frame=int(Frame.GLOBAL_RELATIVE_ALT), command=int(Cmd.NAV_RALLY_POINT),
+                                 autocontinue=0, x=deg_to_e7(float(geo[-1, 0])), y=deg_to_e7(float(geo[-1, 1])),
+                                 z=rel_goal, mission_type=int(MissionType.RALLY)))
+    total = float(seg.sum())
+    mean_speed = total / float(T[-1] - T[0]) if total > 0 else 1.0
+    mission = VehicleMission(
+        sysid=sysid, flavour=flav, home=home, items=build_items(body, flav, home),
+        fence_items=renumber(fence, MissionType.FENCE), rally_items=renumber(rally, MissionType.RALLY),
+        cruise_speed_mps=mean_speed, hover_speed_mps=mean_speed, vehicle_type=options.vehicle_type,
+        name=f"uav{sysid}",
+    )
+    return mission, tuple(legs)
+
+
+def _zone_text(plan: Plan, z: int) -> str:
+    zone = plan.nfz[z]
+    return f"no-fly zone {z} (centre {zone.x_m:.0f}, {zone.y_m:.0f} m, radius {zone.radius_m:g} m, top {zone.height_m:g} m)"
+
+
+def convert_plan(plan: Plan, options: ConvertOptions | None = None) -> tuple[VehicleExport, ...]:
+    """Every vehicle of ``plan`` -> :class:`VehicleExport`; applies the over-zone policy.
+
+    Raises :class:`ConfigError` (policy ``error``) on the first vehicle whose path crosses a zone,
+    naming the vehicle, the zone and the two ways out."""
+    options = options or ConvertOptions()
+    ground = _ground(options, plan.n_vehicles)
+    radius = acceptance_radius(plan, options)
+    crossings = zone_crossings(plan)
+    if crossings and options.over_zone is OverZonePolicy.ERROR:
+        x = crossings[0]
+        how = "passes over the top of" if x.over else "passes through"
+        more = f" ({len(crossings) - 1} more crossing(s))" if len(crossings) > 1 else ""
+        raise ConfigError(
+            f"uav{x.sysid} (sysid {x.sysid}) leg {x.leg} {how} {_zone_text(plan, x.zone)}{more}; an onboard fence "
+            f"has no height, so that fence would be breached: choose --over-zone exclude (leave the zone out of "
+            f"that vehicle's fence) or --over-zone include (keep it and accept the breach)",
+            field="over_zone",
+        )
+    out = []
+    for i in range(plan.n_vehicles):
+        mine = tuple(x for x in crossings if x.vehicle == i)
+        zones = tuple(sorted({x.zone for x in mine}))
+        warnings = []
+        for z in zones:
+            kinds = {"over" if x.over else "through" for x in mine if x.zone == z}
+            how = "passes over" if kinds == {"over"} else "passes through"
+            act = ("left out of its fence" if options.over_zone is OverZonePolicy.EXCLUDE
+                   else "kept in its fence: the vehicle will breach it")
+            warnings.append(f"uav{plan.vehicle_sysids[i]} {how} {_zone_text(plan, z)}: {act}")
+        for w in warnings:
+            log.warning("%s", w)
+        excluded = zones if options.over_zone is OverZonePolicy.EXCLUDE else ()
+        breached = zones if options.over_zone is OverZonePolicy.INCLUDE else ()
+        mission, legs = convert_vehicle(plan, i, options, ground_z_m=float(ground[i]), accept_radius_m=radius,
+                                        excluded=excluded)
+        out.append(VehicleExport(index=i, mission=mission, legs=legs, crossings=mine, excluded_zones=excluded,
+                                 breached_zones=breached, warnings=tuple(warnings)))
+    return tuple(out)
+
+
+def flown_times_s(mission: VehicleMission) -> np.ndarray:
+    """(n_wp,) arrival time at each NAV_WAYPOINT after the first, flying straight legs at the
+    speed in force and waiting the hold times (param1) [s]; the inverse check of the timing."""
+    origin = GeoOrigin(lat_deg=mission.home.lat_deg, lon_deg=mission.home.lon_deg, alt_m=mission.home.alt_amsl_m)
+    t, speed, prev, out = 0.0, math.nan, None, []
+    for it in mission.body_items:
+        if it.command == Cmd.DO_CHANGE_SPEED:
+            speed = it.param2
+        elif it.command == Cmd.NAV_WAYPOINT:
+            amsl = it.z + (mission.home.alt_amsl_m if it.frame == Frame.GLOBAL_RELATIVE_ALT else 0.0)
+            p = geodetic_to_enu(np.array([it.lat_deg, it.lon_deg, amsl]), origin)
+            if prev is not None:
+                d = float(np.linalg.norm(p - prev))
+                t += d / speed if d >= HOLD_LENGTH_M else 0.0
+                out.append(t)
+            t += it.param1  # hold at this waypoint [s]
+            prev = p
+    return np.asarray(out)

@@ -1,0 +1,114 @@
+import numpy as np
+import pytest
+
+from gcs_planner.errors import ConfigError
+from gcs_planner.geo import geodetic_to_enu
+from mission_io.convert import ConvertOptions, convert_plan, flown_times_s, zone_crossings
+from mission_io.items import Autopilot, Cmd, Frame
+
+from mio_plans import ORIGIN, make_plan
+
+
+def _cmds(m):
+    return [it.command for it in m.items]
+
+
+def test_px4_items_takeoff_one_waypoint_per_node_speeds_and_land(plan):
+    m = convert_plan(plan)[0].mission
+    assert m.flavour is Autopilot.PX4 and m.sysid == 1 and m.name == "uav1"
+    assert _cmds(m) == [22, 16, 178, 16, 16, 16, 178, 16, 21]
+    wps = [it for it in m.items if it.command == Cmd.NAV_WAYPOINT]
+    assert len(wps) == plan.waypoints_m.shape[1]
+    assert all(it.frame == Frame.GLOBAL_RELATIVE_ALT for it in wps)
+    # relative altitudes: z_node - z_home (home on the ground at the origin's altitude)
+    np.testing.assert_allclose([it.z for it in wps], plan.waypoints_m[0, :, 2], atol=0.02)
+    assert m.home.alt_amsl_m == pytest.approx(488.0, abs=1e-3)
+    spd = [it for it in m.items if it.command == Cmd.DO_CHANGE_SPEED]
+    assert [(s.param1, s.param3, s.frame) for s in spd] == [(1.0, -1.0, 2)] * 2
+    assert [s.param2 for s in spd] == pytest.approx([np.hypot(100, 10) / 10, np.hypot(100, 10) / 15], abs=1e-3)
+
+
+def test_flown_times_keep_the_shared_timestamps(plan):
+    for ve in convert_plan(plan):
+        t = flown_times_s(ve.mission)
+        dur = np.diff(plan.times_s)
+        assert np.all(np.abs(t - plan.times_s[1:]) <= 0.01 * dur + 1e-3)
+        # the manifest timing says the same: commanded speed x duration ~ leg length
+        for leg in ve.legs:
+            assert leg.end_s - leg.start_s == pytest.approx(leg.length_m / leg.planned_speed_mps)
+            assert leg.commanded_speed_mps == pytest.approx(leg.planned_speed_mps, rel=0.011)
+
+
+def test_hold_leg_becomes_a_hold_time_not_a_zero_speed():
+    p = make_plan(hold=True)
+    ve = convert_plan(p)[0]
+    assert all(it.param2 > 0 for it in ve.mission.items if it.command == Cmd.DO_CHANGE_SPEED)
+    assert ve.legs[2].hold_s == 10.0 and ve.legs[2].commanded_speed_mps == 0.0
+    t = flown_times_s(ve.mission)
+    np.testing.assert_allclose(t, p.times_s[1:], atol=0.01 * 15 + 1e-3)
+
+
+def test_ardupilot_has_home_at_seq0_and_amsl_frame():
+    p = make_plan()
+    m = convert_plan(p, ConvertOptions(flavour="ardupilot", frame="amsl", end_action="rtl"))[1].mission
+    home = m.items[0]
+    assert (home.seq, home.command, home.frame) == (0, 16, 0) and home.z == m.home.alt_amsl_m
+    assert m.items[1].command == Cmd.NAV_TAKEOFF and m.items[-1].command == Cmd.NAV_RETURN_TO_LAUNCH
+    assert m.items[-1].frame == Frame.MISSION
+    wp = [it for it in m.items[1:] if it.command == Cmd.NAV_WAYPOINT]
+    assert all(it.frame == Frame.GLOBAL for it in wp)
+    # AMSL altitudes map back to the plan's ENU points through pymap3d
+    enu = geodetic_to_enu(np.array([[it.lat_deg, it.lon_deg, it.z] for it in wp]), ORIGIN)
+    np.testing.assert_allclose(enu, p.waypoints_m[1], atol=0.02)
+    assert m.sysid == 2 and [it.seq for it in m.items] == list(range(len(m.items)))
+
+
+def test_loiter_end_action_at_goal_altitude(plan):
+    m = convert_plan(plan, ConvertOptions(end_action="loiter"))[0].mission
+    last, goal = m.items[-1], m.items[-2]
+    assert last.command == Cmd.NAV_LOITER_UNLIM and (last.x, last.y, last.z) == (goal.x, goal.y, goal.z)
+
+
+def test_fence_has_one_exclusion_circle_per_zone(plan):
+    m = convert_plan(plan)[0].mission
+    (f,) = m.fence_items
+    assert (f.command, f.frame, f.mission_type, f.param1) == (5004, 0, 1, 20.0)
+    c = geodetic_to_enu(np.array([f.lat_deg, f.lon_deg, ORIGIN.alt_m]), ORIGIN)
+    np.testing.assert_allclose(c[:2], [150.0, 80.0], atol=0.02)
+
+
+def test_over_zone_detected_and_policy_applied():
+    p = make_plan(nfz_over=True)
+    xs = zone_crossings(p)
+    assert {(x.vehicle, x.zone) for x in xs} == {(0, 0), (1, 0)} and all(x.over for x in xs)
+    with pytest.raises(ConfigError, match=r"uav1 .*passes over the top of no-fly zone 0.*--over-zone exclude"):
+        convert_plan(p)
+    ex = convert_plan(p, ConvertOptions(over_zone="exclude"))
+    assert all(not ve.mission.fence_items and ve.excluded_zones == (0,) and ve.warnings for ve in ex)
+    inc = convert_plan(p, ConvertOptions(over_zone="include"))
+    assert all(len(ve.mission.fence_items) == 1 and ve.breached_zones == (0,) for ve in inc)
+
+
+def test_path_through_a_zone_is_reported_as_through():
+    p = make_plan(nfz_over=True)
+    p2 = type(p)(**{**{k: getattr(p, k) for k in p.__slots__}, "nfz": (
+        type(p.nfz[0])(x_m=250.0, y_m=0.0, radius_m=10.0, height_m=100.0),)})
+    xs = zone_crossings(p2)
+    assert [(x.vehicle, x.over) for x in xs] == [(0, False)]
+    with pytest.raises(ConfigError, match="passes through"):
+        convert_plan(p2)
+
+
+def test_bad_options_are_config_errors(plan):
+    with pytest.raises(ConfigError, match="end_action"):
+        ConvertOptions(end_action="crash")
+    with pytest.raises(ConfigError, match="flavour"):
+        ConvertOptions(flavour="betaflight")
+    with pytest.raises(ConfigError, match="home_ground_m"):
+        convert_plan(plan, ConvertOptions(home_ground_m=(1.0, 2.0, 3.0)))
+
+
+def test_home_ground_sets_relative_altitudes(plan):
+    m = convert_plan(plan, ConvertOptions(home_ground_m=(10.0, 20.0)))[1].mission
+    assert m.home.alt_amsl_m == pytest.approx(508.0, abs=1e-3)
+    assert m.items[0].z == pytest.approx(30.0, abs=0.02)
