@@ -48,6 +48,7 @@ __all__ = [
     "list_scenarios",
     "load_scenario",
     "scenario_toml_text",
+    "to_toml",
 ]
 
 DEFAULT_SCENARIO = "paper-5uav-v-11nfz"
@@ -137,6 +138,8 @@ class Formation:
     spacing_m: float  # nearest-neighbour distance between slots [m], > 0
     heading_deg: float | None = None  # direction of travel [deg clockwise from north];
     # None -> from the start centre to the goal centre
+    goal_heading_deg: float | None = None  # heading of the formation at the goal [deg];
+    # None -> same as at the start (then every UAV flies the same straight distance l_m)
 
     def __post_init__(self) -> None:
         if isinstance(self.kind, str):
@@ -155,8 +158,9 @@ class Formation:
             raise ConfigError(f"must be >= 1, got {self.n_uav}", field="n_uav")
         _set(self, "n_uav", int(self.n_uav))
         _set(self, "spacing_m", _positive(self.spacing_m, "spacing_m"))
-        if self.heading_deg is not None:
-            _set(self, "heading_deg", _finite(self.heading_deg, "heading_deg"))
+        for name in ("heading_deg", "goal_heading_deg"):
+            if getattr(self, name) is not None:
+                _set(self, name, _finite(getattr(self, name), name))
 
     @property
     def heading_rad(self) -> float | None:
@@ -387,9 +391,16 @@ class Scenario:
             return self.formation.heading_deg
         return heading_deg_between(np.asarray(self.start_m), np.asarray(self.goal_m))
 
+    @property
+    def goal_heading_deg(self) -> float:
+        """The formation heading at the goal [deg clockwise from north]."""
+        g = self.formation.goal_heading_deg
+        return self.heading_deg if g is None else g
+
     def _slots(self, which: str) -> np.ndarray:
         f = self.formation
-        return slots_enu(f.kind, f.n_uav, f.spacing_m, self.heading_deg, getattr(self, which))
+        heading = self.heading_deg if which == "start_m" else self.goal_heading_deg
+        return slots_enu(f.kind, f.n_uav, f.spacing_m, heading, getattr(self, which))
 
     def starts_m(self) -> np.ndarray:
         """(M, 3) start positions [m]: formation slots around ``start_m`` (same z); row i = sysid i + 1."""
@@ -444,6 +455,8 @@ class Scenario:
         formation: dict[str, Any] = {"kind": f.kind.value, "n_uav": f.n_uav, "spacing_m": f.spacing_m}
         if f.heading_deg is not None:
             formation["heading_deg"] = f.heading_deg
+        if f.goal_heading_deg is not None:
+            formation["goal_heading_deg"] = f.goal_heading_deg
         lim = self.limits
         w = self.weights
         b = self.bounds
@@ -621,7 +634,8 @@ def _build(tree: Mapping[str, Any], source: str, base_dir: Path) -> Scenario:
 
     t = top.table("formation")
     formation = t.build(Formation, kind=t.string("kind"), n_uav=t.integer("n_uav"),
-                        spacing_m=t.number("spacing_m"), heading_deg=t.number("heading_deg", None))
+                        spacing_m=t.number("spacing_m"), heading_deg=t.number("heading_deg", None),
+                        goal_heading_deg=t.number("goal_heading_deg", None))
 
     t = top.table("limits")
     limits = t.build(
@@ -742,8 +756,11 @@ def _parse_toml(text: str, source: str) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        # tomllib's message ends with "(at line L, column C)"
-        raise ConfigError(f"invalid TOML: {exc}", source=source) from None
+        # tomllib's message ends with "(at line L, column C)" or "(at end of document)"
+        msg = str(exc)
+        if "end of document" in msg:
+            msg += f" (line {text.count(chr(10)) + (0 if text.endswith(chr(10)) else 1)} is the last)"
+        raise ConfigError(f"invalid TOML: {msg}", source=source) from None
 
 
 def _resolve(name_or_path: str | Path) -> tuple[str, str, Path]:
@@ -791,3 +808,46 @@ def list_scenarios() -> list[tuple[str, str]]:
             desc = "(invalid TOML)"
         out.append((p.stem, desc))
     return out
+
+
+# --------------------------------------------------------------------------- TOML writer
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise ValueError(f"TOML cannot hold {v!r} here")
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} as a TOML value")
+
+
+def to_toml(tree: Mapping[str, Any]) -> str:
+    """Write a scenario tree (as :meth:`Scenario.to_dict` returns) as TOML text.
+
+    Handles the shapes a scenario uses: top-level scalars / arrays, tables of scalars / arrays,
+    and arrays of such tables (``[[nfz]]``).  ``tomllib.loads(to_toml(t)) == t``.
+    """
+    lines: list[str] = []
+    tables: list[tuple[str, Mapping[str, Any]]] = []
+    arrays: list[tuple[str, list[Mapping[str, Any]]]] = []
+    for k, v in tree.items():
+        if isinstance(v, Mapping):
+            tables.append((k, v))
+        elif isinstance(v, (list, tuple)) and v and all(isinstance(x, Mapping) for x in v):
+            arrays.append((k, list(v)))
+        else:
+            lines.append(f"{k} = {_toml_value(v)}")
+    for k, t in tables:
+        lines += ["", f"[{k}]"] + [f"{kk} = {_toml_value(vv)}" for kk, vv in t.items()]
+    for k, items in arrays:
+        for t in items:
+            lines += ["", f"[[{k}]]"] + [f"{kk} = {_toml_value(vv)}" for kk, vv in t.items()]
+    return "\n".join(lines) + "\n"

@@ -98,3 +98,17 @@ def test_paper_scale_parameters():
     assert (lim.yaw_max_deg, lim.pitch_max_deg, lim.safety_distance_m) == (60.0, 45.0, 250.0)
     assert s.weights.as_tuple() == (0.05, 0.15, 0.70, 0.10)
     assert all(z.height_m == lim.alt_max_m for z in s.nfz)
+
+
+def test_scenario_modules_stay_pure():
+    """Importing and loading a scenario pulls in no MAVLink, CLI or plotting library."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from gcs_planner.scenario import load_scenario; load_scenario('copter-3uav-v'); "
+        "bad = [m for m in ('pymavlink', 'mavsdk', 'typer', 'matplotlib') if m in sys.modules]; "
+        "print(','.join(bad))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.strip() == ""
