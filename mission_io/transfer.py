@@ -28,7 +28,8 @@ transfer and the message names that ack).
 
 :func:`upload_verified` uploads, downloads and compares with :meth:`MissionItem.same_as`.  On
 ArduPilot, mission item 0 is home and the vehicle overwrites it with its real home, so the
-comparison starts at seq 1 there (the report says so).  Transfers that fail from loss (timeouts,
+comparison starts at seq 1 there (the report says so).  A vehicle sends its final ACK once: when
+every item went out but that ACK was lost, the read-back decides (a lost ACK costs no re-upload).  Transfers that fail from loss (timeouts,
 ``INVALID_SEQUENCE``, ``OPERATION_CANCELLED``) are repeated as a whole, up to ``attempts`` times;
 an error ACK about an item's content or a mismatch is not.  A failed upload says which vehicle, type
 and item failed and what the vehicle holds afterwards (ArduPilot uploads are not atomic).
@@ -190,8 +191,10 @@ def upload(link: MavConn, sysid: int, items: Sequence[MissionItem],
                 nxt = (max(sent) + 1) if sent else 0
                 why = f"; its last ack was {result_text(last_nack)}" if last_nack is not None else ""
                 if nxt >= n:
-                    raise _fail(f"upload of {n} items: all items sent but no MISSION_ACK within {waited:.2f} s"
+                    exc = _fail(f"upload of {n} items: all items sent but no MISSION_ACK within {waited:.2f} s"
                                 f"{why}", sysid=sysid, mt=mt, seq=n - 1, retryable=True)
+                    exc.final_ack_missing = True  # type: ignore[attr-defined]
+                    raise exc
                 raise _fail(f"upload of {n} items: vehicle stopped requesting items for {waited:.2f} s "
                             f"(items 0..{nxt - 1} sent, item {nxt} never requested){why}",
                             sysid=sysid, mt=mt, seq=nxt, retryable=True)
@@ -449,7 +452,14 @@ def upload_verified(link: MavConn, sysid: int, items: Sequence[MissionItem],
     down = (lambda d, _t: progress(n + d, 2 * n)) if progress is not None else None
     for attempt in range(1, attempts + 1):
         try:
-            upload(link, sysid, its, mt, compid=compid, timeouts=timeouts, progress=up)
+            try:
+                upload(link, sysid, its, mt, compid=compid, timeouts=timeouts, progress=up)
+            except MissionTransferError as exc:
+                if not getattr(exc, "final_ack_missing", False):
+                    raise
+                # every item went out but the vehicle's single final ACK was lost: the read-back
+                # below decides whether the vehicle holds the mission
+                log.info("sysid %d %s: %s; verifying by download", sysid, mt.label, exc)
             held = download(link, sysid, mt, compid=compid, timeouts=timeouts, progress=down)
             compare_items(its, held, sysid=sysid, mission_type=mt, skip_home=skip_home)
             return VerifiedUpload(sysid=sysid, mission_type=mt, n_items=n, attempts=attempt,

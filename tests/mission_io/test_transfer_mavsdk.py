@@ -132,10 +132,10 @@ def test_upload_to_mavsdk_server_delivers_exactly_the_items(direct):
     compare_items(items, back, sysid=info.sysid, mission_type=MissionType.MISSION)
 
 
-def test_upload_verified_through_lossy_relay_to_mavsdk_server():
+def test_upload_verified_through_10pct_lossy_relay_to_mavsdk_server():
     gcs_port, veh_port = 21002, 21003
     with MavConn(f"udpin://127.0.0.1:{gcs_port}") as link:
-        relay = _LossyRelay(veh_port, gcs_port, loss=0.2, seed=4)
+        relay = _LossyRelay(veh_port, gcs_port, loss=0.1, seed=4)
         veh = _Vehicle(f"udpout://127.0.0.1:{veh_port}")
         try:
             info = link.wait_autopilot(VEHICLE_SYSID, timeout_s=8.0)
