@@ -1,0 +1,217 @@
+"""The one interface between the live layer and MAVLink: :class:`Link`.
+
+Two backends implement it (``pymavlink_link.PymavlinkLink``, ``mavsdk_link.MavsdkLink``); the live
+loop (``gcs_planner.live``) and the tests only see this module.  Everything a backend reports is a
+frozen snapshot with units in the names; time stamps are ``time.monotonic()`` seconds on this
+machine.  Every awaitable method takes a ``timeout_s`` bound and raises :class:`LinkTimeout`
+(what was awaited, which vehicle) when it runs out, or :class:`FlightError` when the vehicle
+refused (with the autopilot's STATUSTEXT reason when one arrived).
+
+Frames: ``vel_ned_mps`` north/east/down [m/s]; geodetic lat/lon [deg] and altitude AMSL [m].
+Traffic from ADSB_VEHICLE is decoded as v_n = v cos(hdg), v_e = v sin(hdg), v_d = -ver_velocity.
+"""
+
+from __future__ import annotations
+
+import abc
+import asyncio
+import math
+from dataclasses import dataclass
+from enum import Enum
+from typing import Awaitable, TypeVar
+
+from gcs_planner.errors import LinkTimeout
+
+T = TypeVar("T")
+
+
+class Flavour(Enum):
+    """Autopilot family (from HEARTBEAT.autopilot): picks the mode encoding."""
+
+    UNKNOWN = "unknown"
+    PX4 = "px4"
+    ARDUPILOT = "ardupilot"
+
+
+class FlightMode(Enum):
+    """Flight modes the live loop cares about, independent of the autopilot family.
+
+    ``OFFBOARD`` is PX4 OFFBOARD or ArduCopter GUIDED: the mode in which velocity setpoints act.
+    """
+
+    UNKNOWN = "unknown"
+    MANUAL = "manual"  # PX4 manual/altctl/posctl/stabilized, ArduPilot STABILIZE/ALT_HOLD/...
+    TAKEOFF = "takeoff"
+    HOLD = "hold"  # PX4 AUTO.LOITER, ArduPilot LOITER / BRAKE
+    OFFBOARD = "offboard"  # PX4 OFFBOARD, ArduPilot GUIDED
+    MISSION = "mission"
+    RTL = "rtl"
+    LAND = "land"
+    OTHER = "other"
+
+
+class LandedState(Enum):
+    """EXTENDED_SYS_STATE.landed_state (or inferred from the relative altitude)."""
+
+    UNKNOWN = "unknown"
+    ON_GROUND = "on_ground"
+    IN_AIR = "in_air"
+    TAKING_OFF = "taking_off"
+    LANDING = "landing"
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class VehicleTelemetry:
+    """Latest known state of one vehicle (one sysid).  Times are monotonic [s]; 0.0 = never."""
+
+    sysid: int  # MAVLink system id
+    flavour: Flavour  # autopilot family
+    mode: FlightMode  # current flight mode (from the last HEARTBEAT)
+    armed: bool  # HEARTBEAT base_mode armed bit
+    landed: LandedState  # landed state
+    lat_deg: float  # WGS-84 latitude [deg]; NaN before the first position
+    lon_deg: float  # WGS-84 longitude [deg]
+    alt_amsl_m: float  # altitude AMSL [m]
+    rel_alt_m: float  # altitude above home [m]
+    vel_ned_mps: tuple[float, float, float]  # velocity north/east/down [m/s]
+    pos_local_ned_m: tuple[float, float, float] | None  # LOCAL_POSITION_NED (own EKF origin) [m]
+    home_lat_deg: float  # home latitude [deg]; NaN if unknown
+    home_lon_deg: float  # home longitude [deg]
+    home_alt_amsl_m: float  # home altitude AMSL [m]
+    position_ok: bool  # global position estimate is usable
+    home_ok: bool  # home position is known
+    t_heartbeat_s: float  # monotonic time of the last HEARTBEAT [s]
+    t_position_s: float  # monotonic time of the last position update [s]
+
+    def position_age_s(self, now_s: float) -> float:
+        """Seconds since the last position update (inf if none)."""
+        return math.inf if self.t_position_s <= 0 else now_s - self.t_position_s
+
+    def heartbeat_age_s(self, now_s: float) -> float:
+        """Seconds since the last heartbeat (inf if none)."""
+        return math.inf if self.t_heartbeat_s <= 0 else now_s - self.t_heartbeat_s
+
+    @property
+    def has_position(self) -> bool:
+        return math.isfinite(self.lat_deg) and math.isfinite(self.lon_deg) and math.isfinite(self.alt_amsl_m)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class TrafficTrack:
+    """One ADSB_VEHICLE track, decoded to NED velocity.  ``t_s`` is when it was received."""
+
+    icao: int  # ICAO_address (track id)
+    lat_deg: float  # [deg]
+    lon_deg: float  # [deg]
+    alt_amsl_m: float  # [m]
+    vel_ned_mps: tuple[float, float, float]  # v_n = v cos(hdg), v_e = v sin(hdg), v_d = -v_up [m/s]
+    tslc_s: float  # time since last contact reported by the source [s]
+    t_s: float  # monotonic receive time [s]
+    callsign: str = ""
+
+    def age_s(self, now_s: float) -> float:
+        """Seconds since the position was measured: receive age plus the reported tslc."""
+        return now_s - self.t_s + max(self.tslc_s, 0.0)
+
+
+def adsb_velocity_ned(hor_velocity_cms: float, heading_cdeg: float, ver_velocity_cms: float) -> tuple[float, float, float]:
+    """ADSB_VEHICLE units -> NED velocity [m/s].  ``ver_velocity`` is positive up."""
+    v = hor_velocity_cms / 100.0
+    hdg = math.radians(heading_cdeg / 100.0)
+    return (v * math.cos(hdg), v * math.sin(hdg), -ver_velocity_cms / 100.0)
+
+
+class Link(abc.ABC):
+    """A MAVLink link to one or several vehicles (told apart by sysid).
+
+    Lifecycle: ``await link.open(timeout_s)`` -> use -> ``await link.close()`` (also an async
+    context manager).  Snapshot accessors (``vehicles``, ``telemetry``, ``traffic``) never block.
+    """
+
+    url: str
+
+    @abc.abstractmethod
+    async def open(self, timeout_s: float) -> None:
+        """Open the connection (bind / connect); LinkError if it cannot be opened."""
+
+    @abc.abstractmethod
+    async def close(self) -> None:
+        """Close the connection; idempotent."""
+
+    @abc.abstractmethod
+    async def wait_heartbeat(self, sysid: int, timeout_s: float) -> Flavour:
+        """Wait for a HEARTBEAT from autopilot ``sysid``; returns its flavour.  LinkTimeout."""
+
+    @abc.abstractmethod
+    def vehicles(self) -> tuple[int, ...]:
+        """Sysids of the autopilots heard on this link so far."""
+
+    @abc.abstractmethod
+    def telemetry(self, sysid: int) -> VehicleTelemetry | None:
+        """Latest snapshot of ``sysid`` (None if never heard)."""
+
+    @abc.abstractmethod
+    def traffic(self) -> tuple[TrafficTrack, ...]:
+        """Latest ADSB_VEHICLE track per ICAO address heard on this link."""
+
+    @abc.abstractmethod
+    def status_texts(self, sysid: int) -> tuple[str, ...]:
+        """The last STATUSTEXT messages of ``sysid`` (newest last, a few dozen at most)."""
+
+    @abc.abstractmethod
+    async def get_param(self, sysid: int, name: str, timeout_s: float) -> float | None:
+        """Read a parameter (integers decoded by type); None if the vehicle has no such parameter."""
+
+    @abc.abstractmethod
+    async def set_param(self, sysid: int, name: str, value: float, timeout_s: float) -> None:
+        """Write a parameter and wait for its PARAM_VALUE echo."""
+
+    @abc.abstractmethod
+    async def arm(self, sysid: int, timeout_s: float) -> None:
+        """Arm once; FlightError (with the STATUSTEXT reason) if refused, LinkTimeout if unanswered."""
+
+    @abc.abstractmethod
+    async def takeoff(self, sysid: int, alt_rel_m: float, timeout_s: float) -> None:
+        """Command a take-off to ``alt_rel_m`` above home (does not wait for the altitude)."""
+
+    @abc.abstractmethod
+    async def set_mode(self, sysid: int, mode: FlightMode, timeout_s: float) -> None:
+        """Switch to OFFBOARD (PX4 OFFBOARD / ArduPilot GUIDED), HOLD, LAND; wait for the heartbeat."""
+
+    @abc.abstractmethod
+    async def send_velocity_ned(self, sysid: int, vel_ned_mps: tuple[float, float, float], yaw_rad: float) -> None:
+        """Send one velocity + absolute yaw setpoint (SET_POSITION_TARGET_LOCAL_NED, type_mask 2503)."""
+
+    async def __aenter__(self) -> "Link":
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.close()
+
+
+async def bounded(aw: Awaitable[T], timeout_s: float, what: str) -> T:
+    """Await ``aw`` for at most ``timeout_s``; LinkTimeout naming ``what`` otherwise."""
+    try:
+        return await asyncio.wait_for(aw, timeout=max(timeout_s, 0.0))
+    except (asyncio.TimeoutError, TimeoutError):
+        raise LinkTimeout(f"{what}: no answer within {timeout_s:.1f} s") from None
+
+
+def open_link(url: str, backend: str = "pymavlink", *, gcs_sysid: int = 255) -> Link:
+    """Factory: a :class:`Link` for ``url`` (any form ``gcs_planner.link.url`` accepts).
+
+    ``backend`` is ``"pymavlink"`` or ``"mavsdk"``.  The link is not opened yet.
+    """
+    from gcs_planner.errors import ConfigError
+    from gcs_planner.link.url import parse_url
+
+    parsed = parse_url(url)
+    if backend == "pymavlink":
+        from gcs_planner.link.pymavlink_link import PymavlinkLink
+
+        return PymavlinkLink(parsed, gcs_sysid=gcs_sysid)
+    if backend == "mavsdk":
+        from gcs_planner.link.mavsdk_link import MavsdkLink
+
+        return MavsdkLink(parsed)
+    raise ConfigError(f"unknown backend {backend!r} (mavsdk, pymavlink)", field="backend")

@@ -1,0 +1,414 @@
+"""mavsdk 4 (native binding) implementation of :class:`~gcs_planner.link.base.Link`.
+
+One ``Mavsdk`` instance (ground-station component) per link; every autopilot discovered on it
+(``get_systems()``, polled) gets its plugins (Telemetry, Action, Offboard, Param, Transponder,
+MavlinkDirect) and subscription tasks that keep a snapshot current.  Calls into MAVSDK that block
+run in its executor; every one of them is bounded by ``asyncio.wait_for``.
+
+Mapping: OFFBOARD = ``offboard.start()`` (MAVSDK maps it to ArduCopter GUIDED), HOLD =
+``action.hold()`` (PX4 AUTO.LOITER, ArduCopter LOITER), LAND = ``action.land()``.  Before arming an
+ArduCopter (GUIDED needed for a take-off, no setpoint stream yet) GUIDED is set with a plain
+DO_SET_MODE through MavlinkDirect.  HEARTBEAT receive times come from MavlinkDirect as well (for
+the link-lost failsafe), velocity setpoints from ``offboard.set_velocity_ned(VelocityNedYaw)`` with
+the course as yaw (MAVSDK then resends the last one at 20 Hz by itself).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+from gcs_planner.errors import FlightError, LinkError, LinkTimeout
+from gcs_planner.link.base import (
+    Flavour,
+    FlightMode,
+    LandedState,
+    Link,
+    TrafficTrack,
+    VehicleTelemetry,
+    bounded,
+)
+from gcs_planner.link.url import ConnectionUrl
+
+log = logging.getLogger(__name__)
+
+
+def _modes() -> dict[int, FlightMode]:
+    from mavsdk.asyncio.plugins.telemetry import FlightMode as M
+
+    return {M.UNKNOWN: FlightMode.UNKNOWN, M.READY: FlightMode.OTHER, M.TAKEOFF: FlightMode.TAKEOFF,
+            M.HOLD: FlightMode.HOLD, M.MISSION: FlightMode.MISSION, M.RETURN_TO_LAUNCH: FlightMode.RTL,
+            M.LAND: FlightMode.LAND, M.OFFBOARD: FlightMode.OFFBOARD, M.FOLLOW_ME: FlightMode.OTHER,
+            M.MANUAL: FlightMode.MANUAL, M.ALTCTL: FlightMode.MANUAL, M.POSCTL: FlightMode.MANUAL,
+            M.ACRO: FlightMode.MANUAL, M.STABILIZED: FlightMode.MANUAL, M.RATTITUDE: FlightMode.MANUAL}
+
+
+def _landed() -> dict[int, LandedState]:
+    from mavsdk.asyncio.plugins.telemetry import LandedState as L
+
+    return {L.UNKNOWN: LandedState.UNKNOWN, L.ON_GROUND: LandedState.ON_GROUND, L.IN_AIR: LandedState.IN_AIR,
+            L.TAKING_OFF: LandedState.TAKING_OFF, L.LANDING: LandedState.LANDING}
+
+
+@dataclass(slots=True)
+class _Sys:
+    sysid: int
+    system: Any
+    flavour: Flavour
+    tel: Any
+    act: Any
+    off: Any
+    par: Any
+    tra: Any
+    direct: Any
+    mode: FlightMode = FlightMode.UNKNOWN
+    armed: bool = False
+    landed: LandedState = LandedState.UNKNOWN
+    lat_deg: float = math.nan
+    lon_deg: float = math.nan
+    alt_amsl_m: float = math.nan
+    rel_alt_m: float = math.nan
+    vel_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    local_ned: tuple[float, float, float] | None = None
+    home: tuple[float, float, float] | None = None
+    pos_ok: bool = False
+    home_ok: bool = False
+    t_hb: float = 0.0
+    t_pos: float = 0.0
+    texts: deque = field(default_factory=lambda: deque(maxlen=32))
+    n_texts: int = 0
+    tasks: list = field(default_factory=list)
+
+
+class MavsdkLink(Link):
+    """A :class:`Link` over one MAVSDK connection (any number of autopilots on it)."""
+
+    def __init__(self, url: ConnectionUrl):
+        self.url = url.mavsdk()
+        self._url = url
+        self._m: Any = None
+        self._sys: dict[int, _Sys] = {}
+        self._traffic: dict[int, TrafficTrack] = {}
+        self._tasks: list[asyncio.Task] = []
+        self._executor: Any = None
+        self.n_setpoints_sent = 0
+
+    # ----------------------------------------------------------------- lifecycle
+    async def open(self, timeout_s: float = 5.0) -> None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+
+        # MAVSDK's blocking calls go to the loop's default executor: give it room for many vehicles
+        loop = asyncio.get_running_loop()
+        self._executor = ThreadPoolExecutor(max_workers=32, thread_name_prefix="mavsdk")
+        loop.set_default_executor(self._executor)
+        self._m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        try:
+            await bounded(self._m.add_any_connection(self.url), timeout_s, f"{self.url}: opening")
+        except LinkTimeout:
+            raise
+        except Exception as exc:  # MavsdkConnectionError
+            self._m.destroy()
+            self._m = None
+            raise LinkError(f"{self.url}: cannot open ({exc})") from exc
+        self._tasks.append(asyncio.create_task(self._discover(), name=f"discover {self.url}"))
+
+    async def close(self) -> None:
+        if self._m is None:
+            return
+        tasks = list(self._tasks) + [t for s in self._sys.values() for t in s.tasks]
+        for t in tasks:
+            t.cancel()
+        for t in tasks:
+            try:
+                await asyncio.wait_for(t, timeout=1.0)
+            except (asyncio.CancelledError, Exception):
+                pass
+        self._tasks.clear()
+        for s in self._sys.values():
+            s.tasks.clear()
+        self._sys.clear()
+        m, self._m = self._m, None
+        m.destroy()
+
+    # ----------------------------------------------------------------- discovery and subscriptions
+    async def _discover(self) -> None:
+        from mavsdk.asyncio import Autopilot
+
+        while True:
+            try:
+                systems = await asyncio.wait_for(self._m.get_systems(), timeout=2.0)
+            except (asyncio.TimeoutError, TimeoutError):
+                systems = []
+            for system in systems:
+                try:
+                    if not await system.has_autopilot():
+                        continue
+                    sysid = int(await system.get_system_id())
+                except Exception as exc:  # pragma: no cover - a system vanishing mid-call
+                    log.debug("%s: system query failed: %s", self.url, exc)
+                    continue
+                if sysid in self._sys or sysid == 0:
+                    continue
+                ap = await system.autopilot_type()
+                flavour = {Autopilot.PX4: Flavour.PX4, Autopilot.ARDUPILOT: Flavour.ARDUPILOT}.get(ap, Flavour.UNKNOWN)
+                self._attach(sysid, system, flavour)
+            await asyncio.sleep(0.2)
+
+    def _attach(self, sysid: int, system: Any, flavour: Flavour) -> None:
+        from mavsdk.asyncio.plugins.action import ActionAsync
+        from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
+        from mavsdk.asyncio.plugins.offboard import OffboardAsync
+        from mavsdk.asyncio.plugins.param import ParamAsync
+        from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+        from mavsdk.asyncio.plugins.transponder import TransponderAsync
+
+        s = _Sys(sysid=sysid, system=system, flavour=flavour, tel=TelemetryAsync(system), act=ActionAsync(system),
+                 off=OffboardAsync(system), par=ParamAsync(system), tra=TransponderAsync(system),
+                 direct=MavlinkDirectAsync(system))
+        s.t_hb = time.monotonic()
+        self._sys[sysid] = s
+        modes, landed = _modes(), _landed()
+        tel = s.tel
+
+        def now() -> float:
+            return time.monotonic()
+
+        async def position():
+            async for p in tel.subscribe_position():
+                s.lat_deg, s.lon_deg = p.latitude_deg, p.longitude_deg
+                s.alt_amsl_m, s.rel_alt_m = p.absolute_altitude_m, p.relative_altitude_m
+                s.t_pos = now()
+
+        async def velocity():
+            async for v in tel.subscribe_velocity_ned():
+                s.vel_ned = (v.north_m_s, v.east_m_s, v.down_m_s)
+
+        async def pos_vel_ned():
+            async for pv in tel.subscribe_position_velocity_ned():
+                s.local_ned = (pv.position.north_m, pv.position.east_m, pv.position.down_m)
+
+        async def mode():
+            async for fm in tel.subscribe_flight_mode():
+                s.mode = modes.get(fm, FlightMode.OTHER)
+
+        async def armed():
+            async for a in tel.subscribe_armed():
+                s.armed = bool(a)
+
+        async def landed_state():
+            async for ls in tel.subscribe_landed_state():
+                s.landed = landed.get(ls, LandedState.UNKNOWN)
+
+        async def health():
+            async for h in tel.subscribe_health():
+                s.pos_ok = bool(h.is_global_position_ok)
+                s.home_ok = bool(h.is_home_position_ok)
+
+        async def home():
+            async for hp in tel.subscribe_home():
+                s.home = (hp.latitude_deg, hp.longitude_deg, hp.absolute_altitude_m)
+
+        async def texts():
+            async for st in tel.subscribe_status_text():
+                s.texts.append(st.text)
+                s.n_texts += 1
+                log.info("sysid %d: %s", sysid, st.text)
+
+        async def heartbeats():
+            async for _ in s.direct.subscribe_message("HEARTBEAT"):
+                s.t_hb = now()
+
+        async def transponder():
+            from gcs_planner.link.base import adsb_velocity_ned
+
+            async for a in s.tra.subscribe_transponder():
+                vn, ve, vd = adsb_velocity_ned(a.horizontal_velocity_m_s * 100.0, a.heading_deg * 100.0,
+                                               a.vertical_velocity_m_s * 100.0)
+                self._traffic[int(a.icao_address)] = TrafficTrack(
+                    icao=int(a.icao_address), lat_deg=a.latitude_deg, lon_deg=a.longitude_deg,
+                    alt_amsl_m=a.absolute_altitude_m, vel_ned_mps=(vn, ve, vd), tslc_s=float(a.tslc_s),
+                    t_s=now(), callsign=a.callsign)
+
+        for fn in (position, velocity, pos_vel_ned, mode, armed, landed_state, health, home, texts, heartbeats,
+                   transponder):
+            s.tasks.append(asyncio.create_task(self._guarded(fn, sysid), name=f"mavsdk {fn.__name__} sysid {sysid}"))
+
+    async def _guarded(self, fn: Any, sysid: int) -> None:
+        try:
+            await fn()
+        except asyncio.CancelledError:
+            raise
+        except Exception as exc:  # a subscription dying must not kill the link
+            log.warning("%s: sysid %d: %s subscription ended: %s", self.url, sysid, fn.__name__, exc)
+
+    def _get(self, sysid: int) -> _Sys:
+        if self._m is None:
+            raise LinkError(f"{self.url}: link is not open")
+        s = self._sys.get(sysid)
+        if s is None:
+            raise LinkError(f"{self.url}: vehicle sysid {sysid} not discovered on this link")
+        return s
+
+    # ----------------------------------------------------------------- Link API
+    async def wait_heartbeat(self, sysid: int, timeout_s: float) -> Flavour:
+        if self._m is None:
+            raise LinkError(f"{self.url}: link is not open")
+        deadline = time.monotonic() + timeout_s
+        while sysid not in self._sys:
+            if time.monotonic() >= deadline:
+                raise LinkTimeout(f"{self.url}: no autopilot with sysid {sysid} discovered within {timeout_s:.1f} s")
+            await asyncio.sleep(0.05)
+        return self._sys[sysid].flavour
+
+    def vehicles(self) -> tuple[int, ...]:
+        return tuple(sorted(self._sys))
+
+    def telemetry(self, sysid: int) -> VehicleTelemetry | None:
+        s = self._sys.get(sysid)
+        if s is None:
+            return None
+        home = s.home or (math.nan, math.nan, math.nan)
+        return VehicleTelemetry(
+            sysid=sysid, flavour=s.flavour, mode=s.mode, armed=s.armed, landed=s.landed, lat_deg=s.lat_deg,
+            lon_deg=s.lon_deg, alt_amsl_m=s.alt_amsl_m, rel_alt_m=s.rel_alt_m, vel_ned_mps=s.vel_ned,
+            pos_local_ned_m=s.local_ned, home_lat_deg=home[0], home_lon_deg=home[1], home_alt_amsl_m=home[2],
+            position_ok=s.pos_ok and s.t_pos > 0, home_ok=s.home_ok or s.home is not None, t_heartbeat_s=s.t_hb,
+            t_position_s=s.t_pos)
+
+    def traffic(self) -> tuple[TrafficTrack, ...]:
+        return tuple(self._traffic.values())
+
+    def status_texts(self, sysid: int) -> tuple[str, ...]:
+        s = self._sys.get(sysid)
+        return tuple(s.texts) if s else ()
+
+    def _reason(self, s: _Sys, n_before: int) -> str:
+        k = min(s.n_texts - n_before, len(s.texts))
+        new = list(s.texts)[len(s.texts) - k:] if k > 0 else []
+        return f" ({'; '.join(new[-2:])})" if new else ""
+
+    async def get_param(self, sysid: int, name: str, timeout_s: float) -> float | None:
+        from mavsdk.asyncio.plugins.param import ParamError, ParamResult
+
+        s = self._get(sysid)
+        what = f"vehicle sysid {sysid}: reading parameter {name}"
+        try:
+            return float(await bounded(s.par.get_param_int(name), timeout_s, what))
+        except ParamError as exc:
+            if exc.result in (ParamResult.WRONG_TYPE, ParamResult.TYPE_MISMATCH):
+                try:
+                    return float(await bounded(s.par.get_param_float(name), timeout_s, what))
+                except ParamError as exc2:
+                    exc = exc2
+            if exc.result is ParamResult.DOES_NOT_EXIST:
+                return None
+            if exc.result is ParamResult.TIMEOUT:
+                raise LinkTimeout(f"{what}: {exc.result.name}") from None
+            raise FlightError(f"{what}: {exc.result.name}") from None
+
+    async def set_param(self, sysid: int, name: str, value: float, timeout_s: float) -> None:
+        from mavsdk.asyncio.plugins.param import ParamError, ParamResult
+
+        s = self._get(sysid)
+        what = f"vehicle sysid {sysid}: setting parameter {name}"
+        try:
+            await bounded(s.par.set_param_int(name, int(round(value))), timeout_s, what)
+        except ParamError as exc:
+            if exc.result in (ParamResult.WRONG_TYPE, ParamResult.TYPE_MISMATCH):
+                try:
+                    await bounded(s.par.set_param_float(name, float(value)), timeout_s, what)
+                    return
+                except ParamError as exc2:
+                    exc = exc2
+            if exc.result is ParamResult.TIMEOUT:
+                raise LinkTimeout(f"{what}: {exc.result.name}") from None
+            raise FlightError(f"{what}: {exc.result.name}") from None
+
+    async def _action(self, s: _Sys, coro: Any, timeout_s: float, what: str) -> None:
+        from mavsdk.asyncio.plugins.action import ActionError, ActionResult
+
+        n = s.n_texts
+        try:
+            await bounded(coro, timeout_s, f"vehicle sysid {s.sysid}: {what}")
+        except ActionError as exc:
+            if exc.result in (ActionResult.TIMEOUT, ActionResult.CONNECTION_ERROR):
+                raise LinkTimeout(f"vehicle sysid {s.sysid}: {what}: {exc.result.name}") from None
+            await asyncio.sleep(0.05)
+            raise FlightError(f"vehicle sysid {s.sysid}: {what} refused: {exc.result.name}{self._reason(s, n)}") from None
+
+    async def arm(self, sysid: int, timeout_s: float) -> None:
+        s = self._get(sysid)
+        await self._action(s, s.act.arm(), timeout_s, "arm")
+
+    async def takeoff(self, sysid: int, alt_rel_m: float, timeout_s: float) -> None:
+        s = self._get(sysid)
+        await self._action(s, s.act.set_takeoff_altitude(float(alt_rel_m)), timeout_s, "set take-off altitude")
+        await self._action(s, s.act.takeoff(), timeout_s, f"takeoff to {alt_rel_m:.1f} m")
+
+    async def _direct_set_mode(self, s: _Sys, custom_mode: int, timeout_s: float, what: str) -> None:
+        from mavsdk.asyncio.plugins.mavlink_direct import MavlinkMessage
+
+        fields = {"target_system": s.sysid, "target_component": 1, "command": 176, "confirmation": 0,
+                  "param1": 1.0 + (128.0 if s.armed else 0.0), "param2": float(custom_mode), "param3": 0.0,
+                  "param4": 0.0, "param5": 0.0, "param6": 0.0, "param7": 0.0}
+        msg = MavlinkMessage(message_name="COMMAND_LONG", system_id=0, component_id=0, target_system_id=s.sysid,
+                             target_component_id=1, fields_json=json.dumps(fields))
+        n = s.n_texts
+        ack = await bounded(s.direct.send_command(msg), timeout_s, f"vehicle sysid {s.sysid}: {what}")
+        try:
+            result = int(json.loads(ack.fields_json).get("result", -1))
+        except (ValueError, AttributeError):
+            result = -1
+        if result != 0:
+            raise FlightError(f"vehicle sysid {s.sysid}: {what} refused: MAV_RESULT {result}{self._reason(s, n)}")
+
+    async def set_mode(self, sysid: int, mode: FlightMode, timeout_s: float) -> None:
+        from mavsdk.asyncio.plugins.offboard import OffboardError, VelocityNedYaw
+
+        s = self._get(sysid)
+        deadline = time.monotonic() + timeout_s
+        what = f"switch to {mode.value}"
+        if mode is FlightMode.OFFBOARD:
+            if s.flavour is Flavour.ARDUPILOT and not s.armed:  # GUIDED before arming: no stream yet
+                await self._direct_set_mode(s, 4, timeout_s, what)
+            else:
+                try:
+                    await bounded(s.off.start(), timeout_s, f"vehicle sysid {sysid}: {what}")
+                except OffboardError as exc:
+                    if exc.result.name == "NO_SETPOINT_SET":
+                        await bounded(s.off.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0)), timeout_s, what)
+                        await bounded(s.off.start(), timeout_s, f"vehicle sysid {sysid}: {what}")
+                    else:
+                        raise FlightError(f"vehicle sysid {sysid}: {what} refused: {exc.result.name}") from None
+        elif mode is FlightMode.HOLD:
+            await self._action(s, s.act.hold(), timeout_s, what)
+        elif mode is FlightMode.LAND:
+            await self._action(s, s.act.land(), timeout_s, what)
+        elif mode is FlightMode.RTL:
+            await self._action(s, s.act.return_to_launch(), timeout_s, what)
+        else:
+            raise FlightError(f"vehicle sysid {sysid}: mode {mode.value} not supported by the mavsdk backend")
+        while s.mode is not mode:
+            if time.monotonic() >= deadline:
+                raise LinkTimeout(f"vehicle sysid {sysid}: telemetry does not show {mode.value} within {timeout_s:.1f} s")
+            await asyncio.sleep(0.02)
+
+    async def send_velocity_ned(self, sysid: int, vel_ned_mps: tuple[float, float, float], yaw_rad: float) -> None:
+        from mavsdk.asyncio.plugins.offboard import OffboardError, VelocityNedYaw
+
+        s = self._get(sysid)
+        vn, ve, vd = (float(c) for c in vel_ned_mps)
+        try:
+            await bounded(s.off.set_velocity_ned(VelocityNedYaw(vn, ve, vd, math.degrees(float(yaw_rad)))), 1.0,
+                          f"vehicle sysid {sysid}: velocity setpoint")
+        except OffboardError as exc:
+            raise LinkError(f"vehicle sysid {sysid}: velocity setpoint refused: {exc.result.name}") from None
+        self.n_setpoints_sent += 1

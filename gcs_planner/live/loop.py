@@ -1,0 +1,700 @@
+"""The live loop: take a :class:`~gcs_planner.plan.Plan` into the air over MAVLink and fly it with
+the DWA, every vehicle at once.
+
+Per vehicle, each step awaited and bounded (a :class:`FlightError` / :class:`LinkTimeout` names the
+vehicle and the step)::
+
+    heartbeat -> health (position, home) -> onboard avoidance parameter (AVD_ENABLE / NAV_TRAFF_AVOID:
+    warn, or set 0 on request) -> [ArduPilot: GUIDED] -> arm (retried until a deadline while refused,
+    with the STATUSTEXT reason) -> take-off to the first node's altitude -> airborne at altitude ->
+    setpoint stream (zero) -> OFFBOARD (PX4) / GUIDED (ArduPilot)
+
+then, once every vehicle is in offboard, plan time t = 0 (synchronized start) and two tasks run:
+
+* the **sender** at ``rate_hz`` (>= 10 Hz): supervises each vehicle (stale own / obstacle
+  telemetry over ``stale_s`` -> FAILSAFE and zero setpoints; heartbeat silent over
+  ``link_lost_s`` -> FAILSAFE "link lost", the autopilot's own failsafe acts; back -> re-enter
+  offboard and resume; goal within ``arrive_tol_m`` -> ARRIVED -> hold or land) and sends the
+  latest guarded setpoint of every streaming vehicle;
+* the **planner**: as fast as the rate asks, one controller (DWA) decision per following vehicle
+  on the tracks of the other vehicles (GLOBAL_POSITION_INT) and the traffic (ADSB_VEHICLE), all in
+  the plan's ENU frame.
+
+Sending and deciding are decoupled, so a slow decision never lowers the setpoint rate (an old
+decision, over ``cmd_max_age_s``, is replaced by a stop).  The plan clock pauses while every
+vehicle is in failsafe.  :meth:`LiveLoop.request_stop` (Ctrl-C) holds (or lands) every vehicle and
+ends the run cleanly.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Callable, Mapping, Protocol
+
+import numpy as np
+
+from gcs_planner.errors import ConfigError, FlightError, GcsPlannerError, LinkError, LinkTimeout
+from gcs_planner.link.base import Flavour, FlightMode, Link, TrafficTrack, VehicleTelemetry
+from gcs_planner.live.guard import Setpoint, SetpointLimits, guard_setpoint
+from gcs_planner.live.state import AIRBORNE_STATES, FailsafeReason, VehicleState, VehicleStateMachine
+from gcs_planner.live.tracks import TrackKind, TrackSet, fleet_tracks, traffic_tracks, vehicle_enu
+from gcs_planner.plan import Plan
+
+log = logging.getLogger(__name__)
+
+
+class ArrivalAction(Enum):
+    HOLD = "hold"
+    LAND = "land"
+
+
+class OnboardAvoidance(Enum):
+    KEEP = "keep"  # leave AVD_ENABLE / NAV_TRAFF_AVOID as they are (warn if on)
+    DISABLE = "disable"  # set them to 0 so the autopilot does not fight the DWA
+
+
+class FlavourChoice(Enum):
+    AUTO = "auto"
+    PX4 = "px4"
+    ARDUPILOT = "ardupilot"
+
+
+AVOIDANCE_PARAM = {Flavour.PX4: "NAV_TRAFF_AVOID", Flavour.ARDUPILOT: "AVD_ENABLE"}
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LiveConfig:
+    """Everything the live loop needs besides the plan and the links."""
+
+    rate_hz: float = 15.0  # setpoint rate per vehicle [Hz] (>= 10)
+    on_arrival: ArrivalAction = ArrivalAction.HOLD
+    on_stop: ArrivalAction = ArrivalAction.HOLD  # Ctrl-C / abort action
+    onboard_avoidance: OnboardAvoidance = OnboardAvoidance.KEEP
+    flavour: FlavourChoice = FlavourChoice.AUTO
+    arrive_tol_m: float = 2.0  # goal reached within this 3-D distance [m]
+    stale_s: float = 1.0  # own / obstacle telemetry older than this -> stop and hold [s]
+    link_lost_s: float = 3.0  # no heartbeat for this long -> link lost [s]
+    traffic_drop_s: float = 10.0  # a traffic track silent this long is forgotten [s]
+    stale_relevance_m: float = 60.0  # a stale track farther than this (after its drift) is ignored [m]
+    cmd_max_age_s: float = 0.5  # a controller decision older than this is replaced by a stop [s]
+    fleet_radius_m: float = 0.0  # radius of another fleet vehicle as an obstacle [m]; 0 -> safety - 2
+    traffic_radius_m: float = 0.0  # radius given to an ADS-B track [m]; 0 -> safety distance
+    speed_max_mps: float = 0.0  # horizontal setpoint limit [m/s]; 0 -> plan speed_max (or 12)
+    vz_max_mps: float = 3.0  # vertical setpoint limit [m/s]
+    heartbeat_timeout_s: float = 15.0  # [s]
+    health_timeout_s: float = 30.0  # [s]
+    param_timeout_s: float = 3.0  # [s]
+    command_timeout_s: float = 3.0  # one command's ACK [s]
+    arm_timeout_s: float = 60.0  # keep retrying a refused arm this long (ArduPilot EKF settling) [s]
+    arm_retry_s: float = 1.0  # pause between arm attempts [s]
+    takeoff_timeout_s: float = 60.0  # reach the take-off altitude within [s]
+    mode_timeout_s: float = 5.0  # a mode change shows in the heartbeat within [s]
+    flight_timeout_s: float = 0.0  # whole flight after the synchronized start [s]; 0 -> 2 x plan + 60
+    status_period_s: float = 0.25  # status callback period [s]
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.rate_hz) and 10.0 <= self.rate_hz <= 100.0):
+            raise ConfigError(f"setpoint rate {self.rate_hz} Hz must be within 10 .. 100", field="rate_hz")
+        for name in ("arrive_tol_m", "stale_s", "link_lost_s", "traffic_drop_s", "cmd_max_age_s", "vz_max_mps",
+                     "heartbeat_timeout_s", "health_timeout_s", "param_timeout_s", "command_timeout_s",
+                     "arm_timeout_s", "arm_retry_s", "takeoff_timeout_s", "mode_timeout_s", "status_period_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"must be finite and > 0, got {v}", field=name)
+        for name in ("fleet_radius_m", "traffic_radius_m", "speed_max_mps", "flight_timeout_s", "stale_relevance_m"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ConfigError(f"must be finite and >= 0, got {v}", field=name)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ControlOutput:
+    cmd_vel_mps: np.ndarray  # (3,) ENU velocity command [m/s]
+    mode: str = ""  # controller's own label (e.g. DWA "follow" / "avoid" / "brake")
+    min_ttc_s: float = math.inf  # predicted time to collision of the chosen command [s]
+
+
+class Controller(Protocol):
+    """One decision for vehicle ``index`` at plan time ``t_s`` (ENU frame)."""
+
+    def decide(self, index: int, pos_m: np.ndarray, vel_mps: np.ndarray, t_s: float,
+               obstacles: TrackSet) -> ControlOutput: ...
+
+
+class DwaController:
+    """:func:`gcs_planner.dwa.dwa_control` along each vehicle's planned path and timestamps."""
+
+    def __init__(self, plan: Plan, cfg: object | None = None):
+        from gcs_planner import dwa
+
+        self._dwa = dwa
+        self._plan = plan
+        self._cfg = cfg if cfg is not None else _default_dwa_config(plan)
+        self._refs = [dwa.Reference(path_m=plan.waypoints_m[i], times_s=plan.times_s) for i in range(plan.n_vehicles)]
+        self._nfz = np.array([[z.x_m, z.y_m, z.radius_m, z.height_m] for z in plan.nfz], dtype=float).reshape(-1, 4)
+        self._prev: dict[int, np.ndarray] = {}
+
+    def decide(self, index: int, pos_m: np.ndarray, vel_mps: np.ndarray, t_s: float,
+               obstacles: TrackSet) -> ControlOutput:
+        obs = self._dwa.Obstacles(pos_m=obstacles.pos_m, vel_mps=obstacles.vel_mps, radius_m=obstacles.radius_m)
+        d = self._dwa.dwa_control(pos_m=np.asarray(pos_m, float), vel_mps=np.asarray(vel_mps, float), t_s=float(t_s),
+                                  ref=self._refs[index], obstacles=obs, nfz=self._nfz, cfg=self._cfg,
+                                  prev_cmd_mps=self._prev.get(index))
+        cmd = np.asarray(d.cmd_vel_mps, dtype=float)
+        self._prev[index] = cmd
+        mode = getattr(d, "mode", "")
+        return ControlOutput(cmd_vel_mps=cmd, mode=str(getattr(mode, "value", mode)),
+                             min_ttc_s=float(getattr(d, "min_ttc_s", math.inf)))
+
+
+def _default_dwa_config(plan: Plan) -> object:
+    """``DwaConfig.from_plan``: the DWA defaults scaled to the plan's speeds and safety distance."""
+    from gcs_planner.dwa import DwaConfig
+
+    return DwaConfig.from_plan(plan)
+
+
+@dataclass(slots=True)
+class VehicleRun:
+    """Mutable runtime record of one vehicle (read by the status table and the report)."""
+
+    index: int
+    sysid: int
+    link: Link
+    sm: VehicleStateMachine
+    goal_m: np.ndarray  # (3,) ENU [m]
+    flavour: Flavour = Flavour.UNKNOWN
+    streaming: bool = False
+    setpoint: Setpoint = field(default_factory=lambda: Setpoint(vel_ned_mps=(0.0, 0.0, 0.0), yaw_rad=0.0,
+                                                                clipped=False, rejected=False))
+    t_cmd_s: float = 0.0  # monotonic time of the last decision [s]
+    control_mode: str = ""
+    min_ttc_s: float = math.inf
+    pos_m: np.ndarray | None = None  # (3,) ENU [m]
+    vel_mps: np.ndarray | None = None  # (3,) ENU [m/s]
+    mode: FlightMode = FlightMode.UNKNOWN
+    dist_goal_m: float = math.inf
+    nearest_m: float = math.inf  # centre distance to the nearest obstacle track [m]
+    nearest_id: str = ""
+    min_sep_traffic_m: float = math.inf  # smallest centre distance to any ADS-B track, while following [m]
+    min_sep_fleet_m: float = math.inf  # smallest centre distance to another vehicle, while following [m]
+    sent_s: deque = field(default_factory=lambda: deque(maxlen=400))  # monotonic send times
+    n_sent: int = 0
+    n_rejected: int = 0  # non-finite commands replaced by a stop
+    n_clipped: int = 0
+    reentry: asyncio.Task | None = None
+    ending: asyncio.Task | None = None
+    warnings: list[str] = field(default_factory=list)
+    failsafes: list[tuple[float, str]] = field(default_factory=list)  # (plan time [s], reason)
+
+    def rate_hz(self, now_s: float, window_s: float = 2.0) -> float:
+        """Setpoints sent per second over the last ``window_s``."""
+        n = sum(1 for t in self.sent_s if now_s - t <= window_s)
+        return n / window_s
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class VehicleReport:
+    sysid: int
+    state: VehicleState
+    reached_goal: bool
+    dist_goal_m: float  # final distance to the goal [m]
+    min_sep_traffic_m: float  # [m]
+    min_sep_fleet_m: float  # [m]
+    setpoints_sent: int
+    setpoints_rejected: int  # non-finite commands replaced by a stop
+    failsafes: tuple[tuple[float, str], ...]  # (plan time [s], reason)
+    warnings: tuple[str, ...]
+    error: str
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FlightReport:
+    vehicles: tuple[VehicleReport, ...]
+    duration_s: float  # plan time flown [s]
+    interrupted: bool  # stopped by request (Ctrl-C)
+
+    @property
+    def all_arrived(self) -> bool:
+        return all(v.reached_goal for v in self.vehicles)
+
+
+StatusCallback = Callable[["LiveLoop"], None]
+
+
+class LiveLoop:
+    """Fly ``plan`` with ``links[sysid]`` (several sysids may share one link).
+
+    ``controller`` defaults to :class:`DwaController`.  ``status`` is called every
+    ``cfg.status_period_s`` with the loop (read ``runs``, ``t_plan_s``).
+    """
+
+    def __init__(self, plan: Plan, links: Mapping[int, Link], cfg: LiveConfig = LiveConfig(), *,
+                 controller: Controller | None = None, status: StatusCallback | None = None):
+        missing = [s for s in plan.vehicle_sysids if s not in links]
+        if missing:
+            raise ConfigError(f"no link for vehicle sysid(s) {missing}", field="connect")
+        self.plan = plan
+        self.cfg = cfg
+        self.controller = controller
+        self.status = status
+        self.links = dict(links)
+        self.runs = [VehicleRun(index=i, sysid=s, link=links[s], sm=VehicleStateMachine(sysid=s),
+                                goal_m=plan.waypoints_m[i, -1].copy()) for i, s in enumerate(plan.vehicle_sysids)]
+        safety = plan.safety_distance_m if plan.safety_distance_m > 0 else 5.0
+        # the DWA adds its own radius and margin: a fleet vehicle's hard bound is about the safety distance
+        self.fleet_radius_m = cfg.fleet_radius_m or max(0.5, safety - 2.0)
+        self.traffic_radius_m = cfg.traffic_radius_m or safety
+        speed = cfg.speed_max_mps or (plan.speed_max_mps if plan.speed_max_mps > 0 else 12.0)
+        self.limits = SetpointLimits(speed_max_mps=speed, vz_max_mps=cfg.vz_max_mps)
+        self.t_plan_s = 0.0
+        self.started = False
+        self._stop = asyncio.Event()
+        self._t_last_tick = 0.0
+
+    # ------------------------------------------------------------------ public
+    def request_stop(self) -> None:
+        """Ask the loop to hold (or land) every vehicle and return (safe from a signal handler)."""
+        self._stop.set()
+
+    @property
+    def stopping(self) -> bool:
+        return self._stop.is_set()
+
+    async def run(self) -> FlightReport:
+        """Prepare every vehicle, fly, end; returns the report.  FlightError if preparation fails."""
+        if self.controller is None:
+            self.controller = DwaController(self.plan)
+        status_task = asyncio.create_task(self._status_task(), name="live status")
+        sender = asyncio.create_task(self._sender(), name="live sender")
+        planner: asyncio.Task | None = None
+        interrupted = False
+        try:
+            prep = [asyncio.create_task(self._prepare(v), name=f"prepare sysid {v.sysid}") for v in self.runs]
+            stop_wait = asyncio.create_task(self._stop.wait())
+            all_prep = asyncio.gather(*prep)
+            done, _ = await asyncio.wait([all_prep, stop_wait], return_when=asyncio.FIRST_COMPLETED)
+            failed = all_prep in done and all_prep.exception() is not None
+            if stop_wait in done or failed:
+                for t in prep:
+                    t.cancel()
+                await asyncio.gather(*prep, return_exceptions=True)
+                if not failed:
+                    all_prep.cancel()
+                await self._end_all(self.cfg.on_stop)
+                if failed:
+                    raise all_prep.exception()  # type: ignore[misc]
+                return self._report(interrupted=True)
+            stop_wait.cancel()
+            # synchronized start
+            now = time.monotonic()
+            for v in self.runs:
+                v.sm.to(VehicleState.FOLLOWING, now)
+            self.started = True
+            self.t_plan_s = 0.0
+            log.info("all %d vehicles in offboard: synchronized start", len(self.runs))
+            planner = asyncio.create_task(self._planner(), name="live planner")
+            deadline = now + (self.cfg.flight_timeout_s or 2.0 * self.plan.arrival_time_s + 60.0)
+            while not all(v.sm.state in (VehicleState.DONE, VehicleState.ABORTED) for v in self.runs):
+                if self._stop.is_set():
+                    interrupted = True
+                    await self._end_all(self.cfg.on_stop)
+                    break
+                if time.monotonic() > deadline:
+                    await self._end_all(self.cfg.on_stop)
+                    late = [v.sysid for v in self.runs if not v.sm.visited(VehicleState.ARRIVED)]
+                    raise FlightError(f"flight timeout: vehicle sysid(s) {late} did not reach their goals")
+                await asyncio.sleep(0.05)
+            return self._report(interrupted=interrupted)
+        finally:
+            for t in (planner, sender, status_task):
+                if t is not None:
+                    t.cancel()
+            for t in (planner, sender, status_task):
+                if t is not None:
+                    try:
+                        await t
+                    except (asyncio.CancelledError, Exception):
+                        pass
+            for v in self.runs:
+                for t in (v.reentry, v.ending):
+                    if t is not None and not t.done():
+                        t.cancel()
+            if self.status is not None:
+                self.status(self)
+
+    # ------------------------------------------------------------------ preparation
+    async def _prepare(self, v: VehicleRun) -> None:
+        cfg, link, s = self.cfg, v.link, v.sysid
+        try:
+            v.flavour = await link.wait_heartbeat(s, cfg.heartbeat_timeout_s)
+            self._check_flavour(v)
+            v.sm.to(VehicleState.CONNECTED, time.monotonic())
+            await self._wait(v, lambda t: t.position_ok and t.home_ok, cfg.health_timeout_s,
+                             "health (position estimate and home)", poll=self._poke_home)
+            await self._check_avoidance(v)
+            v.sm.to(VehicleState.HEALTHY, time.monotonic())
+            if v.flavour is Flavour.ARDUPILOT:  # ArduCopter takes off in GUIDED only
+                await self._set_mode(v, FlightMode.OFFBOARD)
+            await self._arm(v)
+            v.sm.to(VehicleState.ARMED, time.monotonic())
+            tel = link.telemetry(s)
+            alt_rel = self._takeoff_alt_rel(v.index, tel)
+            if tel is None or tel.rel_alt_m < alt_rel - self._alt_tol(alt_rel):
+                await link.takeoff(s, alt_rel, cfg.command_timeout_s)
+            await self._wait(v, lambda t: t.rel_alt_m >= alt_rel - self._alt_tol(alt_rel)
+                             and t.mode is not FlightMode.TAKEOFF,
+                             cfg.takeoff_timeout_s, f"reaching take-off altitude {alt_rel:.1f} m")
+            v.sm.to(VehicleState.AIRBORNE, time.monotonic())
+            first_leg = self.plan.waypoints_m[v.index, 1] - self.plan.waypoints_m[v.index, 0]
+            yaw = math.atan2(first_leg[0], first_leg[1])
+            v.setpoint = Setpoint(vel_ned_mps=(0.0, 0.0, 0.0), yaw_rad=yaw, clipped=False, rejected=False)
+            v.streaming = True
+            await asyncio.sleep(max(0.3, 3.0 / cfg.rate_hz))  # a few setpoints out before the switch
+            if tel is None or link.telemetry(s).mode is not FlightMode.OFFBOARD:  # type: ignore[union-attr]
+                await self._set_mode(v, FlightMode.OFFBOARD)
+            v.sm.to(VehicleState.OFFBOARD, time.monotonic())
+        except GcsPlannerError as exc:
+            v.sm.to(VehicleState.ABORTED, time.monotonic(), error=str(exc))
+            raise
+
+    def _check_flavour(self, v: VehicleRun) -> None:
+        want = self.cfg.flavour
+        if want is FlavourChoice.AUTO:
+            if v.flavour is Flavour.UNKNOWN:
+                raise FlightError(f"vehicle sysid {v.sysid}: autopilot is neither PX4 nor ArduPilot; "
+                                  f"say --flavour px4|ardupilot")
+            return
+        if v.flavour.value != want.value:
+            raise FlightError(f"vehicle sysid {v.sysid}: heartbeat says {v.flavour.value}, --flavour says {want.value}")
+
+    async def _poke_home(self, v: VehicleRun) -> None:
+        req = getattr(v.link, "request_home", None)
+        if req is not None:
+            await req(v.sysid)
+
+    async def _wait(self, v: VehicleRun, pred: Callable[[VehicleTelemetry], bool], timeout_s: float, what: str,
+                    poll: Callable[[VehicleRun], object] | None = None) -> VehicleTelemetry:
+        deadline = time.monotonic() + timeout_s
+        next_poll = time.monotonic() + 1.0
+        while True:
+            tel = v.link.telemetry(v.sysid)
+            if tel is not None and pred(tel):
+                return tel
+            now = time.monotonic()
+            if now >= deadline:
+                raise LinkTimeout(f"vehicle sysid {v.sysid}: {what}: not within {timeout_s:.1f} s")
+            if poll is not None and now >= next_poll:
+                next_poll = now + 1.0
+                await poll(v)  # type: ignore[misc]
+            await asyncio.sleep(0.05)
+
+    async def _check_avoidance(self, v: VehicleRun) -> None:
+        name = AVOIDANCE_PARAM.get(v.flavour)
+        if name is None:
+            return
+        try:
+            value = await v.link.get_param(v.sysid, name, self.cfg.param_timeout_s)
+        except LinkTimeout as exc:
+            v.warnings.append(f"could not read {name}: {exc}")
+            log.warning("vehicle sysid %d: could not read %s (%s)", v.sysid, name, exc)
+            return
+        if value is None:
+            v.warnings.append(f"{name} not present")
+            return
+        if value == 0:
+            return
+        if self.cfg.onboard_avoidance is OnboardAvoidance.DISABLE:
+            await v.link.set_param(v.sysid, name, 0.0, self.cfg.param_timeout_s)
+            msg = f"{name} was {value:g}: set to 0 so onboard avoidance does not fight the DWA"
+        else:
+            msg = (f"{name} = {value:g}: the autopilot reacts to ADSB_VEHICLE traffic itself and may fight "
+                   f"the DWA; pass --onboard-avoidance disable to switch it off")
+        v.warnings.append(msg)
+        log.warning("vehicle sysid %d: %s", v.sysid, msg)
+
+    async def _arm(self, v: VehicleRun) -> None:
+        tel = v.link.telemetry(v.sysid)
+        if tel is not None and tel.armed:
+            return
+        deadline = time.monotonic() + self.cfg.arm_timeout_s
+        while True:
+            try:
+                await v.link.arm(v.sysid, self.cfg.command_timeout_s)
+            except FlightError as exc:  # refused: retry while the EKF settles
+                if time.monotonic() + self.cfg.arm_retry_s >= deadline:
+                    raise FlightError(f"vehicle sysid {v.sysid}: arming refused for {self.cfg.arm_timeout_s:.0f} s; "
+                                      f"last: {exc}") from None
+                log.info("vehicle sysid %d: %s; retrying", v.sysid, exc)
+                await asyncio.sleep(self.cfg.arm_retry_s)
+                continue
+            await self._wait(v, lambda t: t.armed, self.cfg.mode_timeout_s, "armed state in the heartbeat")
+            return
+
+    async def _set_mode(self, v: VehicleRun, mode: FlightMode) -> None:
+        """Mode change, retried while temporarily rejected, within ``mode_timeout_s`` x 2."""
+        deadline = time.monotonic() + 2 * self.cfg.mode_timeout_s
+        while True:
+            try:
+                await v.link.set_mode(v.sysid, mode, self.cfg.mode_timeout_s)
+                return
+            except FlightError:
+                if time.monotonic() + 0.3 >= deadline:
+                    raise
+                await asyncio.sleep(0.3)
+
+    def _takeoff_alt_rel(self, index: int, tel: VehicleTelemetry | None) -> float:
+        z_amsl = self.plan.origin.alt_m + float(self.plan.waypoints_m[index, 0, 2])
+        home = tel.home_alt_amsl_m if tel is not None and math.isfinite(tel.home_alt_amsl_m) else math.nan
+        if not math.isfinite(home) and tel is not None and math.isfinite(tel.alt_amsl_m) and math.isfinite(tel.rel_alt_m):
+            home = tel.alt_amsl_m - tel.rel_alt_m
+        alt = z_amsl - home if math.isfinite(home) else float(self.plan.waypoints_m[index, 0, 2])
+        return max(alt, 1.0)
+
+    @staticmethod
+    def _alt_tol(alt_rel: float) -> float:
+        return max(0.5, 0.1 * alt_rel)
+
+    # ------------------------------------------------------------------ flight
+    def _fleet_tracks(self, now: float) -> TrackSet:
+        tels = [v.link.telemetry(v.sysid) for v in self.runs]
+        return fleet_tracks([t for t in tels if t is not None], self.plan.origin, now, radius_m=self.fleet_radius_m,
+                            max_extrapolate_s=self.cfg.stale_s)
+
+    def _traffic(self, now: float) -> TrackSet:
+        seen: list[TrafficTrack] = []
+        for link in {id(v.link): v.link for v in self.runs}.values():
+            seen.extend(t for t in link.traffic() if t.age_s(now) <= self.cfg.traffic_drop_s)
+        return traffic_tracks(seen, self.plan.origin, now, radius_m=self.traffic_radius_m,
+                              max_extrapolate_s=self.cfg.stale_s)
+
+    def _obstacles_for(self, v: VehicleRun, fleet: TrackSet, traffic: TrackSet) -> TrackSet:
+        return fleet.without(TrackKind.FLEET, v.sysid).concat(traffic)
+
+    def _stale_obstacle(self, v: VehicleRun, obstacles: TrackSet) -> bool:
+        if obstacles.n == 0 or v.pos_m is None:
+            return False
+        stale = obstacles.age_s > self.cfg.stale_s
+        if not stale.any():
+            return False
+        drift = np.linalg.norm(obstacles.vel_mps, axis=1) * np.minimum(obstacles.age_s, self.cfg.traffic_drop_s)
+        dist = np.linalg.norm(obstacles.pos_m - v.pos_m, axis=1) - drift - obstacles.radius_m
+        return bool(np.any(stale & (dist < self.cfg.stale_relevance_m)))
+
+    def _supervise(self, v: VehicleRun, now: float, fleet: TrackSet, traffic: TrackSet) -> None:
+        """Failsafe and arrival transitions of one vehicle (called by the sender every tick)."""
+        tel = v.link.telemetry(v.sysid)
+        if tel is None:
+            return
+        v.mode = tel.mode
+        if tel.has_position:
+            v.pos_m, v.vel_mps = vehicle_enu(tel, self.plan.origin)
+            v.dist_goal_m = float(np.linalg.norm(v.goal_m - v.pos_m))
+        st = v.sm.state
+        if st not in (VehicleState.FOLLOWING, VehicleState.FAILSAFE, VehicleState.OFFBOARD) or not self.started:
+            return
+        obstacles = self._obstacles_for(v, fleet, traffic)
+        if v.pos_m is not None and obstacles.n:
+            d = np.linalg.norm(obstacles.pos_m - v.pos_m, axis=1)
+            k = int(np.argmin(d))
+            v.nearest_m = float(d[k])
+            v.nearest_id = (f"v{obstacles.ids[k]}" if obstacles.kinds[k] is TrackKind.FLEET
+                            else f"{obstacles.ids[k]:06X}")
+            if st is VehicleState.FOLLOWING and tel.position_age_s(now) <= self.cfg.stale_s:
+                fresh = obstacles.age_s <= self.cfg.stale_s
+                is_tr = np.array([k_ is TrackKind.TRAFFIC for k_ in obstacles.kinds], dtype=bool)
+                if np.any(fresh & is_tr):
+                    v.min_sep_traffic_m = min(v.min_sep_traffic_m, float(d[fresh & is_tr].min()))
+                if np.any(fresh & ~is_tr):
+                    v.min_sep_fleet_m = min(v.min_sep_fleet_m, float(d[fresh & ~is_tr].min()))
+        reason: FailsafeReason | None = None
+        if tel.heartbeat_age_s(now) > self.cfg.link_lost_s:
+            reason = FailsafeReason.LINK_LOST
+        elif tel.position_age_s(now) > self.cfg.stale_s:
+            reason = FailsafeReason.STALE_OWN
+        elif self._stale_obstacle(v, obstacles):
+            reason = FailsafeReason.STALE_OBSTACLE
+        elif st is VehicleState.FOLLOWING and tel.mode is not FlightMode.OFFBOARD:
+            reason = FailsafeReason.LEFT_OFFBOARD  # pilot or autopilot took over: do not fight it
+        if st is VehicleState.FOLLOWING and reason is None and v.dist_goal_m <= self.cfg.arrive_tol_m:
+            v.sm.to(VehicleState.ARRIVED, now)
+            log.info("vehicle sysid %d arrived (%.2f m from the goal at t = %.1f s)", v.sysid, v.dist_goal_m,
+                     self.t_plan_s)
+            v.ending = asyncio.create_task(self._end(v, self.cfg.on_arrival), name=f"arrival sysid {v.sysid}")
+            return
+        if reason is not None:
+            if st is VehicleState.FAILSAFE and v.sm.reason is FailsafeReason.LEFT_OFFBOARD:
+                return  # stays out of the loop
+            if v.sm.reason is not reason:
+                if reason is FailsafeReason.LINK_LOST:
+                    log.warning("vehicle sysid %d: link lost (no heartbeat for %.1f s); the autopilot's failsafe acts",
+                                v.sysid, tel.heartbeat_age_s(now))
+                else:
+                    log.warning("vehicle sysid %d: %s: stop and hold", v.sysid, reason.value)
+                v.failsafes.append((round(self.t_plan_s, 2), reason.value))
+                v.sm.to(VehicleState.FAILSAFE, now, reason=reason)
+            return
+        if st is VehicleState.FAILSAFE:  # reason cleared
+            if tel.mode is FlightMode.OFFBOARD:
+                if v.reentry is None or v.reentry.done():
+                    log.info("vehicle sysid %d: telemetry back, resuming", v.sysid)
+                    v.sm.to(VehicleState.FOLLOWING, now)
+            elif v.reentry is None or v.reentry.done():
+                v.reentry = asyncio.create_task(self._reenter(v), name=f"re-enter offboard sysid {v.sysid}")
+
+    async def _reenter(self, v: VehicleRun) -> None:
+        """The link is back but the autopilot left offboard meanwhile: switch back (stream is running)."""
+        try:
+            log.info("vehicle sysid %d: link back, re-entering offboard", v.sysid)
+            await v.link.set_mode(v.sysid, FlightMode.OFFBOARD, self.cfg.mode_timeout_s)
+        except GcsPlannerError as exc:
+            log.warning("vehicle sysid %d: re-entering offboard failed: %s", v.sysid, exc)
+            await asyncio.sleep(1.0)
+
+    async def _end(self, v: VehicleRun, action: ArrivalAction) -> None:
+        """Hold or land one vehicle, then stop its stream; bounded, never raises."""
+        try:
+            if v.sm.state in AIRBORNE_STATES or v.streaming:
+                await v.link.set_mode(v.sysid, FlightMode.HOLD if action is ArrivalAction.HOLD else FlightMode.LAND,
+                                      self.cfg.mode_timeout_s)
+        except GcsPlannerError as exc:
+            v.warnings.append(f"{action.value} failed: {exc}")
+            log.warning("vehicle sysid %d: %s failed: %s", v.sysid, action.value, exc)
+        finally:
+            v.streaming = False
+            if v.sm.can(VehicleState.DONE):
+                v.sm.to(VehicleState.DONE, time.monotonic())
+
+    async def _end_all(self, action: ArrivalAction) -> None:
+        tasks = []
+        for v in self.runs:
+            if v.ending is not None and not v.ending.done():
+                tasks.append(v.ending)
+            elif v.sm.state not in (VehicleState.DONE,):
+                if v.sm.state in AIRBORNE_STATES or v.streaming:
+                    tasks.append(asyncio.create_task(self._end(v, action)))
+                elif v.sm.can(VehicleState.DONE):
+                    v.sm.to(VehicleState.DONE, time.monotonic())
+        if tasks:
+            await asyncio.wait(tasks, timeout=self.cfg.mode_timeout_s + 2.0)
+
+    async def _sender(self) -> None:
+        period = 1.0 / self.cfg.rate_hz
+        next_t = time.monotonic()
+        last = next_t
+        while True:
+            now = time.monotonic()
+            if self.started:
+                active = [v for v in self.runs if v.sm.state in (VehicleState.FOLLOWING, VehicleState.FAILSAFE)]
+                if active and not all(v.sm.state is VehicleState.FAILSAFE for v in active):
+                    self.t_plan_s += now - last
+            last = now
+            streaming = [v for v in self.runs if v.streaming]
+            if streaming:
+                fleet = self._fleet_tracks(now) if self.started else TrackSet.empty()
+                traffic = self._traffic(now) if self.started else TrackSet.empty()
+                sends = []
+                for v in streaming:
+                    self._supervise(v, now, fleet, traffic)
+                    if not v.streaming:
+                        continue
+                    sp = v.setpoint
+                    if v.sm.state is not VehicleState.FOLLOWING or now - v.t_cmd_s > self.cfg.cmd_max_age_s:
+                        sp = Setpoint(vel_ned_mps=(0.0, 0.0, 0.0), yaw_rad=v.setpoint.yaw_rad, clipped=False,
+                                      rejected=False)
+                    sends.append(self._send(v, sp, now))
+                if sends:
+                    await asyncio.gather(*sends)
+            next_t += period
+            delay = next_t - time.monotonic()
+            if delay < -period:  # fell behind (a stall): re-anchor instead of bursting
+                next_t = time.monotonic()
+                delay = 0.0
+            await asyncio.sleep(max(delay, 0.0))
+
+    async def _send(self, v: VehicleRun, sp: Setpoint, now: float) -> None:
+        safe = guard_setpoint(_ned_to_enu_t(sp.vel_ned_mps), self.limits, sp.yaw_rad)  # final guard
+        try:
+            await v.link.send_velocity_ned(v.sysid, safe.vel_ned_mps, safe.yaw_rad)
+        except (LinkError, OSError) as exc:
+            log.debug("vehicle sysid %d: setpoint not sent: %s", v.sysid, exc)
+            return
+        v.n_sent += 1
+        v.sent_s.append(now)
+
+    async def _planner(self) -> None:
+        period = 1.0 / self.cfg.rate_hz
+        assert self.controller is not None
+        while True:
+            t_cycle = time.monotonic()
+            fleet = self._fleet_tracks(t_cycle)
+            traffic = self._traffic(t_cycle)
+            for v in self.runs:
+                if v.sm.state is not VehicleState.FOLLOWING or v.pos_m is None or v.vel_mps is None:
+                    continue
+                obstacles = self._obstacles_for(v, fleet, traffic)
+                try:
+                    out = self.controller.decide(v.index, v.pos_m, v.vel_mps, self.t_plan_s, obstacles)
+                    cmd = np.asarray(out.cmd_vel_mps, dtype=float)
+                except (ValueError, FloatingPointError, ZeroDivisionError) as exc:
+                    log.warning("vehicle sysid %d: controller failed (%s): stop", v.sysid, exc)
+                    cmd = np.full(3, np.nan)
+                    out = ControlOutput(cmd_vel_mps=cmd, mode="error")
+                sp = guard_setpoint(cmd, self.limits, v.setpoint.yaw_rad)
+                v.n_rejected += int(sp.rejected)
+                v.n_clipped += int(sp.clipped)
+                v.setpoint, v.t_cmd_s = sp, time.monotonic()
+                v.control_mode, v.min_ttc_s = out.mode, out.min_ttc_s
+                await asyncio.sleep(0)  # let the sender run between decisions
+            await asyncio.sleep(max(0.0, period - (time.monotonic() - t_cycle)))
+
+    async def _status_task(self) -> None:
+        if self.status is None:
+            return
+        while True:
+            self.status(self)
+            await asyncio.sleep(self.cfg.status_period_s)
+
+    def _report(self, *, interrupted: bool) -> FlightReport:
+        return FlightReport(
+            vehicles=tuple(VehicleReport(
+                sysid=v.sysid, state=v.sm.state, reached_goal=v.sm.visited(VehicleState.ARRIVED),
+                dist_goal_m=v.dist_goal_m, min_sep_traffic_m=v.min_sep_traffic_m, min_sep_fleet_m=v.min_sep_fleet_m,
+                setpoints_sent=v.n_sent, setpoints_rejected=v.n_rejected, failsafes=tuple(v.failsafes),
+                warnings=tuple(v.warnings), error=v.sm.error) for v in self.runs),
+            duration_s=self.t_plan_s, interrupted=interrupted)
+
+
+def _ned_to_enu_t(v: tuple[float, float, float]) -> tuple[float, float, float]:
+    return (v[1], v[0], -v[2])
+
+
+async def assign_links(links: list[Link], sysids: tuple[int, ...], timeout_s: float) -> dict[int, Link]:
+    """Which link carries which vehicle: one link for all, or one link per vehicle (or a mix).
+
+    Waits (bounded) until every sysid's HEARTBEAT was heard on some link; LinkTimeout naming the
+    missing ones otherwise.  With a single link every sysid maps to it (its heartbeat is awaited
+    later, per vehicle).
+    """
+    if len(links) == 1:
+        return {s: links[0] for s in sysids}
+    deadline = time.monotonic() + timeout_s
+    while True:
+        found: dict[int, Link] = {}
+        for link in links:
+            for s in link.vehicles():
+                if s in sysids and s not in found:
+                    found[s] = link
+        if len(found) == len(sysids):
+            return found
+        if time.monotonic() >= deadline:
+            missing = [s for s in sysids if s not in found]
+            raise LinkTimeout(f"no HEARTBEAT from vehicle sysid(s) {missing} on "
+                              f"{', '.join(lk.url for lk in links)} within {timeout_s:.1f} s")
+        await asyncio.sleep(0.05)
