@@ -1,0 +1,553 @@
+"""3-D dynamic window approach (DWA) local planner for multirotors, with moving obstacles.
+
+The paper (section 3.3) samples velocities inside V_r (limits) x V_d (acceleration window) x V_s
+(can still stop before the obstacle) and scores each trajectory with the planner's four costs
+(length, threat, flight characteristics, coordination, eq. 35), normalised and weighted.  This is
+that, for a multirotor flown by velocity setpoints, in the plan's ENU frame (z up):
+
+1. :func:`sample_velocities` -- velocity setpoints in the dynamic window around the current
+   velocity: polar horizontal offsets (``n_speeds`` rings x ``n_headings`` headings, plus the
+   centre) x ``n_vertical`` vertical levels, within +- ``accel_max * window_s``; plus brake
+   (the maximum-deceleration command), the path-following velocity and the previous command; all
+   clipped to the speed limits (V_r).
+2. :func:`rollout` -- every sample flown at once over ``n_steps = round(horizon_s / dt_s)`` steps
+   with the exact discrete semantics of :func:`gcs_planner.vehicle_model.step` (first-order lag,
+   acceleration clipped).  Under a constant command the velocity error keeps its direction, so the
+   rollout is closed-form per step: one ``(n_samples, n_steps + 1, 3)`` array, no Python loop.
+3. :func:`evaluate` -- obstacles predicted at constant velocity with a radius growing with time
+   (``radius_m + r_obstacle + margin_m + growth_mps * t``); time to collision per sample;
+   admissible (V_s) only if TTC > stopping time ``|v| / brake_accel + reaction_time`` and no
+   predicted point enters a no-fly-zone cylinder; cost terms normalised across the admissible
+   samples (min-max with a physical floor on the range so noise is not amplified) and weighted.
+4. :func:`dwa_control` -- the entry point: the best admissible sample, or brake if none is.
+
+Cost groups (eq. 35): length/progress = cross-track distance to the planned path (``w_track``);
+threat = no-fly-zone proximity / penetration (``w_nfz``), obstacle clearance (``w_clearance``)
+and TTC penalty (``w_ttc``); flight characteristics = gap to the preferred speed (``w_speed``),
+altitude error (``w_alt``), vertical effort (``w_vertical``), change from the previous command
+(``w_smooth``); coordination = time-sync error to the time-parameterised reference, i.e. where the
+shared plan says the vehicle should be at each rollout time (``w_sync``) -- keeping every vehicle
+on its slot of the shared timestamps is what keeps the planned separations.
+
+Pure, vectorized and deterministic (no RNG); infeasible is never NaN.
+"""
+
+from __future__ import annotations
+
+import enum
+import functools
+import math
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from gcs_planner.vehicle_model import MultirotorLimits, clip_velocity
+
+if TYPE_CHECKING:  # pragma: no cover
+    from gcs_planner.plan import Plan
+
+__all__ = [
+    "DwaConfig", "DwaDecision", "DwaMode", "Obstacles", "Reference", "dwa_control", "evaluate", "rollout",
+    "sample_velocities",
+]
+
+
+class DwaMode(enum.StrEnum):
+    """What the decision did (compares equal to the plain strings)."""
+
+    FOLLOW = "follow"  # no obstacle / zone affects the path-following trajectory
+    AVOID = "avoid"  # an obstacle or zone constrains it: the best admissible sample was chosen
+    BRAKE = "brake"  # no sample admissible: maximum-deceleration command
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class DwaConfig:
+    """DWA parameters.  Defaults suit a ~12 m/s multirotor; :meth:`from_plan` scales them."""
+
+    horizon_s: float = 3.0  # rollout horizon [s]
+    dt_s: float = 0.1  # rollout step [s]; n_steps = round(horizon_s / dt_s)
+    tau_s: float = 0.4  # velocity-response time constant of the vehicle model [s]
+    accel_max_mps2: float = 4.0  # horizontal acceleration limit [m/s^2]
+    accel_z_max_mps2: float = 3.0  # vertical acceleration limit [m/s^2]
+    speed_max_mps: float = 12.0  # horizontal speed limit [m/s]
+    speed_min_mps: float = 0.0  # horizontal speed floor [m/s] (0 for multirotors)
+    vz_max_mps: float = 3.0  # vertical speed limit [m/s]
+    window_s: float = 1.0  # dynamic window: commands within v_now +- accel * window_s [s]
+    n_speeds: int = 5  # rings of horizontal offsets in the window
+    n_headings: int = 24  # headings per ring
+    n_vertical: int = 5  # vertical-speed levels
+    lookahead_s: float = 1.0  # path following aims at the reference point lookahead_s ahead [s]
+    radius_m: float = 0.5  # vehicle radius [m]
+    margin_m: float = 1.5  # extra clearance added to every obstacle [m]
+    growth_mps: float = 0.5  # predicted-obstacle radius growth with prediction time [m/s]
+    reaction_time_s: float = 0.5  # added to the stopping time for admissibility [s]
+    brake_accel_mps2: float = 3.0  # deceleration assumed for the stopping time [m/s^2]
+    safety_distance_m: float = 5.0  # desired separation (soft clearance cost below it) [m]
+    nfz_buffer_m: float = 2.0  # soft threat cost within this distance of a zone's wall [m]
+    norm_floor_m: float = 1.0  # floor on the normalisation range of length terms [m]
+    norm_floor_mps: float = 0.5  # floor on the normalisation range of speed terms [m/s]
+    w_track: float = 0.5  # cross-track distance to the planned path (length / progress)
+    w_sync: float = 3.0  # time-sync error to the reference (coordination)
+    w_speed: float = 0.3  # gap to the preferred (path-following) speed (flight characteristics)
+    w_clearance: float = 1.0  # obstacle clearance below safety_distance_m (threat)
+    w_ttc: float = 1.5  # time-to-collision penalty (threat)
+    w_nfz: float = 3.0  # no-fly-zone proximity / penetration (threat)
+    w_alt: float = 0.5  # altitude error at the horizon (flight characteristics)
+    w_vertical: float = 0.1  # vertical effort |vz| (flight characteristics)
+    w_smooth: float = 0.3  # change from the previous command (flight characteristics)
+
+    def __post_init__(self) -> None:
+        positive = ("horizon_s", "dt_s", "tau_s", "accel_max_mps2", "accel_z_max_mps2", "speed_max_mps",
+                    "vz_max_mps", "window_s", "lookahead_s", "radius_m", "brake_accel_mps2", "norm_floor_m",
+                    "norm_floor_mps")
+        for name in positive:
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"DwaConfig.{name} must be a finite number > 0, got {v!r}")
+        nonneg = ("speed_min_mps", "margin_m", "growth_mps", "reaction_time_s", "safety_distance_m",
+                  "nfz_buffer_m", "w_track", "w_sync", "w_speed", "w_clearance", "w_ttc", "w_nfz", "w_alt",
+                  "w_vertical", "w_smooth")
+        for name in nonneg:
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"DwaConfig.{name} must be a finite number >= 0, got {v!r}")
+        if self.speed_min_mps >= self.speed_max_mps:
+            raise ValueError("DwaConfig.speed_min_mps must be < speed_max_mps")
+        for name in ("n_speeds", "n_headings", "n_vertical"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+                raise ValueError(f"DwaConfig.{name} must be an int >= 1")
+        if self.n_steps < 1:
+            raise ValueError("DwaConfig: horizon_s / dt_s must round to >= 1 step")
+
+    @property
+    def n_steps(self) -> int:
+        """Rollout steps (integer; the horizon is n_steps * dt_s)."""
+        return int(round(self.horizon_s / self.dt_s))
+
+    @property
+    def n_samples(self) -> int:
+        """Velocity samples per decision (window grid + brake + path-following + previous)."""
+        return (self.n_speeds * self.n_headings + 1) * self.n_vertical + 3
+
+    def limits(self) -> MultirotorLimits:
+        """The vehicle-model limits the rollout (and the simulation plant) uses."""
+        return MultirotorLimits(tau_s=self.tau_s, accel_max_mps2=self.accel_max_mps2,
+                                accel_z_max_mps2=self.accel_z_max_mps2, speed_max_mps=self.speed_max_mps,
+                                vz_max_mps=self.vz_max_mps)
+
+    @classmethod
+    def from_plan(cls, plan: "Plan", **overrides: float) -> "DwaConfig":
+        """Defaults scaled to the plan's speeds.
+
+        The defaults are for a 12 m/s multirotor.  With ``s = v_max / 12`` where ``v_max`` is the
+        plan's ``speed_max_mps`` (or 1.2 x its fastest leg, whichever is larger), every speed,
+        length and acceleration is multiplied by ``s`` and every time is kept (``horizon_s``,
+        ``tau_s``, ``window_s``, ...): the same manoeuvre, just bigger and faster.  So a copter plan
+        at 12 m/s gets the defaults, and the paper's 10 km / 100-240 m/s scenarios get a 240 m/s
+        "multirotor" with ~80 m/s^2 acceleration and ~10 m radius.  ``safety_distance_m`` is the
+        plan's.  ``overrides`` replace any field afterwards.
+        """
+        legs = plan.leg_speeds_mps()
+        v_max = max(float(plan.speed_max_mps), 1.2 * float(np.max(legs)) if legs.size else 0.0)
+        if not v_max > 0:
+            v_max = cls.speed_max_mps
+        s = v_max / 12.0
+        base = cls()
+        scaled = {name: getattr(base, name) * s for name in (
+            "accel_max_mps2", "accel_z_max_mps2", "vz_max_mps", "radius_m", "margin_m", "growth_mps",
+            "brake_accel_mps2", "nfz_buffer_m", "norm_floor_m", "norm_floor_mps")}
+        scaled["speed_max_mps"] = v_max
+        scaled["safety_distance_m"] = float(plan.safety_distance_m) if plan.safety_distance_m > 0 else 5.0 * s
+        scaled.update(overrides)
+        return replace(base, **scaled)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Reference:
+    """One vehicle's planned path with the plan's shared timestamps (ENU)."""
+
+    path_m: np.ndarray  # (N, 3) planned nodes [m, ENU], N >= 2
+    times_s: np.ndarray  # (N,) node times [s], strictly increasing
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.path_m, dtype=float)
+        t = np.asarray(self.times_s, dtype=float)
+        if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] < 2:
+            raise ValueError(f"Reference.path_m must be (N>=2, 3), got {p.shape}")
+        if t.shape != (p.shape[0],) or np.any(np.diff(t) <= 0):
+            raise ValueError("Reference.times_s must be (N,) and strictly increasing")
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(t))):
+            raise ValueError("Reference must be finite")
+        object.__setattr__(self, "path_m", p)
+        object.__setattr__(self, "times_s", t)
+
+    @classmethod
+    def from_plan(cls, plan: "Plan", vehicle: int) -> "Reference":
+        """Vehicle ``vehicle`` (0-based) of ``plan``."""
+        return cls(path_m=plan.waypoints_m[vehicle], times_s=plan.times_s)
+
+    def at(self, t_s: float | np.ndarray) -> np.ndarray:
+        """Reference position(s) at time(s) ``t_s`` (clamped to the plan): (3,) or (T, 3) [m]."""
+        t = np.clip(np.asarray(t_s, dtype=float), self.times_s[0], self.times_s[-1])
+        k = np.clip(np.searchsorted(self.times_s, t, side="right") - 1, 0, len(self.times_s) - 2)
+        t0 = self.times_s[k]
+        u = ((t - t0) / (self.times_s[k + 1] - t0))[..., None]
+        return self.path_m[k] * (1.0 - u) + self.path_m[k + 1] * u
+
+    @property
+    def goal_m(self) -> np.ndarray:
+        return self.path_m[-1]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Obstacles:
+    """K obstacles (traffic and other fleet vehicles) in the same ENU frame; K may be 0."""
+
+    pos_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (K, 3) positions [m]
+    vel_mps: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (K, 3) velocities [m/s]
+    radius_m: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) radii [m]
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.pos_m, dtype=float).reshape(-1, 3)
+        v = np.asarray(self.vel_mps, dtype=float).reshape(-1, 3)
+        r = np.asarray(self.radius_m, dtype=float).reshape(-1)
+        if not (p.shape == v.shape and r.shape == (p.shape[0],)):
+            raise ValueError(f"Obstacles: pos (K,3), vel (K,3), radius (K,) disagree: {p.shape} {v.shape} {r.shape}")
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v)) and np.all(np.isfinite(r))):
+            raise ValueError("Obstacles must be finite")
+        if np.any(r < 0):
+            raise ValueError("Obstacles.radius_m must be >= 0")
+        object.__setattr__(self, "pos_m", p)
+        object.__setattr__(self, "vel_mps", v)
+        object.__setattr__(self, "radius_m", r)
+
+    @property
+    def n(self) -> int:
+        return int(self.pos_m.shape[0])
+
+    def static(self) -> "Obstacles":
+        """The same obstacles with zero velocity (for comparing against constant-velocity prediction)."""
+        return Obstacles(pos_m=self.pos_m, vel_mps=np.zeros_like(self.vel_mps), radius_m=self.radius_m)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class DwaDecision:
+    """The chosen command and what led to it."""
+
+    cmd_vel_mps: np.ndarray  # (3,) velocity setpoint [m/s, ENU], finite, within the limits
+    trajectory_m: np.ndarray  # (n_steps + 1, 3) predicted positions under the command [m, ENU]
+    cost: float  # weighted normalised cost of the chosen sample (inf when braking)
+    n_admissible: int  # admissible samples out of cfg.n_samples
+    min_ttc_s: float  # time to collision along the chosen trajectory [s]; inf if none in the horizon
+    mode: DwaMode  # follow | avoid | brake
+
+
+# ---------------------------------------------------------------------- step 1: samples
+
+
+def _clip_speed(cmd: np.ndarray, v_dir: np.ndarray, cfg: DwaConfig) -> np.ndarray:
+    """(S, 3) commands clipped to V_r: |v_h| in [speed_min, speed_max], |vz| <= vz_max."""
+    out = clip_velocity(cmd, cfg.limits())
+    if cfg.speed_min_mps > 0:
+        h = np.linalg.norm(out[:, :2], axis=1, keepdims=True)
+        dir_h = np.where(h > 1e-9, out[:, :2] / np.maximum(h, 1e-12), v_dir[None, :2])
+        out[:, :2] = dir_h * np.maximum(h, cfg.speed_min_mps)
+    return out
+
+
+def _heading_unit(vel: np.ndarray) -> np.ndarray:
+    """(3,) horizontal unit vector of ``vel`` (east if it has no horizontal speed)."""
+    h = math.hypot(vel[0], vel[1])
+    return np.array([vel[0] / h, vel[1] / h, 0.0]) if h > 1e-9 else np.array([1.0, 0.0, 0.0])
+
+
+def path_following_velocity(pos_m: np.ndarray, t_s: float, ref: Reference, cfg: DwaConfig) -> np.ndarray:
+    """(3,) velocity toward the reference point ``lookahead_s`` ahead of ``t_s`` (feed-forward +
+    position error / lookahead), clipped to the limits."""
+    target = ref.at(t_s + cfg.lookahead_s)
+    v = (target - np.asarray(pos_m, dtype=float)) / cfg.lookahead_s
+    return _clip_speed(v[None, :], _heading_unit(v), cfg)[0]
+
+
+def sample_velocities(
+    vel_mps: np.ndarray, v_follow: np.ndarray, prev_cmd_mps: np.ndarray | None, cfg: DwaConfig
+) -> np.ndarray:
+    """(cfg.n_samples, 3) velocity setpoints [m/s, ENU].
+
+    Rows: the dynamic-window grid (``n_vertical`` levels x (centre + ``n_speeds`` x ``n_headings``
+    polar offsets) around ``vel_mps``), then brake, the path-following velocity and the previous
+    command (the current velocity if None).  All clipped to the speed limits.  Row
+    ``-3`` is the brake command, ``-2`` the path-following one.
+    """
+    v0 = np.asarray(vel_mps, dtype=float)
+    r_h = cfg.accel_max_mps2 * cfg.window_s
+    r_z = cfg.accel_z_max_mps2 * cfg.window_s
+    rings = r_h * np.arange(1, cfg.n_speeds + 1) / cfg.n_speeds  # (n_speeds,)
+    ang = 2.0 * np.pi * np.arange(cfg.n_headings) / cfg.n_headings  # (n_headings,)
+    off_h = np.concatenate([np.zeros((1, 2)),
+                            (rings[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], -1)[None]).reshape(-1, 2)])
+    levels = r_z * (np.linspace(-1.0, 1.0, cfg.n_vertical) if cfg.n_vertical > 1 else np.zeros(1))
+    n_h = off_h.shape[0]
+    grid = np.empty((cfg.n_vertical, n_h, 3))
+    grid[:, :, :2] = v0[:2] + off_h[None]
+    grid[:, :, 2] = v0[2] + levels[:, None]
+    v_dir = _heading_unit(v0)
+    brake = np.zeros(3) if cfg.speed_min_mps <= 0 else v_dir * cfg.speed_min_mps
+    prev = v0 if prev_cmd_mps is None else np.asarray(prev_cmd_mps, dtype=float)
+    cmds = np.concatenate([grid.reshape(-1, 3), brake[None], np.asarray(v_follow, dtype=float)[None], prev[None]])
+    return _clip_speed(cmds, v_dir, cfg)
+
+
+# ---------------------------------------------------------------------- step 2: rollout
+
+
+def _lag_error(e0: np.ndarray, a_max: float, tau: float, dt: float, n: int) -> np.ndarray:
+    """Magnitude of the velocity error after k = 0..n steps of vehicle_model.step, for (S,) e0 >= 0.
+
+    The plant does e <- e - dt * min(e / tau, a_max): linear while e > a_max * tau, then geometric.
+    Returns (S, n + 1).
+    """
+    kf = np.arange(n + 1, dtype=float)[None, :]  # (1, n+1)
+    # steps still saturated: e_k = e0 - a dt k > a tau  <=>  k < (e0 - a tau) / (a dt)
+    k1 = np.clip(np.ceil((e0 - a_max * tau) / (a_max * dt)), 0.0, float(n))[:, None]  # (S, 1)
+    lin = np.maximum(e0[:, None] - (a_max * dt) * np.minimum(kf, k1), 0.0)
+    return lin * np.exp(math.log1p(-dt / tau) * np.maximum(kf - k1, 0.0)) if dt < tau else lin * (kf <= k1)
+
+
+@functools.lru_cache(maxsize=16)
+def _trapezoid_matrix(n: int, dt: float) -> np.ndarray:
+    """(n+1, n+1) W with (m @ W)[k] = dt * sum_{j<k} (m_j + m_{j+1}) / 2 (trapezoidal running sum)."""
+    j, k = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")  # w[j, k]: weight of m_j in E_k
+    w = np.where(j < k, 0.5 * dt, 0.0) + np.where((j >= 1) & (j <= k), 0.5 * dt, 0.0)
+    w.setflags(write=False)
+    return w
+
+
+def _rollout_xyz(
+    pos_m: np.ndarray, vel_mps: np.ndarray, cmds_mps: np.ndarray, cfg: DwaConfig
+) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Closed-form rollout, component-major: (cmds (S, 3), (x, y, z) each (S, n+1), (u, mag_h, mag_z))."""
+    lim = cfg.limits()
+    n, dt = cfg.n_steps, cfg.dt_s
+    tau = max(lim.tau_s, dt)
+    p0 = np.asarray(pos_m, dtype=float)
+    v0 = clip_velocity(np.asarray(vel_mps, dtype=float), lim)
+    cmds = clip_velocity(np.asarray(cmds_mps, dtype=float), lim)
+    e = cmds - v0[None, :]  # (S, 3) velocity error
+    e_h = np.hypot(e[:, 0], e[:, 1])  # (S,)
+    inv = 1.0 / np.maximum(e_h, 1e-12)
+    ux, uy, uz = e[:, 0] * inv, e[:, 1] * inv, np.sign(e[:, 2])
+    mag_h = _lag_error(e_h, lim.accel_max_mps2, tau, dt, n)  # (S, n+1)
+    mag_z = _lag_error(np.abs(e[:, 2]), lim.accel_z_max_mps2, tau, dt, n)
+    w = _trapezoid_matrix(n, dt)
+    cum_h, cum_z = mag_h @ w, mag_z @ w  # (S, n+1) integrated velocity error [m]
+    tk = dt * np.arange(n + 1)
+    x = p0[0] + np.outer(cmds[:, 0], tk) - cum_h * ux[:, None]
+    y = p0[1] + np.outer(cmds[:, 1], tk) - cum_h * uy[:, None]
+    z = p0[2] + np.outer(cmds[:, 2], tk) - cum_z * uz[:, None]
+    return cmds, (x, y, z), (np.stack([ux, uy, uz], 1), mag_h, mag_z)
+
+
+def rollout(pos_m: np.ndarray, vel_mps: np.ndarray, cmds_mps: np.ndarray, cfg: DwaConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Fly every command for ``n_steps`` steps: (S, n_steps + 1, 3) positions and velocities.
+
+    Identical (to rounding) to iterating :func:`gcs_planner.vehicle_model.step` with
+    ``cfg.limits()`` and ``dt_s`` from (pos_m, vel_mps) -- but vectorized in closed form: under a
+    constant command the velocity error ``e = cmd - v`` keeps its direction ``u`` (horizontal and
+    vertical separately), so ``v_k = cmd - |e_k| u`` and ``p_k = p_0 + cmd t_k - u E_k`` with
+    ``E_k`` the trapezoidal running sum of ``|e_j| dt`` -- scalar recursions per sample, no loop.
+    """
+    cmds, (x, y, z), (u, mag_h, mag_z) = _rollout_xyz(pos_m, vel_mps, cmds_mps, cfg)
+    pos = np.stack([x, y, z], axis=-1)
+    vel = np.stack([cmds[:, None, 0] - mag_h * u[:, None, 0], cmds[:, None, 1] - mag_h * u[:, None, 1],
+                    cmds[:, None, 2] - mag_z * u[:, None, 2]], axis=-1)
+    return pos, vel
+
+
+# ---------------------------------------------------------------------- step 3: evaluation
+
+
+def _segment_distance(x: np.ndarray, y: np.ndarray, z: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from points (x, y, z), each (S, T), to the nearest of G segments a[g] -> b[g]: (S, T)."""
+    best = np.full(x.shape, np.inf)
+    for g in range(a.shape[0]):  # G is the handful of legs near the current time
+        ab = b[g] - a[g]
+        dx, dy, dz = x - a[g, 0], y - a[g, 1], z - a[g, 2]
+        u = np.clip((dx * ab[0] + dy * ab[1] + dz * ab[2]) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+        dx -= u * ab[0]
+        dy -= u * ab[1]
+        dz -= u * ab[2]
+        np.minimum(best, dx * dx + dy * dy + dz * dz, out=best)
+    return np.sqrt(best)
+
+
+def _normalise(c: np.ndarray, ok: np.ndarray, floor: float) -> np.ndarray:
+    """Min-max over the admissible samples, with ``floor`` as the smallest range (then 0..1)."""
+    if not np.any(ok):
+        return np.zeros_like(c)
+    lo, hi = c[ok].min(), c[ok].max()
+    return (c - lo) / max(hi - lo, floor)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Evaluation:
+    """Per-sample results of :func:`evaluate` (S samples)."""
+
+    cost: np.ndarray  # (S,) weighted normalised cost, inf where inadmissible
+    admissible: np.ndarray  # (S,) bool
+    ttc_s: np.ndarray  # (S,) time to collision [s], inf if none in the horizon
+    threatened: np.ndarray  # (S,) bool: an obstacle or zone contributes (clearance/ttc/zone cost > 0)
+    terms: dict[str, np.ndarray]  # raw (un-normalised) cost terms, each (S,)
+
+
+def evaluate(
+    traj_m: np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray], cmds_mps: np.ndarray, pos_m: np.ndarray,
+    t_s: float, ref: Reference, obstacles: Obstacles, nfz: np.ndarray, cfg: DwaConfig, v_follow: np.ndarray,
+    prev_cmd_mps: np.ndarray | None,
+) -> Evaluation:
+    """Admissibility and cost of every rollout for the commands (S, 3).
+
+    ``traj_m``: (S, T+1, 3) positions, or the component-major (x, y, z) tuple of (S, T+1) arrays
+    (what :func:`dwa_control` passes: contiguous per-component arrays are several times faster).
+    """
+    if isinstance(traj_m, np.ndarray):
+        x, y, z = (np.ascontiguousarray(traj_m[..., i]) for i in range(3))
+    else:
+        x, y, z = traj_m
+    s_n, t_n = x.shape
+    dt = cfg.dt_s
+    horizon = (t_n - 1) * dt
+    tk = dt * np.arange(t_n)  # (T+1,) prediction times
+    pos = np.asarray(pos_m, dtype=float)
+    reach = max(cfg.speed_max_mps, cfg.vz_max_mps) * tk + 1e-6  # generous reach of any sample [m]
+
+    # --- obstacles: constant-velocity prediction, radius growing with time
+    ttc = np.full(s_n, np.inf)
+    clear_cost = np.zeros(s_n)
+    if obstacles.n:
+        obs_p = obstacles.pos_m[:, None, :] + obstacles.vel_mps[:, None, :] * tk[None, :, None]  # (K, T+1, 3)
+        r_hard = cfg.radius_m + obstacles.radius_m  # (K,)
+        r_pred = r_hard[:, None] + cfg.margin_m + cfg.growth_mps * tk[None, :]  # (K, T+1)
+        soft = r_hard + cfg.safety_distance_m  # (K,)
+        rel = obs_p - pos[None, None, :]
+        d_now = np.sqrt(np.einsum("kti,kti->kt", rel, rel))  # (K, T+1)
+        relevant = np.nonzero(np.any(d_now < np.maximum(r_pred, soft[:, None]) + reach[None, :], axis=1))[0]
+        hit = np.zeros((s_n, t_n), dtype=bool)
+        for j in relevant:  # K' relevant obstacles (a few); each pass is vectorized over samples x steps
+            # already inside the predicted radius: a conflict is getting closer than now (lets it escape)
+            r_eff = np.minimum(r_pred[j], max(d_now[j, 0] - 1e-3, r_hard[j]))  # (T+1,)
+            dx, dy, dz = x - obs_p[j, :, 0], y - obs_p[j, :, 1], z - obs_p[j, :, 2]
+            d2 = dx * dx + dy * dy + dz * dz  # (S, T+1)
+            hit |= d2 < r_eff * r_eff
+            np.maximum(clear_cost, soft[j] - np.sqrt(d2.min(axis=1)), out=clear_cost)
+        if relevant.size:
+            first = np.argmax(hit, axis=1)
+            ttc = np.where(hit[np.arange(s_n), first], first * dt, np.inf)
+    speed = np.hypot(cmds_mps[:, 0], cmds_mps[:, 1])
+    stop_s = np.maximum(speed - cfg.speed_min_mps, 0.0) / cfg.brake_accel_mps2 + cfg.reaction_time_s
+    ok = ttc > stop_s
+    ttc_cost = np.where(np.isfinite(ttc), (horizon - np.minimum(ttc, horizon)) / horizon + 0.1, 0.0)
+
+    # --- no-fly zones (vertical cylinders): hard if entering from outside, soft near the wall
+    nfz_cost = np.zeros(s_n)
+    zones = np.asarray(nfz, dtype=float).reshape(-1, 4)
+    if zones.shape[0]:
+        gap_now = np.hypot(pos[0] - zones[:, 0], pos[1] - zones[:, 1]) - zones[:, 2] - cfg.radius_m  # (Z,)
+        inside_now = bool(np.any((gap_now < 0) & (pos[2] < zones[:, 3])))
+        worst = np.full(s_n, np.inf)  # smallest wall gap over the rollout (negative = inside)
+        for j in np.nonzero(gap_now < reach[-1] + cfg.nfz_buffer_m)[0]:
+            zx, zy, zr, zh = zones[j]
+            gap = np.hypot(x - zx, y - zy) - (zr + cfg.radius_m)
+            gap = np.where(z < zh, gap, np.inf)
+            np.minimum(worst, gap.min(axis=1), out=worst)
+        if not inside_now:
+            ok &= worst >= 0.0
+        nfz_cost = np.where(np.isfinite(worst), np.maximum(0.0, cfg.nfz_buffer_m - worst), 0.0)
+
+    # --- path following, coordination, flight characteristics (every `stride`-th step is enough)
+    stride = max(1, (t_n - 1) // 10)
+    ks = np.arange(stride, t_n, stride)
+    xs, ys, zs = x[:, ks], y[:, ks], z[:, ks]
+    ref_pts = ref.at(t_s + tk[ks])  # (T', 3) where the plan says we should be
+    sync = np.sqrt((xs - ref_pts[:, 0]) ** 2 + (ys - ref_pts[:, 1]) ** 2 + (zs - ref_pts[:, 2]) ** 2).mean(axis=1)
+    lo_t, hi_t = t_s - cfg.horizon_s, t_s + 2.0 * cfg.horizon_s + cfg.lookahead_s
+    seg = np.nonzero((ref.times_s[1:] >= lo_t) & (ref.times_s[:-1] <= hi_t))[0]
+    if seg.size == 0:  # before the start or after the end of the plan: the nearest leg
+        seg = np.array([0 if t_s < ref.times_s[0] else len(ref.times_s) - 2])
+    track = _segment_distance(xs, ys, zs, ref.path_m[seg], ref.path_m[seg + 1]).mean(axis=1)
+    v_pref = float(np.sqrt(v_follow @ v_follow))
+    speed_gap = np.abs(np.sqrt(np.einsum("si,si->s", cmds_mps, cmds_mps)) - v_pref)
+    z_end = float(ref.at(t_s + horizon)[2])
+    alt = np.abs(z[:, -1] - z_end)
+    vert = np.abs(cmds_mps[:, 2])
+    if prev_cmd_mps is None:
+        smooth = np.zeros(s_n)
+    else:
+        dc = cmds_mps - np.asarray(prev_cmd_mps, dtype=float)[None]
+        smooth = np.sqrt(np.einsum("si,si->s", dc, dc))
+
+    fm, fv = cfg.norm_floor_m, cfg.norm_floor_mps
+    cost = (cfg.w_track * _normalise(track, ok, fm) + cfg.w_sync * _normalise(sync, ok, fm)
+            + cfg.w_speed * _normalise(speed_gap, ok, fv) + cfg.w_clearance * _normalise(clear_cost, ok, fm)
+            + cfg.w_ttc * _normalise(ttc_cost, ok, 0.1) + cfg.w_nfz * _normalise(nfz_cost, ok, fm)
+            + cfg.w_alt * _normalise(alt, ok, fm) + cfg.w_vertical * _normalise(vert, ok, fv)
+            + cfg.w_smooth * _normalise(smooth, ok, fv))
+    cost = np.where(ok, cost, np.inf)
+    threatened = (clear_cost > 0) | np.isfinite(ttc) | (nfz_cost > 0)
+    terms = {"track": track, "sync": sync, "speed_gap": speed_gap, "clearance": clear_cost, "ttc": ttc_cost,
+             "nfz": nfz_cost, "alt": alt, "vertical": vert, "smooth": smooth}
+    return Evaluation(cost=cost, admissible=ok, ttc_s=ttc, threatened=threatened, terms=terms)
+
+
+# ---------------------------------------------------------------------- step 4: decision
+
+
+def _row(xyz: tuple[np.ndarray, np.ndarray, np.ndarray], i: int) -> np.ndarray:
+    """(T+1, 3) trajectory of sample ``i`` from the component-major rollout."""
+    return np.stack([xyz[0][i], xyz[1][i], xyz[2][i]], axis=-1)
+
+
+def dwa_control(
+    *, pos_m: np.ndarray, vel_mps: np.ndarray, t_s: float, ref: Reference, obstacles: Obstacles | None = None,
+    nfz: np.ndarray | None = None, cfg: DwaConfig, prev_cmd_mps: np.ndarray | None = None,
+) -> DwaDecision:
+    """One DWA decision for one vehicle.
+
+    Args:
+        pos_m: (3,) position [m, ENU].  vel_mps: (3,) velocity [m/s, ENU].
+        t_s: time on the plan's clock [s] (selects the reference point: coordination).
+        ref: the vehicle's planned path and shared timestamps.
+        obstacles: traffic and the other fleet vehicles, same frame (None = none).
+        nfz: (Z, 4) no-fly zones x_m, y_m, radius_m, height_m (None/empty = none).
+        cfg: parameters.  prev_cmd_mps: (3,) previous command, or None.
+
+    Returns the best admissible sample (lowest weighted normalised cost; the first on ties, so the
+    result is deterministic), or -- if none is admissible -- the maximum-deceleration command with
+    ``mode == "brake"``.  The command is always finite and inside the speed limits.
+    """
+    pos = np.asarray(pos_m, dtype=float).reshape(3)
+    vel = np.asarray(vel_mps, dtype=float).reshape(3)
+    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel)) and math.isfinite(t_s)):
+        raise ValueError("dwa_control: pos_m, vel_mps and t_s must be finite")
+    prev = None if prev_cmd_mps is None else np.asarray(prev_cmd_mps, dtype=float).reshape(3)
+    if prev is not None and not np.all(np.isfinite(prev)):
+        prev = None
+    obstacles = obstacles if obstacles is not None else Obstacles()
+    nfz_arr = np.zeros((0, 4)) if nfz is None else np.asarray(nfz, dtype=float).reshape(-1, 4)
+
+    v_follow = path_following_velocity(pos, t_s, ref, cfg)
+    cmds = sample_velocities(vel, v_follow, prev, cfg)
+    cmds, xyz, _ = _rollout_xyz(pos, vel, cmds, cfg)
+    ev = evaluate(xyz, cmds, pos, t_s, ref, obstacles, nfz_arr, cfg, v_follow, prev)
+    n_ok = int(ev.admissible.sum())
+    if n_ok == 0:
+        i = cmds.shape[0] - 3  # brake row
+        return DwaDecision(cmd_vel_mps=cmds[i].copy(), trajectory_m=_row(xyz, i), cost=math.inf,
+                           n_admissible=0, min_ttc_s=float(ev.ttc_s[i]), mode=DwaMode.BRAKE)
+    i = int(np.argmin(ev.cost))
+    i_follow = cmds.shape[0] - 2
+    affected = bool(ev.threatened[i_follow] or not ev.admissible[i_follow] or ev.threatened[i])
+    return DwaDecision(cmd_vel_mps=cmds[i].copy(), trajectory_m=_row(xyz, i), cost=float(ev.cost[i]),
+                       n_admissible=n_ok, min_ttc_s=float(ev.ttc_s[i]),
+                       mode=DwaMode.AVOID if affected else DwaMode.FOLLOW)
