@@ -103,7 +103,8 @@ def _write_geotiff(path, *, pixel_is_point=False, holes=False):
     lat = LAT0 - (rows + half) * DLAT
     lon = LON0 + (cols + half) * DLON
     data = _dem_height(lat, lon).astype(np.float32)
-    if holes:
+    if holes:  # SRTM style: int16 metres with -32768 holes
+        data = np.round(data).astype(np.int16)
         data[40, 40] = -32768
         data[10:13, 60:62] = -32768
     geokeys = [1, 1, 0, 3, 1024, 0, 1, 2, 1025, 0, 1, 2 if pixel_is_point else 1, 2048, 0, 1, 4326]
@@ -160,7 +161,7 @@ def test_geotiff_nodata_is_filled(tmp_path):
     # a filled pixel takes a neighbour's value: within one pixel's worth of slope (~3 m) of the plane
     x = np.linspace(-1400, 1400, 57)
     X, Y = np.meshgrid(x, x)
-    assert np.max(np.abs(g.height_m(X, Y) - _expected_frame_z(X, Y))) < 3.0
+    assert np.max(np.abs(g.height_m(X, Y) - _expected_frame_z(X, Y))) < 3.5  # + 0.5 m int16 rounding
 
 
 def test_geotiff_scenario_toml_relative_path_and_roundtrip(tree, write_toml, tmp_path):

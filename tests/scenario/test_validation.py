@@ -241,3 +241,8 @@ def test_direct_construction_validates_too():
     with pytest.raises(ConfigError):
         dataclasses.replace(s, n_waypoints=0)
     assert np.all(np.isfinite(s.starts_m()))
+
+
+def test_goal_on_top_of_start(tree, write_toml):
+    tree["goal_m"] = [0.0, 0.0, 30.0]
+    _fails(write_toml, tree, "goal_m", "coincides")
