@@ -1,0 +1,279 @@
+"""Fused numba kernel for the raw cost terms (same values as ``costs.raw_terms_numpy`` to 1e-9).
+
+One pass per agent over UAVs, segments and zones without numpy temporaries.  Serial on purpose:
+on this shared 2-core machine ``parallel=True`` (OpenMP layer) was 1.5x faster when idle but 5-10x
+slower as soon as another process held a core (threads spin at the barriers), see
+``docs/performance.md``.  Compiled lazily on first use and cached on disk
+(``cache=True``), so only the very first run on a machine pays the compile time.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from gcs_planner.model.costs import HEIGHT_PENALTY, THREAT_MIN_DIST_FRAC, THREAT_SCALE, CostModel
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _bilinear(v, x0, y0, dx, dy, x, y):
+    ny, nx = v.shape
+    fx = min(max((x - x0) / dx, 0.0), nx - 1.0)
+    fy = min(max((y - y0) / dy, 0.0), ny - 1.0)
+    i = min(int(fx), nx - 2)
+    j = min(int(fy), ny - 2)
+    tx = fx - i
+    ty = fy - j
+    return (v[j, i] * (1 - tx) * (1 - ty) + v[j, i + 1] * tx * (1 - ty)
+            + v[j + 1, i] * (1 - tx) * ty + v[j + 1, i + 1] * tx * ty)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _violation(v, x0, y0, dx, dy, bx0, bx1, by0, by1, zmax, clr, x, y, z):
+    h = z - _bilinear(v, x0, y0, dx, dy, x, y) - clr
+    viol = (max(0.0, -h) + max(0.0, z - zmax) + max(0.0, bx0 - x) + max(0.0, x - bx1)
+            + max(0.0, by0 - y) + max(0.0, y - by1))
+    return h, viol
+
+
+@njit(cache=True, error_model="numpy")
+def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, box, zmax, clr,
+                     yaw_max, pitch_max, delta, cell, Q):  # pragma: no cover - compiled
+    n = X.shape[0]
+    M = S.shape[0]
+    D = X.shape[1] // (2 * M)
+    N = D + 2
+    Z = nfz.shape[0]
+    out = np.zeros((n, 6))
+    bx0, bx1, by0, by1 = box[0], box[1], box[2], box[3]
+    fr = (0.0, 0.25, 0.5, 0.75, 1.0)
+    # slightly below the limits so that rounding never hides an excess the atan would see
+    tan_yaw = math.tan(math.radians(yaw_max)) * (1.0 - 1e-12)
+    tan_pitch = math.tan(math.radians(pitch_max)) * (1.0 - 1e-12)
+    for a in range(n):
+        wp = np.empty((M, N, 3))
+        length = 0.0
+        threat = 0.0
+        yaw_c = 0.0
+        pit_c = 0.0
+        hgt = 0.0
+        for m in range(M):
+            lat = 0.0
+            z = S[m, 2]
+            wp[m, 0, 0] = S[m, 0]
+            wp[m, 0, 1] = S[m, 1]
+            wp[m, 0, 2] = S[m, 2]
+            prev_lat = 0.0
+            prev_z = S[m, 2]
+            for k in range(1, N):
+                if k < N - 1:
+                    base = (m * D + (k - 1)) * 2
+                    lat = lat + X[a, base] * t_s
+                    z = z + X[a, base + 1]
+                    along = k * step[m]
+                    px = S[m, 0] + along * au[m, 0] + lat * lu[m, 0]
+                    py = S[m, 1] + along * au[m, 1] + lat * lu[m, 1]
+                    wp[m, k, 0] = px
+                    wp[m, k, 1] = py
+                    wp[m, k, 2] = z
+                    h, viol = _violation(grid, gx0, gy0, gdx, gdy, bx0, bx1, by0, by1, zmax, clr, px, py, z)
+                    if viol > 0:
+                        hgt += HEIGHT_PENALTY * (1.0 + viol / cell)
+                    else:
+                        hgt += h / cell
+                    cur_lat = lat
+                    cur_z = z
+                else:
+                    wp[m, k, 0] = G[m, 0]
+                    wp[m, k, 1] = G[m, 1]
+                    wp[m, k, 2] = G[m, 2]
+                    cur_lat = 0.0
+                    cur_z = G[m, 2]
+                dlat = abs(cur_lat - prev_lat)
+                dzz = abs(cur_z - prev_z)
+                if dlat > tan_yaw * step[m]:  # atan only where the limit is exceeded
+                    yaw = math.degrees(math.atan(dlat / step[m]))
+                    if yaw > yaw_max:
+                        yaw_c += yaw - yaw_max
+                hz = math.sqrt(step[m] * step[m] + dlat * dlat)
+                if dzz > tan_pitch * hz:
+                    pit = math.degrees(math.atan(dzz / hz))
+                    if pit > pitch_max:
+                        pit_c += pit - pitch_max
+                prev_lat = cur_lat
+                prev_z = cur_z
+            # segments: length, inner-sample height band, threat
+            for s in range(N - 1):
+                ax = wp[m, s, 0]
+                ay = wp[m, s, 1]
+                az = wp[m, s, 2]
+                sx = wp[m, s + 1, 0] - ax
+                sy = wp[m, s + 1, 1] - ay
+                sz = wp[m, s + 1, 2] - az
+                ls = math.sqrt(sx * sx + sy * sy + sz * sz)
+                length += ls
+                for q in range(1, 8):
+                    f = q / 8.0
+                    h, viol = _violation(grid, gx0, gy0, gdx, gdy, bx0, bx1, by0, by1, zmax, clr,
+                                         ax + f * sx, ay + f * sy, az + f * sz)
+                    if viol > 0:
+                        hgt += HEIGHT_PENALTY * (1.0 + viol / cell)
+                s2 = sx * sx + sy * sy
+                g = 0.0
+                for i in range(Z):
+                    cx = nfz[i, 0]
+                    cy = nfz[i, 1]
+                    r = nfz[i, 2]
+                    top = nfz[i, 3]
+                    dmin = r * THREAT_MIN_DIST_FRAC
+                    # bounding-box reject: the segment cannot come within r of the axis
+                    if min(ax, ax + sx) - r > cx or max(ax, ax + sx) + r < cx:
+                        continue
+                    if min(ay, ay + sy) - r > cy or max(ay, ay + sy) + r < cy:
+                        continue
+                    r2 = r * r
+                    ex = cx - ax
+                    ey = cy - ay
+                    t = (ex * sx + ey * sy) / s2 if s2 > 0 else 0.0
+                    t = min(max(t, 0.0), 1.0)
+                    ex -= t * sx
+                    ey -= t * sy
+                    dc2 = ex * ex + ey * ey
+                    if dc2 >= r2:  # the closest point is outside: so are the five samples
+                        continue
+                    if az + t * sz < top:
+                        g += THREAT_SCALE * r / max(math.sqrt(dc2), dmin)
+                    for q in range(5):
+                        f = fr[q]
+                        px = ax + f * sx - cx
+                        py = ay + f * sy - cy
+                        d2 = px * px + py * py
+                        if d2 < r2 and az + f * sz < top:
+                            g += THREAT_SCALE * r / max(math.sqrt(d2), dmin)
+                threat += ls / cell / 5.0 * g
+        coord = 0.0
+        for m in range(M):
+            for j in range(m + 1, M):
+                for s in range(N - 1):
+                    r0x = wp[m, s, 0] - wp[j, s, 0]
+                    r0y = wp[m, s, 1] - wp[j, s, 1]
+                    r0z = wp[m, s, 2] - wp[j, s, 2]
+                    drx = wp[m, s + 1, 0] - wp[j, s + 1, 0] - r0x
+                    dry = wp[m, s + 1, 1] - wp[j, s + 1, 1] - r0y
+                    drz = wp[m, s + 1, 2] - wp[j, s + 1, 2] - r0z
+                    dd = drx * drx + dry * dry + drz * drz
+                    u = -(r0x * drx + r0y * dry + r0z * drz) / dd if dd > 0 else 0.0
+                    u = min(max(u, 0.0), 1.0)
+                    cx = r0x + u * drx
+                    cy = r0y + u * dry
+                    cz = r0z + u * drz
+                    dm = math.sqrt(cx * cx + cy * cy + cz * cz)
+                    if dm < delta:
+                        coord += Q * (1.0 + (delta - dm) / delta)
+        out[a, 0] = length / cell
+        out[a, 1] = threat
+        out[a, 2] = yaw_c
+        out[a, 3] = pit_c
+        out[a, 4] = hgt
+        out[a, 5] = coord
+    return out
+
+
+def raw_terms_numba(model: CostModel, X: np.ndarray) -> np.ndarray:
+    """X (n_agents, dim) -> (n_agents, 6) raw terms, fused kernel."""
+    enc = model.enc
+    g = model.grid
+    X = np.ascontiguousarray(np.atleast_2d(X), dtype=np.float64)
+    return raw_terms_kernel(
+        X, np.ascontiguousarray(enc.starts_m), np.ascontiguousarray(enc.goals_m),
+        np.ascontiguousarray(enc.along_unit), np.ascontiguousarray(enc.lateral_unit),
+        np.ascontiguousarray(enc.step_x_m), float(enc.t_s),
+        np.ascontiguousarray(model.nfz, dtype=np.float64).reshape(-1, 4), g.values_m, g.x0_m, g.y0_m,
+        g.dx_m, g.dy_m, np.asarray(model.box_m, dtype=np.float64), float(model.alt_max_m),
+        float(model.clearance_m), float(model.yaw_max_deg), float(model.pitch_max_deg),
+        float(model.safety_distance_m), float(model.cell_size_m), float(model.coord_penalty),
+    )
+
+
+@njit(cache=True)
+def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others, delta, box, pen, pen_conflict):  # pragma: no cover
+    """Dynamic programme over the lateral offsets of one UAV (the detour construction).
+
+    ygrid (K,) candidate lateral offsets [m]; nodes n = 0..D+1 at along-track n * step [m], node 0
+    and D+1 at offset 0; a transition may change the offset by at most ``dy_max`` [m] (yaw limit).
+    Transition cost: horizontal segment length + ``pen`` for every no-fly zone (radius + margin)
+    the segment passes through (exact 2-D closest distance) + ``pen`` for every already planned UAV
+    (``others`` (J, D+2, 2) ENU) horizontally closer than ``delta`` along the timed segment
+    (``pen_conflict`` each: heights can still separate them) + ``pen`` if the end
+    node leaves the box.  Returns the offsets (D,) of the cheapest path and its cost.
+    """
+    K = ygrid.shape[0]
+    Z = nfz.shape[0]
+    J = others.shape[0]
+    INF = 1e300
+    cost = np.full((D + 2, K), INF)
+    back = np.zeros((D + 2, K), dtype=np.int64)
+    # node 0: only offset 0 (index k0)
+    k0 = 0
+    best = INF
+    for k in range(K):
+        if abs(ygrid[k]) < best:
+            best = abs(ygrid[k])
+            k0 = k
+    cost[0, k0] = 0.0
+    for n in range(D + 1):
+        last = n + 1 == D + 1
+        for ka in range(K):
+            ca = cost[n, ka]
+            if ca >= INF:
+                continue
+            ya = ygrid[ka] if n > 0 else 0.0
+            ax = s_xy[0] + n * step * au[0] + ya * lu[0]
+            ay = s_xy[1] + n * step * au[1] + ya * lu[1]
+            for kb in range(K):
+                if last and kb != k0:
+                    continue
+                yb = ygrid[kb] if not last else 0.0
+                if abs(yb - ya) > dy_max:
+                    continue
+                bx = s_xy[0] + (n + 1) * step * au[0] + yb * lu[0]
+                by = s_xy[1] + (n + 1) * step * au[1] + yb * lu[1]
+                sx = bx - ax
+                sy = by - ay
+                c = math.sqrt(sx * sx + sy * sy)
+                s2 = sx * sx + sy * sy
+                for i in range(Z):
+                    ex = nfz[i, 0] - ax
+                    ey = nfz[i, 1] - ay
+                    t = (ex * sx + ey * sy) / s2 if s2 > 0 else 0.0
+                    t = min(max(t, 0.0), 1.0)
+                    ex -= t * sx
+                    ey -= t * sy
+                    rr = nfz[i, 2] + margin
+                    if ex * ex + ey * ey < rr * rr:
+                        c += pen
+                for j in range(J):
+                    r0x = ax - others[j, n, 0]
+                    r0y = ay - others[j, n, 1]
+                    drx = bx - others[j, n + 1, 0] - r0x
+                    dry = by - others[j, n + 1, 1] - r0y
+                    dd = drx * drx + dry * dry
+                    u = -(r0x * drx + r0y * dry) / dd if dd > 0 else 0.0
+                    u = min(max(u, 0.0), 1.0)
+                    qx = r0x + u * drx
+                    qy = r0y + u * dry
+                    if qx * qx + qy * qy < delta * delta:
+                        c += pen_conflict
+                if bx < box[0] or bx > box[1] or by < box[2] or by > box[3]:
+                    c += pen
+                if ca + c < cost[n + 1, kb]:
+                    cost[n + 1, kb] = ca + c
+                    back[n + 1, kb] = ka
+    out = np.zeros(D)
+    k = k0
+    for n in range(D + 1, 1, -1):
+        k = back[n, k]
+        out[n - 2] = ygrid[k]
+    return out, cost[D + 1, k0]

@@ -1,0 +1,238 @@
+"""`build_problem(scenario) -> Problem`: the paper's model as an optimization problem.
+
+The optimizer only sees ``problem.fun(X) -> (n_agents,)`` with ``X`` shaped ``(n_agents, dim)``
+and ``problem.bounds`` ``(dim, 2)``; MP-GWO also uses ``problem.components`` ``(n_agents, 4)``
+and ``problem.repair``.  ``problem.to_plan(x, result)`` turns the best row into a
+:class:`gcs_planner.plan.Plan` with costs and exact metrics.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gcs_planner.model.costs import (BAND_MARGIN_CELLS, RAW_TERMS, TERMS, CostModel, combine, node_violations,
+                                     raw_terms_numpy, sample_terrain, weighted)
+from gcs_planner.model.encoding import Encoding, build_encoding
+from gcs_planner.model.metrics import evaluate_metrics
+from gcs_planner.plan import NoFlyZoneM, Plan
+
+
+def _numba_available() -> bool:
+    try:
+        import numba  # noqa: F401
+    except Exception:  # pragma: no cover - numba is a dependency
+        return False
+    return True
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Problem:
+    """The planning model of one scenario.  Shapes: M UAVs, D inner nodes, N = D + 2,
+    dim = M * D * 2."""
+
+    scenario: Any  # gcs_planner.scenario.Scenario
+    enc: Encoding
+    model: CostModel
+    backend: str = "numba"  # "numba" (fused kernel) or "numpy" (reference)
+    counter: list[int] = field(default_factory=lambda: [0])  # rows evaluated through fun/components
+
+    # ----------------------------------------------------------------- shape
+    @property
+    def dim(self) -> int:
+        return self.enc.dim
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(dim, 2) [low, high]: |V_y| <= V_x tan ψ_max [m/s], |dz| <= V_x t_s tan φ_max [m]."""
+        return self.enc.bounds()
+
+    @property
+    def t_s(self) -> float:
+        """Common timestamp [s]."""
+        return self.enc.t_s
+
+    @property
+    def times_s(self) -> np.ndarray:
+        """(N,) shared node times [s]."""
+        return self.enc.times_s
+
+    @property
+    def nfev(self) -> int:
+        """Rows evaluated so far through :meth:`fun` / :meth:`components` / :meth:`costs`."""
+        return self.counter[0]
+
+    # ----------------------------------------------------------------- evaluation
+    def raw_terms(self, X: np.ndarray) -> np.ndarray:
+        """X (n_agents, dim) -> (n_agents, 6) raw terms ``RAW_TERMS``."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        if X.shape[1] != self.dim:
+            raise ValueError(f"X must be (n_agents, {self.dim}), got {X.shape}")
+        self.counter[0] += X.shape[0]
+        if self.backend == "numba":
+            from gcs_planner.model.kernels import raw_terms_numba
+
+            return raw_terms_numba(self.model, X)
+        return raw_terms_numpy(self.model, X)
+
+    def components(self, X: np.ndarray) -> np.ndarray:
+        """(n_agents, 4) unweighted [length, threat, chara, coord] (eq. 6, 8, 15, 16)."""
+        return combine(self.raw_terms(X))
+
+    def fun(self, X: np.ndarray) -> np.ndarray:
+        """(n_agents,) fitness of eq. 18."""
+        return weighted(self.model, self.components(X))
+
+    __call__ = fun
+
+    def costs(self, X: np.ndarray) -> dict[str, np.ndarray]:
+        """Each term separately: {length, threat, yaw, pitch, height, chara, coord, fitness} ->
+        (n_agents,)."""
+        raw = self.raw_terms(X)
+        comp = combine(raw)
+        out = {name: raw[:, k] for k, name in enumerate(RAW_TERMS)}
+        out["chara"] = comp[:, 2]
+        out["fitness"] = weighted(self.model, comp)
+        return out
+
+    def decode(self, X: np.ndarray) -> np.ndarray:
+        """X (n_agents, dim) -> waypoints (n_agents, M, N, 3) ENU [m]."""
+        return self.enc.decode(np.atleast_2d(X))
+
+    def encode(self, waypoints_m: np.ndarray) -> np.ndarray:
+        """Waypoints (n_agents, M, N, 3) -> X (n_agents, dim), clipped into the bounds."""
+        return self.enc.clip(self.enc.encode(waypoints_m))
+
+    def repair(self, X: np.ndarray) -> np.ndarray:
+        """MP-GWO repair: every intermediate node that violates a constraint (inside a no-fly zone,
+        below terrain + clearance, above z_max, outside the x/y box) is replaced by the midpoint
+        of its neighbours (lateral offset and height), in two passes (odd then even nodes, so
+        neighbours are never both moved at once); the result is re-encoded and clipped to the
+        bounds.  X (n_agents, dim) -> new (n_agents, dim)."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        bad = node_violations(self.model, X)  # (n, M, D)
+        if not bad.any():
+            return X.copy()
+        lat, z = self.enc.local(X)  # (n, M, N)
+        for parity in (1, 0):
+            sel = bad.copy()
+            sel[:, :, parity::2] = False  # keep nodes n = k + 1 with n % 2 == parity
+            mask = np.zeros(lat.shape, dtype=bool)
+            mask[:, :, 1:-1] = sel
+            lat = np.where(mask, 0.5 * (np.roll(lat, 1, axis=2) + np.roll(lat, -1, axis=2)), lat)
+            z = np.where(mask, 0.5 * (np.roll(z, 1, axis=2) + np.roll(z, -1, axis=2)), z)
+        return self.enc.clip(self.enc.encode_local(lat, z))
+
+    # ----------------------------------------------------------------- results
+    def metrics(self, waypoints_m: np.ndarray) -> dict[str, Any]:
+        """Exact metrics of one path set (M, N, 3) at the shared times."""
+        sc = self.scenario
+        lim = sc.limits
+        return evaluate_metrics(
+            waypoints_m, self.times_s, nfz=self.model.nfz, terrain=sc.terrain,
+            clearance_m=lim.clearance_m, alt_max_m=lim.alt_max_m, yaw_max_deg=lim.yaw_max_deg,
+            pitch_max_deg=lim.pitch_max_deg, safety_distance_m=lim.safety_distance_m,
+            speed_min_mps=lim.speed_min_mps, speed_max_mps=lim.speed_max_mps,
+            cell_size_m=self.model.cell_size_m,
+        )
+
+    def to_plan(self, x: np.ndarray, result: Any = None, *, algorithm: str = "", seed: int | None = None,
+                n_agents: int = 0, n_iter: int = 0, nfev: int | None = None, runtime_s: float | None = None,
+                params: dict | None = None, extra_metrics: dict | None = None) -> Plan:
+        """The plan of one row ``x`` (dim,).  ``result`` (an OptimizeResult) supplies the
+        convergence histories, nit, nfev, runtime and parameters unless given explicitly."""
+        x = np.asarray(x, dtype=float).reshape(1, -1)
+        sc = self.scenario
+        wp = self.decode(x)[0]
+        raw = self.raw_terms(x)
+        self.counter[0] -= 1  # reporting is not part of the search budget
+        comp = combine(raw)[0]
+        fit = float(weighted(self.model, comp[None])[0])
+        costs = {name: float(raw[0, k]) for k, name in enumerate(RAW_TERMS)}
+        costs.update({name: float(comp[k]) for k, name in enumerate(TERMS)})
+        costs["fitness"] = fit
+        met = self.metrics(wp)
+        met["t_s"] = self.t_s
+        if extra_metrics:
+            met.update(extra_metrics)
+        get = (lambda k, d: getattr(result, k, d)) if result is not None else (lambda k, d: d)
+        best = np.asarray(get("best_history", np.zeros(0)), dtype=float)
+        mean = np.asarray(get("mean_history", np.zeros(0)), dtype=float)
+        ok = bool(met["feasible"])
+        msg = "feasible: no no-fly-zone crossing, no conflict" if ok else (
+            f"infeasible: {met['nfz_crossings']} no-fly-zone crossing(s), {met['conflicts']} conflict(s)")
+        lim = sc.limits
+        return Plan(
+            scenario_name=sc.name,
+            origin=sc.origin,
+            waypoints_m=wp,
+            times_s=self.times_s,
+            nfz=tuple(NoFlyZoneM(x_m=float(a), y_m=float(b), radius_m=float(r), height_m=float(h))
+                      for a, b, r, h in self.model.nfz),
+            safety_distance_m=float(lim.safety_distance_m),
+            speed_min_mps=float(lim.speed_min_mps),
+            speed_max_mps=float(lim.speed_max_mps),
+            algorithm=algorithm or str(get("method", "")),
+            algorithm_params=dict(params if params is not None else (get("params", {}) or {})),
+            seed=seed,
+            n_agents=int(n_agents),
+            n_iter=int(n_iter or get("nit", 0)),
+            nfev=int(nfev if nfev is not None else get("nfev", 0)),
+            runtime_s=float(runtime_s if runtime_s is not None else get("wall_time_s", 0.0)),
+            fitness=fit,
+            costs=costs,
+            metrics=met,
+            convergence_best=best,
+            convergence_mean=mean,
+            success=ok,
+            message=msg,
+            scenario=sc.to_dict(),
+        )
+
+
+def _deg(obj: Any, name: str) -> float:
+    val = getattr(obj, f"{name}_deg", None)
+    if val is None:
+        return math.degrees(getattr(obj, f"{name}_rad"))
+    return float(val)
+
+
+def build_problem(scenario: Any, *, backend: str | None = None, t_s: float | None = None) -> Problem:
+    """The model of ``scenario`` (see SCENARIO_API): encoding with ``t_s`` (default the midpoint of
+    the common timestamp range), terrain resampled for the costs, weights and limits.
+    ``backend`` "numba" (default when numba imports) or "numpy"."""
+    lim = scenario.limits
+    src = getattr(scenario, "source", None)
+    b = scenario.bounds
+    cell = float(getattr(scenario, "cell_size_m", 1.0) or 1.0)
+    grid = sample_terrain(scenario.terrain, b.x_min_m, b.x_max_m, b.y_min_m, b.y_max_m, spacing_m=cell)
+    band_m = float(lim.alt_max_m) - (float(grid.values_m.min()) + float(lim.clearance_m))
+    enc = build_encoding(
+        scenario.starts_m(), scenario.goals_m(), n_inner=int(scenario.n_waypoints),
+        speed_min_mps=float(lim.speed_min_mps), speed_max_mps=float(lim.speed_max_mps),
+        yaw_max_rad=math.radians(_deg(lim, "yaw_max")), pitch_max_rad=math.radians(_deg(lim, "pitch_max")),
+        t_s=t_s, dz_cap_m=max(band_m, 0.0) or None, source=src,
+    )
+    w = scenario.weights
+    model = CostModel(
+        enc=enc,
+        nfz=np.ascontiguousarray(np.asarray(scenario.nfz_array(), dtype=float).reshape(-1, 4)),
+        grid=grid,
+        box_m=(float(b.x_min_m), float(b.x_max_m), float(b.y_min_m), float(b.y_max_m)),
+        alt_max_m=float(lim.alt_max_m),
+        clearance_m=float(lim.clearance_m) + BAND_MARGIN_CELLS * cell,
+        yaw_max_deg=_deg(lim, "yaw_max"),
+        pitch_max_deg=_deg(lim, "pitch_max"),
+        safety_distance_m=float(lim.safety_distance_m),
+        cell_size_m=cell,
+        weights=(float(w.length), float(w.threat), float(w.chara), float(w.coord)),
+        coord_penalty=float(w.coord_penalty),
+    )
+    if backend is None:
+        backend = "numba" if _numba_available() else "numpy"
+    if backend not in ("numba", "numpy"):
+        raise ValueError(f"backend must be 'numba' or 'numpy', got {backend!r}")
+    return Problem(scenario=scenario, enc=enc, model=model, backend=backend)

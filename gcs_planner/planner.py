@@ -1,0 +1,180 @@
+"""`plan_mission(scenario, ...) -> Plan`: the planning pipeline behind ``gcs-planner plan``.
+
+Plain mode (``polish=False``) is the paper's method as is: the optimizer starts from a uniformly
+random population and its best row is the plan.
+
+Staged mode (``polish=True``, the default) adds two documented stages around the same optimizer
+and the same budget, because the plain algorithm at 245 x 60 rarely finds a plan without
+no-fly-zone crossings (``benchmarks/feasibility.py`` prints both):
+
+1. **Detour construction** (initialisation): for each UAV in turn, a dynamic programme over a grid
+   of lateral offsets in its local frame finds the shortest sequence of nodes whose segments
+   miss every no-fly zone (exact 2-D segment-circle test, radius + a margin), respect the yaw
+   limit, stay in the box and keep ``1.2 * safety_distance_m`` from the UAVs planned before it
+   along the timed segments (prioritised planning).  Heights follow the terrain floor under each
+   segment plus a margin.  The constructed row and noisy copies of it seed 20 % of the initial
+   population; the rest is uniformly random as usual.  The construction evaluates no fitness.
+2. **Polish**: a local search around the optimizer's best row (isotropic Gaussian steps with a
+   shrinking scale, best-so-far kept, plus the MP-GWO repair of the best), ``POLISH_ITERS`` batches
+   of ``POLISH_BATCH`` rows.  Every row it evaluates is counted in the plan's ``nfev``.
+
+Pure module: no I/O, one seeded Generator per call (sub-stages get ``rng.spawn``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+from gcs_planner.errors import ConfigError
+from gcs_planner.model.problem import Problem, build_problem
+from gcs_planner.plan import Plan
+
+SEED_FRACTION = 0.2  # share of the initial population seeded from the detour construction
+SEED_NOISE = 0.02  # std of the seed copies' noise, as a fraction of each variable's range
+DP_OFFSETS = 81  # lateral offsets in the construction grid
+DP_REACH = 0.35  # grid spans +- this fraction of the track length (capped by the yaw reach)
+DP_SEPARATION = 1.2  # construction keeps this multiple of the safety distance (horizontally)
+DP_PENALTY = 1.0e6  # construction cost of a zone crossing or leaving the box [m]
+DP_PENALTY_CONFLICT = 1.0e4  # construction cost of a horizontal near miss [m] (heights may separate)
+POLISH_ITERS = 10
+POLISH_BATCH = 49
+POLISH_SIGMA = (0.02, 0.001)  # first and last step scale, fraction of each variable's range
+
+ProgressFn = Callable[[int, int, float], None]  # (iteration done, total iterations, best fitness)
+
+
+def construct_detour(problem: Problem) -> np.ndarray:
+    """The detour construction of stage 1: one row (dim,) (see the module docstring)."""
+    from gcs_planner.model.kernels import lateral_dp_kernel
+
+    enc = problem.enc
+    model = problem.model
+    M, D, N = enc.n_uav, enc.n_nodes_inner, enc.n_nodes
+    cell = model.cell_size_m
+    lat = np.zeros((M, N))
+    others = np.zeros((0, N, 2))
+    margin = 2.0 * cell
+    for m in range(M):  # prioritised: each UAV avoids the ones planned before it
+        step = float(enc.step_x_m[m])
+        dy_max = step * math.tan(math.radians(model.yaw_max_deg))
+        reach = min(DP_REACH * float(enc.track_length_m[m]), (D + 1) // 2 * dy_max)
+        ygrid = np.linspace(-reach, reach, DP_OFFSETS)
+        y, _ = lateral_dp_kernel(
+            ygrid, step, D, dy_max, np.ascontiguousarray(enc.starts_m[m, :2]),
+            np.ascontiguousarray(enc.along_unit[m]), np.ascontiguousarray(enc.lateral_unit[m]),
+            model.nfz, margin, others, DP_SEPARATION * model.safety_distance_m,
+            np.asarray(model.box_m, dtype=float), DP_PENALTY, DP_PENALTY_CONFLICT)
+        lat[m, 1:-1] = y
+        xy = (enc.starts_m[m, None, :2] + np.arange(N)[:, None] * step * enc.along_unit[m]
+              + lat[m, :, None] * enc.lateral_unit[m])
+        others = np.concatenate([others, xy[None]], axis=0)
+    # heights: the highest clearance floor under the two adjacent segments, plus a margin
+    f = np.linspace(0.0, 1.0, 9)
+    P = others[:, :-1, None, :] + f[None, None, :, None] * np.diff(others, axis=1)[:, :, None, :]
+    floor = model.grid.height_m(P[..., 0], P[..., 1]).max(axis=2) + model.clearance_m  # (M, S)
+    z = np.empty((M, N))
+    z[:, 0] = enc.starts_m[:, 2]
+    z[:, -1] = enc.goals_m[:, 2]
+    z[:, 1:-1] = np.minimum(np.maximum(floor[:, :-1], floor[:, 1:]) + margin, model.alt_max_m)
+    return enc.clip(enc.encode_local(lat[None], z[None]))[0]
+
+
+def _polish(problem: Problem, x: np.ndarray, fx: float, rng: np.random.Generator) -> tuple[np.ndarray, float, int]:
+    """Stage 2: local search around x; returns (best row, its fitness, rows evaluated)."""
+    b = problem.bounds
+    width = b[:, 1] - b[:, 0]
+    nfev = 0
+    rep = problem.repair(x[None])
+    fr = problem.fun(rep)
+    nfev += 1
+    if fr[0] < fx:
+        x, fx = rep[0], float(fr[0])
+    sig = np.geomspace(POLISH_SIGMA[0], POLISH_SIGMA[1], POLISH_ITERS)
+    for s in sig:
+        cand = np.clip(x + rng.standard_normal((POLISH_BATCH, x.size)) * (s * width), b[:, 0], b[:, 1])
+        fc = problem.fun(cand)
+        nfev += POLISH_BATCH
+        k = int(np.argmin(fc))
+        if fc[k] < fx:
+            x, fx = cand[k], float(fc[k])
+    return x, fx, nfev
+
+
+def plan_mission(
+    scenario: Any,
+    *,
+    algorithm: str = "ni-gwo",
+    n_agents: int | None = None,
+    n_iter: int | None = None,
+    seed: int | np.random.Generator | None = None,
+    polish: bool = True,
+    callback: Callable[[Any], bool | None] | None = None,
+    progress: ProgressFn | None = None,
+    problem: Problem | None = None,
+) -> Plan:
+    """Plan a synchronized multi-UAV mission over ``scenario`` (a :class:`gcs_planner.scenario.Scenario`).
+
+    ``algorithm`` one of ``gcs_planner.optimize.ALGORITHMS``; ``n_agents`` / ``n_iter`` default to
+    ``DEFAULT_BUDGETS`` (Table A2); ``seed`` None, an int or a Generator; ``polish`` turns the
+    staged mode (detour-seeded initialisation + final polish) on or off; ``callback`` is passed to
+    the optimizer (``callback(intermediate OptimizeResult) -> True`` stops); ``progress(i, n, best)``
+    is called after each iteration.  Returns a :class:`Plan` whose ``success`` says whether it is
+    free of no-fly-zone crossings and conflicts (an infeasible plan is not an exception).
+    """
+    from gcs_planner.optimize import ALGORITHMS, DEFAULT_BUDGETS, minimize
+
+    if algorithm not in ALGORITHMS:
+        raise ConfigError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(ALGORITHMS)}",
+                          field="algorithm")
+    d_agents, d_iter = DEFAULT_BUDGETS[algorithm]
+    n_agents = int(d_agents if n_agents is None else n_agents)
+    n_iter = int(d_iter if n_iter is None else n_iter)
+    if n_agents < 4 or n_iter < 1:
+        raise ConfigError(f"need at least 4 agents and 1 iteration, got {n_agents} x {n_iter}",
+                          field="budget")
+    int_seed = int(seed) if isinstance(seed, (int, np.integer)) else None
+    rng = np.random.default_rng(seed)
+    rng_init, rng_opt, rng_pol = rng.spawn(3)
+
+    t0 = time.perf_counter()
+    if problem is None:
+        problem = build_problem(scenario)
+    init = None
+    stages: dict[str, Any] = {"polish": bool(polish)}
+    if polish:
+        x0 = construct_detour(problem)
+        b = problem.bounds
+        k = max(1, int(round(SEED_FRACTION * n_agents)))
+        noise = rng_init.standard_normal((k - 1, x0.size)) * (SEED_NOISE * (b[:, 1] - b[:, 0]))
+        init = np.clip(np.vstack([x0[None], x0[None] + noise]), b[:, 0], b[:, 1])
+        stages["seeded_rows"] = k
+        stages["construction_s"] = time.perf_counter() - t0
+
+    def _cb(res: Any) -> bool | None:
+        if progress is not None:
+            progress(int(res.nit), n_iter, float(res.fun))
+        return callback(res) if callback is not None else None
+
+    res = minimize(problem.fun, problem.bounds, method=algorithm, n_agents=n_agents, maxiter=n_iter,
+                   rng=rng_opt, callback=_cb, init=init, components=problem.components,
+                   repair=problem.repair)
+    x, fx, nfev = np.asarray(res.x, dtype=float), float(res.fun), int(res.nfev)
+    if polish:
+        x, fx, extra = _polish(problem, x, fx, rng_pol)
+        nfev += extra
+        stages["polish_rows"] = extra
+        stages["optimizer_best"] = float(res.fun)
+    runtime = time.perf_counter() - t0
+    params = dict(res.params or {})
+    params["stages"] = stages
+    plan = problem.to_plan(x, res, algorithm=algorithm, seed=int_seed, n_agents=n_agents, n_iter=int(res.nit),
+                           nfev=nfev, runtime_s=runtime, params=params)
+    if res.message and "callback" in res.message:
+        from dataclasses import replace
+
+        plan = replace(plan, message=f"{plan.message}; {res.message}")
+    return plan
