@@ -1,9 +1,135 @@
-"""CLI command group `export_cmd` (not yet written)."""
+"""``export`` (Plan -> per-vehicle mission files + fleet.json) and ``show`` (print / draw a file)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Optional
+
 import typer
+
+from gcs_planner.cli.common import user_errors
+
+CMD_NAMES = {
+    16: "WAYPOINT", 17: "LOITER_UNLIM", 20: "RETURN_TO_LAUNCH", 21: "LAND", 22: "TAKEOFF", 177: "DO_JUMP",
+    178: "DO_CHANGE_SPEED", 5001: "FENCE_POLY_INCL", 5002: "FENCE_POLY_EXCL", 5003: "FENCE_CIRCLE_INCL",
+    5004: "FENCE_CIRCLE_EXCL", 5100: "RALLY_POINT",
+}
+FRAME_NAMES = {0: "GLOBAL", 1: "LOCAL_NED", 2: "MISSION", 3: "REL_ALT", 5: "GLOBAL_INT", 6: "REL_ALT_INT",
+               10: "TERRAIN", 11: "TERRAIN_INT"}
+
+
+def _p(v: float) -> str:
+    return "nan" if v != v else f"{v:g}"
+
+
+def items_table(items, title: str):
+    """A rich table of mission items: seq, command, frame, params, lat, lon, alt."""
+    from rich.table import Table
+
+    t = Table(title=title, show_lines=False)
+    for col in ("seq", "command", "frame", "p1", "p2", "p3", "p4", "lat [deg]", "lon [deg]", "alt [m]"):
+        t.add_column(col, justify="left" if col in ("command", "frame") else "right")
+    for it in items:
+        t.add_row(str(it.seq), f"{CMD_NAMES.get(it.command, '')} ({it.command})".strip(),
+                  f"{FRAME_NAMES.get(it.frame, '')} ({it.frame})", _p(it.param1), _p(it.param2), _p(it.param3),
+                  _p(it.param4), f"{it.x / 1e7:.7f}", f"{it.y / 1e7:.7f}", f"{it.z:.3f}")
+    return t
+
+
+def _load_for_show(path: Path, flavour: str | None):
+    """(title, [(label, items)], missions-for-drawing) of a .plan, .waypoints or fleet.json."""
+    from mission_io.fleet import load_fleet_missions
+    from mission_io.plan_json import read_plan_file
+    from mission_io.wpl import read_wpl, wpl_to_mission
+
+    if path.is_dir() or path.name.endswith(".json") and not path.name.endswith(".plan"):
+        manifest, missions = load_fleet_missions(path)
+        sections = [(f"{m.name} (sysid {m.sysid}, {v.flavour}) mission", m.items) for m, v in
+                    zip(missions, manifest.vehicles)]
+        return f"{path}: fleet of {len(missions)}", sections, list(missions)
+    if path.suffix == ".plan":
+        m = read_plan_file(path, flavour=flavour)
+        sections = [(f"{path.name}: mission ({m.flavour.name})", m.items)]
+        if m.fence_items:
+            sections.append((f"{path.name}: fence", m.fence_items))
+        if m.rally_items:
+            sections.append((f"{path.name}: rally", m.rally_items))
+        return str(path), sections, [m]
+    w = read_wpl(path)
+    from mission_io.mission import HomePosition
+    from mission_io.wpl import parse_wpl_rows, read_text
+
+    rows = [r.item for r in parse_wpl_rows(read_text(path), path)]
+    sections = [(f"{path.name}: {w.mission_type.label} (QGC WPL 110{', row 0 = home' if w.home else ''})", rows)]
+    if w.mission_type.label == "mission":
+        missions = [wpl_to_mission(w, flavour=flavour or "px4", path=path)]
+    else:
+        first = w.items[0] if w.items else None
+        home = HomePosition(lat_deg=first.lat_deg, lon_deg=first.lon_deg, alt_amsl_m=0.0) if first else None
+        from mission_io.mission import VehicleMission
+
+        missions = [VehicleMission(sysid=1, flavour="px4", home=home, items=(),
+                                   fence_items=w.items if w.mission_type.label == "fence" else (),
+                                   rally_items=w.items if w.mission_type.label == "rally" else ())] if home else []
+    return str(path), sections, missions
 
 
 def register(app: typer.Typer) -> None:
-    """Add this group's commands to ``app``."""
+    """Add ``export`` and ``show`` to ``app``."""
+
+    @app.command("export")
+    def export(
+        result: Path = typer.Argument(..., help="result JSON written by `gcs-planner plan` (out/result.json)"),
+        format: str = typer.Option("plan,waypoints", "--format", "-f", help="comma list: plan, waypoints"),
+        out_dir: Path = typer.Option(Path("missions"), "--dir", "-d", help="output folder"),
+        flavour: str = typer.Option("px4", "--flavour", help="px4 (no home item) | ardupilot (home at seq 0) | generic"),
+        end_action: str = typer.Option("land", "--end-action", help="land | rtl | loiter"),
+        frame: str = typer.Option("relative", "--frame", help="relative (frame 3, above home) | amsl (frame 0)"),
+        over_zone: str = typer.Option(
+            "error", "--over-zone",
+            help="a path crossing a no-fly zone's disc (e.g. over its top) would breach the onboard fence, "
+                 "which has no height: error (refuse) | exclude (leave the zone out of that vehicle's fence) | "
+                 "include (keep it, accept the breach)"),
+        rally_at_goal: bool = typer.Option(False, "--rally-at-goal", help="add a rally point at each goal"),
+        home_ground_m: float = typer.Option(0.0, "--home-ground", help="ground height under the starts above the plan's z=0 [m]"),
+    ) -> None:
+        """Write uavN.plan / uavN.waypoints / uavN.fence.waypoints per vehicle and fleet.json."""
+        with user_errors():
+            from gcs_planner.plan_file import read_plan
+            from mission_io.export import export_fleet
+
+            plan = read_plan(result)
+            manifest = export_fleet(
+                plan, out_dir, formats=format, flavour=flavour, end_action=end_action, frame=frame,
+                over_zone_policy=over_zone, rally_at_goal=rally_at_goal, home_ground_m=home_ground_m,
+                source_path=result,
+            )
+            for v in manifest.vehicles:
+                for w in v.warnings:
+                    typer.echo(f"warning: {w}", err=True)
+                files = ", ".join(v.files.values())
+                typer.echo(f"{v.name} sysid {v.sysid}: {v.n_items} items, {v.n_fence_items} fence, "
+                           f"{v.n_rally_items} rally -> {files}")
+            typer.echo(f"wrote {out_dir / 'fleet.json'} ({len(manifest.vehicles)} vehicles, "
+                       f"arrival {manifest.arrival_time_s:.1f} s)")
+
+    @app.command("show")
+    def show(
+        path: Path = typer.Argument(..., help=".plan, .waypoints, fleet.json or an export folder"),
+        draw: Optional[Path] = typer.Option(None, "--draw", help="also write a top-view PNG here"),
+        flavour: Optional[str] = typer.Option(None, "--flavour", help="read as px4 | ardupilot (default: from the file)"),
+    ) -> None:
+        """Print the items of a mission file as a table (and draw them)."""
+        with user_errors():
+            from rich.console import Console
+
+            title, sections, missions = _load_for_show(path, flavour)
+            console = Console(width=160)
+            console.print(title)
+            for label, items in sections:
+                console.print(items_table(items, label))
+            if draw is not None:
+                from mission_io.draw import draw_missions
+
+                draw_missions(missions, draw, title=path.name)
+                typer.echo(f"drew {draw}")
