@@ -49,6 +49,7 @@ from typing import Callable, Sequence
 
 from gcs_planner.errors import GcsPlannerError, LinkError, LinkTimeout, MissionTransferError
 from mission_io.items import MissionItem, MissionType
+from mission_io.mission import VehicleMission
 from mission_io.mavconn import MavConn, Mailbox, mavlink
 
 log = logging.getLogger(__name__)
@@ -387,8 +388,12 @@ def require_capability(link: MavConn, sysid: int, mission_type: MissionType | in
 
 
 # ------------------------------------------------------------------------------------- verify
-def _canon(it: MissionItem) -> MissionItem:
+def canonical_frame(it: MissionItem) -> MissionItem:
+    """The item with frame 5/6/11 spelled 0/3/10 (what files use) and ``current`` = 0."""
     return replace(it, frame=_FRAME_CANON.get(it.frame, it.frame), current=0)
+
+
+_canon = canonical_frame
 
 
 def compare_items(sent: Sequence[MissionItem], held: Sequence[MissionItem], *, sysid: int,
@@ -499,8 +504,15 @@ class VehicleUpload:
     mission: tuple[MissionItem, ...]
     fence: tuple[MissionItem, ...] = ()
     rally: tuple[MissionItem, ...] = ()
-    home_at_seq0: bool | None = None  # ArduPilot-style home at mission seq 0 (None: from heartbeat)
+    flavour: int | None = None  # MAV_AUTOPILOT the files were made for (3: home at mission seq 0)
     upload_fence: bool = True  # False: leave fence and rally untouched (--no-fence)
+    name: str = ""  # label for reports ("uav2")
+
+    @classmethod
+    def from_mission(cls, m: "VehicleMission", *, upload_fence: bool = True) -> "VehicleUpload":
+        """From a :class:`~mission_io.mission.VehicleMission` (files read by mission_io)."""
+        return cls(sysid=m.sysid, mission=tuple(m.items), fence=tuple(m.fence_items), rally=tuple(m.rally_items),
+                   flavour=int(m.flavour), upload_fence=upload_fence, name=m.name)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -526,6 +538,11 @@ def upload_vehicle(link: MavConn, job: VehicleUpload, *, attempts: int = 3, time
     t0 = time.monotonic()
     done: list[VerifiedUpload] = []
     try:
+        info = link.wait_autopilot(job.sysid, timeout_s=timeouts.heartbeat_s)
+        home_at_seq0 = info.is_ardupilot
+        if job.flavour is not None:
+            _check_flavour(job, info.autopilot)
+            home_at_seq0 = job.flavour == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
         todo: list[tuple[MissionType, tuple[MissionItem, ...]]] = [(MissionType.MISSION, job.mission)]
         if job.upload_fence:
             todo += [(MissionType.FENCE, job.fence), (MissionType.RALLY, job.rally)]
@@ -539,7 +556,7 @@ def upload_vehicle(link: MavConn, job: VehicleUpload, *, attempts: int = 3, time
                 else:
                     require_capability(link, job.sysid, mt, timeouts=timeouts)
             cb = (lambda d, tot, _mt=mt: progress(job.sysid, _mt.label, d, tot)) if progress else None
-            done.append(upload_verified(link, job.sysid, items, mt, home_at_seq0=job.home_at_seq0,
+            done.append(upload_verified(link, job.sysid, items, mt, home_at_seq0=home_at_seq0,
                                         attempts=attempts, timeouts=timeouts, progress=cb))
     except GcsPlannerError as exc:
         ok_part = ", ".join(f"{d.mission_type.label} {d.n_items}" for d in done)
@@ -551,6 +568,22 @@ def upload_vehicle(link: MavConn, job: VehicleUpload, *, attempts: int = 3, time
         detail += " (item 0 = home not compared)"
     return VehicleResult(sysid=job.sysid, ok=True, detail=detail, done=tuple(done),
                          elapsed_s=time.monotonic() - t0)
+
+
+def _autopilot_name(code: int) -> str:
+    entry = mavlink.enums["MAV_AUTOPILOT"].get(int(code))
+    return entry.name if entry is not None else f"MAV_AUTOPILOT {code}"
+
+
+def _check_flavour(job: VehicleUpload, vehicle_autopilot: int) -> None:
+    """An ArduPilot mission (home at item 0) must go to an ArduPilot vehicle, and only there."""
+    ap = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+    if (job.flavour == ap) != (vehicle_autopilot == ap):
+        made = "ardupilot (home at item 0)" if job.flavour == ap else f"{_autopilot_name(job.flavour)} (no home item)"
+        raise MissionTransferError(
+            f"the mission files were made for {made} but the vehicle reports {_autopilot_name(vehicle_autopilot)}: "
+            "its item list would be off by the home item; re-export for this autopilot",
+            sysid=job.sysid, mission_type="mission")
 
 
 def upload_fleet(jobs: Sequence[tuple[MavConn, VehicleUpload]], *, attempts: int = 3,
@@ -587,5 +620,30 @@ __all__ = [
     "COUNT_TIMEOUT_S", "ITEM_TIMEOUT_S", "RETRIES", "Timeouts", "DEFAULT_TIMEOUTS", "result_text",
     "upload", "download", "clear", "autopilot_capabilities", "require_capability", "compare_items",
     "upload_verified", "VerifiedUpload", "VehicleUpload", "VehicleResult", "upload_vehicle", "upload_fleet",
+    "request_home", "canonical_frame",
 ]
 
+
+
+# ------------------------------------------------------------------------------------- home
+def request_home(link: MavConn, sysid: int, *, compid: int | None = None,
+                 timeouts: Timeouts = DEFAULT_TIMEOUTS) -> tuple[float, float, float] | None:
+    """The vehicle's HOME_POSITION as (lat [deg], lon [deg], alt AMSL [m]), asked for with
+    MAV_CMD_REQUEST_MESSAGE (512, param1 = 242); None if the vehicle does not answer."""
+    comp = _target_compid(link, sysid, compid, timeouts)
+    cmd = link.mav.command_long_encode(sysid, comp, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                       mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0)
+    with link.mailbox(sysid) as box:
+        for _attempt in range(min(timeouts.retries, 2) + 1):
+            link.send(cmd)
+            deadline = time.monotonic() + timeouts.count_s
+            while (left := deadline - time.monotonic()) > 0:
+                msg = box.get(timeout_s=left)
+                if msg is None:
+                    break
+                if msg.get_type() == "HOME_POSITION":
+                    return msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1e3
+                if (msg.get_type() == "COMMAND_ACK" and msg.command == mavlink.MAV_CMD_REQUEST_MESSAGE
+                        and msg.result not in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS)):
+                    return None
+    return None
