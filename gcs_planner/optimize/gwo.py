@@ -35,9 +35,15 @@ def leader_candidates(X: np.ndarray, leaders: np.ndarray, a: float,
     n, dim = X.shape
     L = leaders if leaders.ndim == 3 else leaders[:, None, :]
     r = rng.random((2, 3, n, dim))
-    A = (2.0 * a) * r[0] - a
-    C = 2.0 * r[1]
-    return L - A * np.abs(C * L - X[None, :, :])
+    A, D = r[0], r[1]  # in place: A = 2 a r1 - a, D = |2 r2 L - X|
+    A *= 2.0 * a
+    A -= a
+    D *= 2.0
+    D *= L
+    D -= X[None, :, :]
+    np.abs(D, out=D)
+    D *= A
+    return L - D
 
 
 def best_three(f: np.ndarray) -> np.ndarray:

@@ -16,8 +16,12 @@ GWO (:mod:`gcs_planner.optimize.gwo`) with three changes, each with a named read
       X_beta'  = X_beta  + 2 a rand (X_alpha - X_beta)
       X_delta' = X_delta + 2 a rand (X_alpha - X_delta)
 
-  "rand" is one U(0, 1) number per leader (the paper: "a random number"), so each leader takes
-  a step along one direction (``options={"leader_rand": "vector"}``: one per dimension).
+  Reading "rand per dimension" (default, ``options={"leader_rand": "vector"}``): rand is a
+  U(0, 1) vector, one factor per dimension, like r1, r2 of eq. 21-22.  The paper calls it "a
+  random number"; that literal reading, one factor per leader so each leader steps along one
+  line, is ``leader_rand="scalar"``.  Measured at 245 x 60 over 15 seeds on the default
+  scenario's planning fitness, "vector" reached median 4211 against 5796 for "scalar"
+  (``docs/algorithms.md``), hence the default.
   Reading "greedy leaders": the three moved leaders are evaluated first and a moved leader
   replaces its old position only where it is strictly better (``greedy_keep``); the paper does
   not say.
@@ -99,7 +103,7 @@ class NIGWOSolver(Solver):
     """NI-GWO, vectorised over the pack; see the module docstring for every reading."""
 
     method = "ni-gwo"
-    DEFAULT_OPTIONS = {"a_init": 2.0, "leader_rand": "scalar"}
+    DEFAULT_OPTIONS = {"a_init": 2.0, "leader_rand": "vector"}
 
     @classmethod
     def _min_agents(cls) -> int:

@@ -128,9 +128,11 @@ def test_budget_equals_gwo():
 
 def test_options():
     fn = shifted_rastrigin(5)
-    a = minimize(fn, fn.bounds, method="ni-gwo", n_agents=20, maxiter=5, rng=0,
-                 options={"leader_rand": "vector"})
+    a = minimize(fn, fn.bounds, method="ni-gwo", n_agents=20, maxiter=5, rng=0)
     assert a.params["leader_rand"] == "vector" and a.params["a_init"] == 2.0
+    b = minimize(fn, fn.bounds, method="ni-gwo", n_agents=20, maxiter=5, rng=0,
+                 options={"leader_rand": "scalar"})
+    assert b.params["leader_rand"] == "scalar" and b.fun != a.fun
     with pytest.raises(ConfigError, match="leader_rand"):
         minimize(fn, fn.bounds, method="ni-gwo", options={"leader_rand": "x"})
     with pytest.raises(ConfigError, match="n_agents"):
