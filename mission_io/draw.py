@@ -11,6 +11,7 @@ from typing import Sequence
 
 import numpy as np
 
+from gcs_planner.errors import MissionFormatError
 from gcs_planner.geo import geodetic_to_enu
 from gcs_planner.plan import GeoOrigin
 from mission_io.items import Cmd, Frame, MissionItem
@@ -37,7 +38,7 @@ def draw_missions(missions: Sequence[VehicleMission], path: str | Path, *, title
     import matplotlib.pyplot as plt
 
     if not missions:
-        raise ValueError("nothing to draw")
+        raise MissionFormatError("nothing to draw (no mission, fence or rally items)", path=path)
     h = missions[0].home
     origin = GeoOrigin(lat_deg=h.lat_deg, lon_deg=h.lon_deg, alt_m=h.alt_amsl_m)
     fig, ax = plt.subplots(figsize=(7, 6))
@@ -64,7 +65,8 @@ def draw_missions(missions: Sequence[VehicleMission], path: str | Path, *, title
     ax.set_ylabel("north of home [m]")
     ax.set_title(title or "mission top view")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize=8)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)

@@ -37,41 +37,37 @@ def items_table(items, title: str):
 
 
 def _load_for_show(path: Path, flavour: str | None):
-    """(title, [(label, items)], missions-for-drawing) of a .plan, .waypoints or fleet.json."""
+    """(title, [(label, items)], missions to draw) of a .plan, .waypoints, fleet.json or export folder."""
     from mission_io.fleet import load_fleet_missions
+    from mission_io.items import MissionType
+    from mission_io.mission import HomePosition, VehicleMission
     from mission_io.plan_json import read_plan_file
-    from mission_io.wpl import read_wpl, wpl_to_mission
+    from mission_io.wpl import parse_wpl, parse_wpl_rows, read_text, wpl_to_mission
 
-    if path.is_dir() or path.name.endswith(".json") and not path.name.endswith(".plan"):
+    if path.is_dir() or path.suffix == ".json":
         manifest, missions = load_fleet_missions(path)
-        sections = [(f"{m.name} (sysid {m.sysid}, {v.flavour}) mission", m.items) for m, v in
-                    zip(missions, manifest.vehicles)]
+        sections = [(f"{m.name} (sysid {m.sysid}, {v.flavour}) mission", m.items)
+                    for m, v in zip(missions, manifest.vehicles)]
         return f"{path}: fleet of {len(missions)}", sections, list(missions)
     if path.suffix == ".plan":
         m = read_plan_file(path, flavour=flavour)
         sections = [(f"{path.name}: mission ({m.flavour.name})", m.items)]
-        if m.fence_items:
-            sections.append((f"{path.name}: fence", m.fence_items))
-        if m.rally_items:
-            sections.append((f"{path.name}: rally", m.rally_items))
+        sections += [(f"{path.name}: {label}", items) for label, items in
+                     (("fence", m.fence_items), ("rally", m.rally_items)) if items]
         return str(path), sections, [m]
-    w = read_wpl(path)
-    from mission_io.mission import HomePosition
-    from mission_io.wpl import parse_wpl_rows, read_text
-
-    rows = [r.item for r in parse_wpl_rows(read_text(path), path)]
-    sections = [(f"{path.name}: {w.mission_type.label} (QGC WPL 110{', row 0 = home' if w.home else ''})", rows)]
-    if w.mission_type.label == "mission":
-        missions = [wpl_to_mission(w, flavour=flavour or "px4", path=path)]
-    else:
-        first = w.items[0] if w.items else None
-        home = HomePosition(lat_deg=first.lat_deg, lon_deg=first.lon_deg, alt_amsl_m=0.0) if first else None
-        from mission_io.mission import VehicleMission
-
-        missions = [VehicleMission(sysid=1, flavour="px4", home=home, items=(),
-                                   fence_items=w.items if w.mission_type.label == "fence" else (),
-                                   rally_items=w.items if w.mission_type.label == "rally" else ())] if home else []
-    return str(path), sections, missions
+    text = read_text(path)
+    w = parse_wpl(text, path)
+    rows = [r.item for r in parse_wpl_rows(text, path)]  # the rows as written, home row included
+    home_note = ", row 0 = home" if w.home else ""
+    sections = [(f"{path.name}: {w.mission_type.label} (QGC WPL 110{home_note})", rows)]
+    if w.mission_type is MissionType.MISSION:
+        return str(path), sections, [wpl_to_mission(w, flavour=flavour or "px4", path=path)]
+    if not w.items:
+        return str(path), sections, []
+    first = w.items[0]
+    home = HomePosition(lat_deg=first.lat_deg, lon_deg=first.lon_deg, alt_amsl_m=0.0)
+    kind = "fence_items" if w.mission_type is MissionType.FENCE else "rally_items"
+    return str(path), sections, [VehicleMission(sysid=1, flavour="px4", home=home, items=(), **{kind: w.items})]
 
 
 def register(app: typer.Typer) -> None:
