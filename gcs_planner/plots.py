@@ -1,0 +1,154 @@
+"""Every matplotlib figure of gcs-planner (the only module that imports matplotlib; Agg backend).
+
+A module of independent functions: each takes plain data (a :class:`~gcs_planner.plan.Plan`, a
+terrain, arrays), draws one figure, saves it atomically to ``path`` and returns the path.  Other
+parts of the project add their figures here as further functions.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from gcs_planner.plan import Plan  # noqa: E402
+
+_COLORS = plt.get_cmap("tab10")
+
+
+def _save(fig: Any, path: str | Path, dpi: int = 110) -> Path:
+    """Save ``fig`` atomically (temp file + rename) as PNG and close it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    finally:
+        plt.close(fig)
+    return path
+
+
+def _terrain_grid(terrain: Any, extent: tuple[float, float, float, float], n: int = 80):
+    x0, x1, y0, y1 = extent
+    gx, gy = np.meshgrid(np.linspace(x0, x1, n), np.linspace(y0, y1, n))
+    if terrain is None:
+        return gx, gy, np.zeros_like(gx)
+    return gx, gy, np.asarray(terrain.height_m(gx, gy), dtype=float).reshape(gx.shape)
+
+
+def _extent(plan: Plan, bounds: Any = None) -> tuple[float, float, float, float]:
+    if bounds is not None:
+        return (float(bounds.x_min_m), float(bounds.x_max_m), float(bounds.y_min_m), float(bounds.y_max_m))
+    wp = plan.waypoints_m
+    pts = [wp[..., :2].reshape(-1, 2)]
+    for z in plan.nfz:
+        pts.append(np.array([[z.x_m - z.radius_m, z.y_m - z.radius_m], [z.x_m + z.radius_m, z.y_m + z.radius_m]]))
+    p = np.vstack(pts)
+    pad = 0.05 * float(np.ptp(p, axis=0).max() or 1.0)
+    return (p[:, 0].min() - pad, p[:, 0].max() + pad, p[:, 1].min() - pad, p[:, 1].max() + pad)
+
+
+def plot_paths_3d(plan: Plan, path: str | Path, *, terrain: Any = None, bounds: Any = None,
+                  title: str | None = None) -> Path:
+    """3-D view: each UAV's path, the no-fly-zone cylinders and the terrain surface."""
+    ext = _extent(plan, bounds)
+    fig = plt.figure(figsize=(8, 6.5))
+    ax = fig.add_subplot(111, projection="3d")
+    gx, gy, gz = _terrain_grid(terrain, ext, 60)
+    ax.plot_surface(gx, gy, gz, cmap="terrain", alpha=0.55, linewidth=0, antialiased=False)
+    th = np.linspace(0, 2 * np.pi, 40)
+    zmin = float(gz.min())
+    for z in plan.nfz:
+        hh = np.array([zmin, z.height_m])
+        T, H = np.meshgrid(th, hh)
+        ax.plot_surface(z.x_m + z.radius_m * np.cos(T), z.y_m + z.radius_m * np.sin(T), H,
+                        color="tab:red", alpha=0.18, linewidth=0)
+    for i, wp in enumerate(plan.waypoints_m):
+        c = _COLORS(i % 10)
+        ax.plot(wp[:, 0], wp[:, 1], wp[:, 2], "-o", color=c, ms=2.5, lw=1.6, label=f"UAV {i + 1}")
+        ax.scatter(*wp[0], color=c, marker="^", s=30)
+        ax.scatter(*wp[-1], color=c, marker="*", s=50)
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.set_zlabel("up [m]")
+    ax.set_xlim(ext[0], ext[1])
+    ax.set_ylim(ext[2], ext[3])
+    ax.legend(loc="upper left", fontsize=7)
+    ax.set_title(title or f"{plan.scenario_name}: {plan.algorithm} paths")
+    return _save(fig, path)
+
+
+def plot_top_view(plan: Plan, path: str | Path, *, terrain: Any = None, bounds: Any = None,
+                  title: str | None = None) -> Path:
+    """Top view: terrain contours, no-fly zones, paths with their nodes, start and goal slots."""
+    ext = _extent(plan, bounds)
+    fig, ax = plt.subplots(figsize=(7.5, 7))
+    gx, gy, gz = _terrain_grid(terrain, ext, 120)
+    if np.ptp(gz) > 0:
+        cs = ax.contourf(gx, gy, gz, levels=14, cmap="terrain", alpha=0.6)
+        ax.contour(gx, gy, gz, levels=14, colors="k", linewidths=0.3, alpha=0.4)
+        fig.colorbar(cs, ax=ax, shrink=0.75, label="terrain height [m]")
+    for k, z in enumerate(plan.nfz):
+        ax.add_patch(plt.Circle((z.x_m, z.y_m), z.radius_m, color="tab:red", alpha=0.25))
+        ax.add_patch(plt.Circle((z.x_m, z.y_m), z.radius_m, fill=False, color="tab:red", lw=1))
+        ax.text(z.x_m, z.y_m, str(k), ha="center", va="center", fontsize=7, color="darkred")
+    for i, wp in enumerate(plan.waypoints_m):
+        c = _COLORS(i % 10)
+        ax.plot(wp[:, 0], wp[:, 1], "-o", color=c, ms=2.5, lw=1.5, label=f"UAV {i + 1}")
+        ax.plot(wp[0, 0], wp[0, 1], "^", color=c, ms=8, mec="k")
+        ax.plot(wp[-1, 0], wp[-1, 1], "*", color=c, ms=11, mec="k")
+    ax.set_xlim(ext[0], ext[1])
+    ax.set_ylim(ext[2], ext[3])
+    ax.set_aspect("equal")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.legend(loc="lower right", fontsize=7)
+    m = plan.metrics or {}
+    ax.set_title(title or (f"{plan.scenario_name}: crossings {m.get('nfz_crossings', '?')}, "
+                           f"conflicts {m.get('conflicts', '?')}"))
+    return _save(fig, path)
+
+
+def plot_convergence(histories: dict[str, np.ndarray], path: str | Path, *, title: str = "Convergence",
+                     mean_histories: dict[str, np.ndarray] | None = None, log: bool = True) -> Path:
+    """Best-so-far fitness per iteration of one or more runs ({label: (nit,)}), optionally with
+    the population mean dashed."""
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for k, (label, h) in enumerate(histories.items()):
+        h = np.asarray(h, dtype=float)
+        ax.plot(np.arange(1, h.size + 1), h, color=_COLORS(k % 10), lw=1.8, label=f"{label} best")
+        if mean_histories and label in mean_histories:
+            mh = np.asarray(mean_histories[label], dtype=float)
+            ax.plot(np.arange(1, mh.size + 1), mh, "--", color=_COLORS(k % 10), lw=1, label=f"{label} mean")
+    if log:
+        vals = np.concatenate([np.asarray(h, float) for h in histories.values()] or [np.ones(1)])
+        if np.all(vals[np.isfinite(vals)] > 0):
+            ax.set_yscale("log")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("fitness (eq. 18)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    return _save(fig, path)
+
+
+def plot_plan_convergence(plan: Plan, path: str | Path) -> Path:
+    """The convergence figure of one plan (best and population mean per iteration)."""
+    label = plan.algorithm or "run"
+    return plot_convergence({label: plan.convergence_best}, path, mean_histories={label: plan.convergence_mean},
+                            title=f"{plan.scenario_name}: {label} convergence ({plan.n_agents} x {plan.n_iter})")

@@ -1,0 +1,62 @@
+"""``gcs-planner plan`` through typer's CliRunner (in process)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from typer.testing import CliRunner
+
+from gcs_planner.cli.app import app
+from gcs_planner.plan_file import read_plan
+
+
+def test_plan_writes_the_four_files_and_result_reads_back(tmp_path):
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["plan", "--iters", "5", "--pop", "20", "--seed", "3", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    for name in ("result.json", "paths3d.png", "top.png", "convergence.png"):
+        f = out / name
+        assert f.is_file() and f.stat().st_size > 0, name
+    assert (out / "top.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    plan = read_plan(out / "result.json")
+    assert plan.scenario_name == "paper-5uav-v-11nfz"
+    assert plan.n_agents == 20 and plan.n_iter == 5 and plan.seed == 3
+    assert plan.waypoints_m.shape == (5, 12, 3)
+    assert plan.metrics["nfz_crossings"] == 0 and plan.metrics["conflicts"] == 0
+    tree = json.loads((out / "result.json").read_text())
+    assert tree["plan"]["scenario"]["name"] == "paper-5uav-v-11nfz"
+    assert "fitness" in res.output and "crossings 0" in res.output and "result.json" in res.output
+
+
+def test_plan_no_plots_no_polish_named_scenario(tmp_path):
+    out = tmp_path / "o"
+    res = CliRunner().invoke(app, ["plan", "paper-3uav-v-11nfz", "--algorithm", "gwo", "--iters", "3", "--pop", "10",
+                                   "--no-polish", "--no-plots", "--seed", "1", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert sorted(p.name for p in out.iterdir()) == ["result.json"]
+    plan = read_plan(out / "result.json")
+    assert plan.algorithm == "gwo" and plan.nfev == 30 and plan.n_vehicles == 3
+    assert plan.algorithm_params["stages"]["polish"] is False
+    assert np.isfinite(plan.fitness)
+
+
+def test_bad_scenario_path_exits_3_with_one_line(tmp_path):
+    res = CliRunner().invoke(app, ["plan", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 3
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:") and "missing.toml" in lines[0]
+    assert "Traceback" not in res.output
+
+
+def test_unknown_algorithm_exits_3(tmp_path):
+    res = CliRunner().invoke(app, ["plan", "--algorithm", "sa", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 3 and "unknown algorithm" in res.output
+
+
+def test_export_writes_fleet(tmp_path):
+    res = CliRunner().invoke(app, ["plan", "copter-3uav-v", "--iters", "3", "--pop", "10", "--no-plots", "--seed", "2",
+                                   "--out", str(tmp_path / "o"), "--export", str(tmp_path / "m")])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "m" / "fleet.json").is_file()
+    assert any(p.suffix == ".plan" for p in (tmp_path / "m").iterdir())
