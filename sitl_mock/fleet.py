@@ -1,0 +1,442 @@
+"""`MockFleet`: N mock autopilots on 127.0.0.1, driven by one selector loop in one thread.
+
+Networking as PX4 SITL: vehicle i owns a UDP socket (ephemeral port) and sends to
+127.0.0.1:(base_port + i), where the client listens (``udpin``); it answers to the address
+packets come from.  An optional shared GCS link (one socket, all sysids, like PX4's 14550)
+sends to 127.0.0.1:gcs_port and dispatches received packets by ``target_system`` (0 = all).
+
+Each loop tick (``physics_hz``) asks every vehicle for its velocity command, advances all of
+them at once with :func:`gcs_planner.vehicle_model.step` ((N, 3) arrays), then sends what is due
+(heartbeats, telemetry streams, traffic).  Faults (loss, duplication, latency, outage) are
+applied per vehicle in :meth:`MockFleet.send` and on receive.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import logging
+import math
+import os
+import selectors
+import socket
+import threading
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
+
+from gcs_planner import geo  # noqa: E402
+from gcs_planner.errors import ConfigError, LinkError, LinkTimeout  # noqa: E402
+from gcs_planner.plan import GeoOrigin  # noqa: E402
+from gcs_planner.vehicle_model import MultirotorLimits, step  # noqa: E402
+from sitl_mock.modes import Flavour  # noqa: E402
+from sitl_mock.vehicle import MockVehicle  # noqa: E402
+
+log = logging.getLogger(__name__)
+
+DEFAULT_HOME = (47.397742, 8.545594, 488.0)  # PX4 SITL's default home (Zurich)
+HOME_SPACING_M = 3.0  # default homes: a row to the east, this far apart [m]
+HOST = "127.0.0.1"
+
+
+def _mav_factory(sysid: int) -> mavlink2.MAVLink:
+    return mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=1)
+
+
+class Link:
+    """One UDP socket of the fleet: a vehicle's own link or the shared GCS link."""
+
+    def __init__(self, name: str, sock: socket.socket, default_dest: tuple[str, int],
+                 vehicles: dict[int, MockVehicle]):
+        self.name = name
+        self.sock = sock
+        self.default_dest = default_dest
+        self.peer: tuple[str, int] | None = None
+        self.vehicles = vehicles
+        self.shared = len(vehicles) != 1
+        self.parser = mavlink2.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.packers = {sid: _mav_factory(sid) for sid in vehicles}
+        self.rx_packets = 0
+        self.tx_packets = 0
+
+    @property
+    def local_port(self) -> int:
+        return self.sock.getsockname()[1]
+
+    def dest(self) -> tuple[str, int]:
+        return self.peer or self.default_dest
+
+    def packer(self, sysid: int) -> mavlink2.MAVLink:
+        p = self.packers.get(sysid)
+        if p is None:
+            p = self.packers[sysid] = _mav_factory(sysid)
+        return p
+
+
+def default_homes(n: int) -> list[tuple[float, float, float]]:
+    """``n`` homes in a row to the east of PX4's default home, HOME_SPACING_M apart."""
+    o = GeoOrigin(lat_deg=DEFAULT_HOME[0], lon_deg=DEFAULT_HOME[1], alt_m=DEFAULT_HOME[2])
+    enu = np.zeros((n, 3))
+    enu[:, 0] = np.arange(n) * HOME_SPACING_M
+    g = geo.enu_to_geodetic(enu, o).reshape(n, 3)
+    return [(float(a), float(b), float(c)) for a, b, c in g]
+
+
+class MockFleet:
+    """A fleet of mock autopilots.  Use as a context manager (or :meth:`start` / :meth:`close`).
+
+    Parameters: ``n_vehicles``; ``flavour`` ("px4" / "ardupilot" / :class:`Flavour`);
+    ``base_port`` (vehicle i sends to 127.0.0.1:base_port + i); ``gcs_port`` (optional shared
+    link); ``homes`` (list of (lat_deg, lon_deg, alt_amsl_m), default a row near PX4's home);
+    ``sysid_base`` (vehicle i has sysid sysid_base + i); ``arm_delay_s`` (arming refused this
+    long after boot; default 0 for PX4, 3 s for ArduPilot); ``speedup`` (simulated seconds per
+    wall second for motion; protocol timeouts stay on the wall clock); ``traffic`` (a
+    :class:`gcs_planner.traffic.Traffic` or a TOML path: broadcast as ADSB_VEHICLE);
+    ``rate_hz`` (fast telemetry rate, default 20 Hz); ``limits`` (MultirotorLimits);
+    ``relay_peers`` (forward each vehicle's GLOBAL_POSITION_INT on the other vehicles' links);
+    ``seed`` (fault randomness); ``physics_hz`` (loop rate); ``adsb_rate_hz``.
+    """
+
+    def __init__(self, n_vehicles: int = 3, flavour: Flavour | str = Flavour.PX4, *,
+                 base_port: int = 14540, gcs_port: int | None = None,
+                 homes: Sequence[tuple[float, float, float]] | None = None, sysid_base: int = 1,
+                 arm_delay_s: float | None = None, speedup: float = 1.0, traffic: Any = None,
+                 rate_hz: float | None = None, limits: MultirotorLimits | None = None,
+                 relay_peers: bool = True, seed: int = 0, physics_hz: float = 50.0,
+                 adsb_rate_hz: float = 2.0):
+        try:
+            self.flavour = Flavour.parse(flavour)
+        except ValueError as exc:
+            raise ConfigError(str(exc), field="flavour") from None
+        if not 1 <= n_vehicles <= 250:
+            raise ConfigError(f"n_vehicles must be 1..250, got {n_vehicles}", field="vehicles")
+        if not 1 <= sysid_base and sysid_base + n_vehicles - 1 <= 254:
+            raise ConfigError("sysids must stay within 1..254", field="sysid_base")
+        if not 1024 <= base_port and base_port + n_vehicles - 1 <= 65535:
+            raise ConfigError(f"base_port {base_port} out of range", field="base_port")
+        if speedup <= 0:
+            raise ConfigError("speedup must be > 0", field="speedup")
+        if homes is not None and len(homes) != n_vehicles:
+            raise ConfigError(f"{len(homes)} homes for {n_vehicles} vehicles", field="homes")
+        self.n = n_vehicles
+        self.base_port = base_port
+        self.gcs_port = gcs_port
+        self.sysid_base = sysid_base
+        self.speedup = float(speedup)
+        self.rate_hz = float(rate_hz) if rate_hz else 20.0
+        self.limits = limits or MultirotorLimits()
+        self.relay_peers = relay_peers
+        self.physics_hz = float(physics_hz)
+        self.adsb_rate_hz = float(adsb_rate_hz)
+        if arm_delay_s is None:
+            arm_delay_s = 0.0 if self.flavour is Flavour.PX4 else 3.0
+        homes = list(homes) if homes is not None else default_homes(n_vehicles)
+        self._rng = np.random.default_rng(seed)
+        rngs = self._rng.spawn(n_vehicles)
+        self._lock = threading.RLock()
+        self.sim_time = 0.0  # simulated seconds since start
+        self.vehicles: list[MockVehicle] = [
+            MockVehicle(fleet=self, sysid=sysid_base + i, flavour=self.flavour, home=homes[i],
+                        limits=self.limits, arm_delay_s=arm_delay_s, rate_hz=self.rate_hz,
+                        rng=rngs[i], mav_factory=_mav_factory)
+            for i in range(n_vehicles)
+        ]
+        self._by_sysid = {v.sysid: v for v in self.vehicles}
+        self.traffic = self._load_traffic(traffic)
+        self.links: list[Link] = []
+        self.gcs_link: Link | None = None
+        self._sel: selectors.BaseSelector | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._delayed: list[tuple[float, int, Callable[[], None]]] = []
+        self._seq = itertools.count()
+        self._next_adsb = 0.0
+        self.loop_error: BaseException | None = None
+        self.errors: list[BaseException] = []  # exceptions raised while handling messages
+        self.ticks = 0
+
+    # ------------------------------------------------------------------ lifecycle
+    def _load_traffic(self, traffic: Any):
+        if traffic is None:
+            return None
+        if isinstance(traffic, (str, Path)):
+            from gcs_planner.traffic import load_traffic
+            return load_traffic(traffic)
+        return traffic
+
+    def start(self) -> "MockFleet":
+        if self._thread is not None:
+            return self
+        self._sel = selectors.DefaultSelector()
+        try:
+            for i, v in enumerate(self.vehicles):
+                link = Link(f"vehicle{v.sysid}", self._socket(), (HOST, self.base_port + i),
+                            {v.sysid: v})
+                v.links.append(link)
+                self.links.append(link)
+            if self.gcs_port is not None:
+                link = Link("gcs", self._socket(), (HOST, self.gcs_port), dict(self._by_sysid))
+                for v in self.vehicles:
+                    v.links.append(link)
+                self.links.append(link)
+                self.gcs_link = link
+        except OSError as exc:
+            self._close_sockets()
+            raise LinkError(f"mock fleet: cannot open UDP sockets: {exc}") from exc
+        for link in self.links:
+            self._sel.register(link.sock, selectors.EVENT_READ, link)
+        now = time.monotonic()
+        for v in self.vehicles:
+            v.boot_s = now
+            v.mode_history[0] = (now, v.mode)
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="sitl_mock", daemon=True)
+        self._thread.start()
+        return self
+
+    def _socket(self) -> socket.socket:
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        s.bind((HOST, 0))
+        s.setblocking(False)
+        return s
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        self._close_sockets()
+
+    def _close_sockets(self) -> None:
+        if self._sel is not None:
+            self._sel.close()
+            self._sel = None
+        for link in self.links:
+            link.sock.close()
+        self.links.clear()
+        for v in self.vehicles:
+            v.links.clear()
+        self.gcs_link = None
+
+    def __enter__(self) -> "MockFleet":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ public accessors
+    @property
+    def sysids(self) -> list[int]:
+        return [v.sysid for v in self.vehicles]
+
+    def vehicle(self, sysid: int) -> MockVehicle:
+        try:
+            return self._by_sysid[sysid]
+        except KeyError:
+            raise KeyError(f"no mock vehicle with sysid {sysid} (have {self.sysids})") from None
+
+    def port(self, sysid: int) -> int:
+        """The UDP port the client of vehicle ``sysid`` listens on."""
+        self.vehicle(sysid)
+        return self.base_port + (sysid - self.sysid_base)
+
+    def url(self, sysid: int) -> str:
+        """Connection string for a client of vehicle ``sysid`` (MAVSDK style, ``udpin``)."""
+        return f"udpin://{HOST}:{self.port(sysid)}"
+
+    def gcs_url(self) -> str | None:
+        return None if self.gcs_port is None else f"udpin://{HOST}:{self.gcs_port}"
+
+    def describe(self) -> list[str]:
+        """One line per link: where each vehicle sends and listens."""
+        out = []
+        for v in self.vehicles:
+            own = v.links[0] if v.links else None
+            src = f" from {HOST}:{own.local_port}" if own else ""
+            lat, lon, alt = v.home
+            out.append(f"sysid {v.sysid} ({self.flavour.value}): {self.url(v.sysid)}{src}  "
+                       f"home {lat:.7f},{lon:.7f},{alt:.1f}")
+        if self.gcs_port is not None:
+            src = f" from {HOST}:{self.gcs_link.local_port}" if self.gcs_link else ""
+            out.append(f"shared GCS link (all sysids): {self.gcs_url()}{src}")
+        return out
+
+    def wait_until(self, pred: Callable[[], Any], timeout_s: float, *, poll_s: float = 0.02,
+                   what: str = "condition") -> Any:
+        """Poll ``pred`` until it returns a truthy value (returned); LinkTimeout after ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            if self.loop_error is not None:
+                raise LinkError(f"mock fleet loop died: {self.loop_error!r}")
+            got = pred()
+            if got:
+                return got
+            if time.monotonic() >= deadline:
+                raise LinkTimeout(f"mock fleet: {what} not met within {timeout_s:.1f} s")
+            time.sleep(poll_s)
+
+    # ------------------------------------------------------------------ sending
+    def send(self, vehicle: MockVehicle, link: Link, msg) -> None:
+        """Pack ``msg`` as ``vehicle`` on ``link`` and send it through the vehicle's faults."""
+        f = vehicle.faults
+        now = time.monotonic()
+        if f.in_outage(now) or (f.loss_out > 0 and vehicle.rng.random() < f.loss_out):
+            buf = None
+        else:
+            buf = msg.pack(link.packer(vehicle.sysid))
+        if buf is None:
+            return
+        self._send_bytes(vehicle, link, buf, now)
+
+    def _send_bytes(self, vehicle: MockVehicle, link: Link, buf: bytes, now: float) -> None:
+        f = vehicle.faults
+        n = 2 if f.dup_out > 0 and vehicle.rng.random() < f.dup_out else 1
+        if f.latency_s > 0:
+            for _ in range(n):
+                self._later(now + f.latency_s, lambda: self._sendto(link, buf))
+        else:
+            for _ in range(n):
+                self._sendto(link, buf)
+
+    def _sendto(self, link: Link, buf: bytes) -> None:
+        try:
+            link.sock.sendto(buf, link.dest())
+            link.tx_packets += 1
+        except (BlockingIOError, ConnectionRefusedError, OSError):
+            pass  # nobody listening yet / buffer full: UDP drops it, as a real link would
+
+    def relay_position(self, vehicle: MockVehicle, msg) -> None:
+        """Forward ``vehicle``'s GLOBAL_POSITION_INT to the other vehicles' own links."""
+        if not self.relay_peers or self.n < 2:
+            return
+        buf = msg.get_msgbuf()
+        now = time.monotonic()
+        for other in self.vehicles:
+            if other is vehicle or not other.links:
+                continue
+            f = other.faults
+            if f.in_outage(now) or (f.loss_out > 0 and other.rng.random() < f.loss_out):
+                continue
+            self._send_bytes(other, other.links[0], buf, now)
+
+    def _later(self, due: float, fn: Callable[[], None]) -> None:
+        heapq.heappush(self._delayed, (due, next(self._seq), fn))
+
+    # ------------------------------------------------------------------ loop
+    def _run(self) -> None:
+        period = 1.0 / self.physics_hz
+        last = time.monotonic()
+        next_tick = last
+        try:
+            while not self._stop.is_set():
+                now = time.monotonic()
+                timeout = next_tick - now
+                if self._delayed:
+                    timeout = min(timeout, self._delayed[0][0] - now)
+                sel = self._sel
+                if sel is None:
+                    break
+                events = sel.select(max(0.0, min(timeout, period)))
+                with self._lock:
+                    for key, _ in events:
+                        self._read(key.data)
+                    now = time.monotonic()
+                    while self._delayed and self._delayed[0][0] <= now:
+                        _, _, fn = heapq.heappop(self._delayed)
+                        fn()
+                    if now >= next_tick:
+                        self._tick(now, min(now - last, 0.2))
+                        last = now
+                        next_tick += period
+                        if next_tick < now:
+                            next_tick = now + period
+        except BaseException as exc:  # pragma: no cover - surfaced through wait_until
+            log.exception("mock fleet loop failed")
+            self.loop_error = exc
+
+    def _read(self, link: Link) -> None:
+        for _ in range(256):
+            try:
+                data, addr = link.sock.recvfrom(65536)
+            except (BlockingIOError, InterruptedError):
+                return
+            except ConnectionRefusedError:
+                continue  # ICMP port unreachable for an earlier send: ignore
+            except OSError:
+                return
+            link.peer = addr
+            link.rx_packets += 1
+            try:
+                msgs = link.parser.parse_buffer(data) or []
+            except Exception:  # pymavlink raises on some malformed input even when robust
+                log.debug("unparseable packet on %s", link.name)
+                continue
+            now = time.monotonic()
+            for msg in msgs:
+                if msg.get_type() == "BAD_DATA":
+                    continue
+                for v in self._targets(link, msg):
+                    self._deliver(v, link, msg, now)
+
+    def _targets(self, link: Link, msg) -> Iterable[MockVehicle]:
+        tgt = getattr(msg, "target_system", 0)
+        if not link.shared:
+            v = next(iter(link.vehicles.values()))
+            return (v,) if tgt in (0, v.sysid) else ()
+        if tgt == 0:
+            return tuple(link.vehicles.values())
+        v = link.vehicles.get(tgt)
+        return (v,) if v is not None else ()
+
+    def _deliver(self, v: MockVehicle, link: Link, msg, now: float) -> None:
+        f = v.faults
+        if f.in_outage(now) or (f.loss_in > 0 and v.rng.random() < f.loss_in):
+            return
+        n = 2 if f.dup_in > 0 and v.rng.random() < f.dup_in else 1
+        for _ in range(n):
+            if f.latency_s > 0:
+                self._later(now + f.latency_s, lambda: self._handle(v, msg, link, time.monotonic()))
+            else:
+                self._handle(v, msg, link, now)
+
+    def _handle(self, v: MockVehicle, msg, link: Link, now: float) -> None:
+        try:
+            v.handle(msg, link, now)
+        except Exception as exc:  # a bug in the mock must not kill the fleet: record it
+            log.exception("sysid %d: handling %s failed", v.sysid, msg.get_type())
+            self.errors.append(exc)
+
+    def _tick(self, now: float, dt_wall: float) -> None:
+        self.ticks += 1
+        dt = dt_wall * self.speedup
+        n_sub = max(1, math.ceil(dt / 0.05))
+        h = dt / n_sub
+        vs = self.vehicles
+        for _ in range(n_sub):
+            cmds = np.stack([v.control(now, h) for v in vs])
+            pos = np.stack([v.pos for v in vs])
+            vel = np.stack([v.vel for v in vs])
+            new_pos, new_vel = step(pos, vel, cmds, h, self.limits)
+            self.sim_time += h
+            for i, v in enumerate(vs):
+                v.post_step(new_pos[i].copy(), new_vel[i].copy(), h, now)
+        for v in vs:
+            v.periodic(now)
+        if self.traffic is not None and now >= self._next_adsb:
+            self._next_adsb = now + 1.0 / self.adsb_rate_hz
+            from sitl_mock.traffic_feed import adsb_messages
+            origin = self.traffic.origin or vs[0].origin
+            msgs = adsb_messages(self.traffic, self.sim_time, origin, vs[0].mav)
+            for v in vs:
+                for link in v.links:
+                    if link.shared and v is not vs[0]:
+                        continue  # the shared link gets the traffic once
+                    for m in msgs:
+                        self.send(v, link, m)
