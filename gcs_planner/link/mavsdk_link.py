@@ -37,6 +37,26 @@ from gcs_planner.link.base import (
 from gcs_planner.link.url import ConnectionUrl
 
 log = logging.getLogger(__name__)
+_mavsdk_log = logging.getLogger(__name__ + ".mavsdk")
+_routed = False
+
+
+def _route_mavsdk_logging() -> None:
+    """Send MAVSDK's own log lines into Python logging (instead of its coloured stdout lines)."""
+    global _routed
+    if _routed:
+        return
+    from mavsdk.logging import LogLevel, log_subscribe
+
+    levels = {LogLevel.DEBUG: logging.DEBUG, LogLevel.INFO: logging.DEBUG, LogLevel.WARN: logging.INFO,
+              LogLevel.ERROR: logging.WARNING}
+
+    def handler(level, message, file, line) -> bool:
+        _mavsdk_log.log(levels.get(level, logging.INFO), "%s (%s:%s)", message, file, line)
+        return True
+
+    log_subscribe(handler)
+    _routed = True
 
 
 def _modes() -> dict[int, FlightMode]:
@@ -105,6 +125,7 @@ class MavsdkLink(Link):
 
         from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 
+        _route_mavsdk_logging()
         # MAVSDK's blocking calls go to the loop's default executor: give it room for many vehicles
         loop = asyncio.get_running_loop()
         self._executor = ThreadPoolExecutor(max_workers=32, thread_name_prefix="mavsdk")
@@ -237,8 +258,22 @@ class MavsdkLink(Link):
                     alt_amsl_m=a.absolute_altitude_m, vel_ned_mps=(vn, ve, vd), tslc_s=float(a.tslc_s),
                     t_s=now(), callsign=a.callsign)
 
+        async def rates():  # ArduPilot sends nothing but HEARTBEAT until asked; PX4 does not mind
+            for setter, hz in ((tel.set_rate_position, 20.0), (tel.set_rate_velocity_ned, 20.0),
+                               (tel.set_rate_position_velocity_ned, 20.0), (tel.set_rate_gps_info, 2.0),
+                               (tel.set_rate_battery, 2.0), (tel.set_rate_landed_state, 2.0),
+                               (tel.set_rate_home, 1.0)):
+                try:
+                    await asyncio.wait_for(setter(hz), timeout=3.0)
+                except Exception as exc:  # unsupported stream or no ACK: telemetry may still flow
+                    log.debug("%s: sysid %d: %s(%s) failed: %s", self.url, sysid, setter.__name__, hz, exc)
+            try:  # SYS_STATUS carries the sensor health MAVSDK's health report reads
+                await self._direct_command(s, 511, (1.0, 500000.0), 3.0, "SYS_STATUS interval")
+            except Exception as exc:
+                log.debug("%s: sysid %d: SYS_STATUS interval failed: %s", self.url, sysid, exc)
+
         for fn in (position, velocity, pos_vel_ned, mode, armed, landed_state, health, home, texts, heartbeats,
-                   transponder):
+                   transponder, rates):
             s.tasks.append(asyncio.create_task(self._guarded(fn, sysid), name=f"mavsdk {fn.__name__} sysid {sysid}"))
 
     async def _guarded(self, fn: Any, sysid: int) -> None:
@@ -262,11 +297,18 @@ class MavsdkLink(Link):
         if self._m is None:
             raise LinkError(f"{self.url}: link is not open")
         deadline = time.monotonic() + timeout_s
-        while sysid not in self._sys:
+        from mavsdk.asyncio import Autopilot
+
+        while True:
+            s = self._sys.get(sysid)
+            if s is not None and s.flavour is Flavour.UNKNOWN:  # the type arrives with a heartbeat
+                ap = await s.system.autopilot_type()
+                s.flavour = {Autopilot.PX4: Flavour.PX4, Autopilot.ARDUPILOT: Flavour.ARDUPILOT}.get(ap, Flavour.UNKNOWN)
+            if s is not None and (s.flavour is not Flavour.UNKNOWN or time.monotonic() >= deadline):
+                return s.flavour
             if time.monotonic() >= deadline:
                 raise LinkTimeout(f"{self.url}: no autopilot with sysid {sysid} discovered within {timeout_s:.1f} s")
             await asyncio.sleep(0.05)
-        return self._sys[sysid].flavour
 
     def vehicles(self) -> tuple[int, ...]:
         return tuple(sorted(self._sys))
@@ -353,12 +395,14 @@ class MavsdkLink(Link):
         await self._action(s, s.act.set_takeoff_altitude(float(alt_rel_m)), timeout_s, "set take-off altitude")
         await self._action(s, s.act.takeoff(), timeout_s, f"takeoff to {alt_rel_m:.1f} m")
 
-    async def _direct_set_mode(self, s: _Sys, custom_mode: int, timeout_s: float, what: str) -> None:
+    async def _direct_command(self, s: _Sys, command: int, params: tuple[float, ...], timeout_s: float,
+                              what: str) -> None:
+        """COMMAND_LONG through MavlinkDirect (MAVSDK retransmits); FlightError unless ACCEPTED."""
         from mavsdk.asyncio.plugins.mavlink_direct import MavlinkMessage
 
-        fields = {"target_system": s.sysid, "target_component": 1, "command": 176, "confirmation": 0,
-                  "param1": 1.0 + (128.0 if s.armed else 0.0), "param2": float(custom_mode), "param3": 0.0,
-                  "param4": 0.0, "param5": 0.0, "param6": 0.0, "param7": 0.0}
+        p = tuple(params) + (0.0,) * (7 - len(params))
+        fields = {"target_system": s.sysid, "target_component": 1, "command": command, "confirmation": 0}
+        fields.update({f"param{i + 1}": float(v) for i, v in enumerate(p)})
         msg = MavlinkMessage(message_name="COMMAND_LONG", system_id=0, component_id=0, target_system_id=s.sysid,
                              target_component_id=1, fields_json=json.dumps(fields))
         n = s.n_texts
@@ -369,6 +413,9 @@ class MavsdkLink(Link):
             result = -1
         if result != 0:
             raise FlightError(f"vehicle sysid {s.sysid}: {what} refused: MAV_RESULT {result}{self._reason(s, n)}")
+
+    async def _direct_set_mode(self, s: _Sys, custom_mode: int, timeout_s: float, what: str) -> None:
+        await self._direct_command(s, 176, (1.0 + (128.0 if s.armed else 0.0), float(custom_mode)), timeout_s, what)
 
     async def set_mode(self, sysid: int, mode: FlightMode, timeout_s: float) -> None:
         from mavsdk.asyncio.plugins.offboard import OffboardError, VelocityNedYaw

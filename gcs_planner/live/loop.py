@@ -73,6 +73,7 @@ class LiveConfig:
     """Everything the live loop needs besides the plan and the links."""
 
     rate_hz: float = 15.0  # setpoint rate per vehicle [Hz] (>= 10)
+    decide_hz: float = 10.0  # controller decisions per vehicle per second (the sender repeats the latest) [Hz]
     on_arrival: ArrivalAction = ArrivalAction.HOLD
     on_stop: ArrivalAction = ArrivalAction.HOLD  # Ctrl-C / abort action
     onboard_avoidance: OnboardAvoidance = OnboardAvoidance.KEEP
@@ -89,7 +90,7 @@ class LiveConfig:
     vz_max_mps: float = 3.0  # vertical setpoint limit [m/s]
     heartbeat_timeout_s: float = 15.0  # [s]
     health_timeout_s: float = 30.0  # [s]
-    param_timeout_s: float = 3.0  # [s]
+    param_timeout_s: float = 1.5  # [s]
     command_timeout_s: float = 3.0  # one command's ACK [s]
     arm_timeout_s: float = 60.0  # keep retrying a refused arm this long (ArduPilot EKF settling) [s]
     arm_retry_s: float = 1.0  # pause between arm attempts [s]
@@ -101,7 +102,7 @@ class LiveConfig:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.rate_hz) and 10.0 <= self.rate_hz <= 100.0):
             raise ConfigError(f"setpoint rate {self.rate_hz} Hz must be within 10 .. 100", field="rate_hz")
-        for name in ("arrive_tol_m", "stale_s", "link_lost_s", "traffic_drop_s", "cmd_max_age_s", "vz_max_mps",
+        for name in ("decide_hz", "arrive_tol_m", "stale_s", "link_lost_s", "traffic_drop_s", "cmd_max_age_s", "vz_max_mps",
                      "heartbeat_timeout_s", "health_timeout_s", "param_timeout_s", "command_timeout_s",
                      "arm_timeout_s", "arm_retry_s", "takeoff_timeout_s", "mode_timeout_s", "status_period_s"):
             v = getattr(self, name)
@@ -629,7 +630,7 @@ class LiveLoop:
         v.sent_s.append(now)
 
     async def _planner(self) -> None:
-        period = 1.0 / self.cfg.rate_hz
+        period = 1.0 / self.cfg.decide_hz
         assert self.controller is not None
         while True:
             t_cycle = time.monotonic()

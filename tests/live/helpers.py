@@ -1,0 +1,132 @@
+"""Shared helpers of the live tests: a copter-scale synthetic plan, mock homes, a crossing obstacle,
+and a runner that flies a LiveLoop against a sitl_mock fleet while sampling the mock."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gcs_planner.geo import enu_to_geodetic
+from gcs_planner.plan import GeoOrigin, Plan
+
+ORIGIN = GeoOrigin(lat_deg=47.397742, lon_deg=8.545594, alt_m=488.0)
+
+
+def lanes_plan(n: int = 3, *, length_m: float = 70.0, spacing_m: float = 15.0, alt_m: float = 5.0,
+               speed_mps: float = 6.0, safety_m: float = 5.0) -> Plan:
+    """``n`` parallel lanes flown east at ``speed_mps`` (start, middle, goal), ``spacing_m`` apart."""
+    ys = (np.arange(n) - (n - 1) / 2.0) * spacing_m
+    wp = np.zeros((n, 3, 3))
+    wp[:, :, 0] = np.array([0.0, length_m / 2, length_m])[None, :]
+    wp[:, :, 1] = ys[:, None]
+    wp[:, :, 2] = alt_m
+    t_end = length_m / speed_mps
+    return Plan(scenario_name="test-lanes", origin=ORIGIN, waypoints_m=wp, times_s=np.array([0.0, t_end / 2, t_end]),
+                safety_distance_m=safety_m, speed_min_mps=0.0, speed_max_mps=speed_mps * 1.5)
+
+
+def homes_for(plan: Plan) -> list[tuple[float, float, float]]:
+    """Mock homes under each vehicle's start node (on the ground at the origin's altitude)."""
+    enu = plan.waypoints_m[:, 0, :].copy()
+    enu[:, 2] = 0.0
+    g = enu_to_geodetic(enu, plan.origin).reshape(-1, 3)
+    return [(float(a), float(b), float(c)) for a, b, c in g]
+
+
+def crossing_traffic(x_m: float, *, y0_m: float = -45.0, speed_mps: float = 4.0, alt_m: float = 5.0,
+                     start_s: float = 0.0, radius_m: float = 2.0):
+    """One obstacle flying north along x = ``x_m`` through every lane (traffic clock = mock clock)."""
+    from gcs_planner.traffic import Traffic, straight_obstacle
+
+    ob = straight_obstacle(icao=0xABC001, radius_m=radius_m, start_m=np.array([x_m, y0_m, alt_m]),
+                           velocity_mps=np.array([0.0, speed_mps, 0.0]), start_s=start_s, callsign="INTRUDR1")
+    return Traffic(obstacles=(ob,), origin=ORIGIN)
+
+
+@dataclass
+class Samples:
+    """What the mock saw, sampled at ``period_s`` while flying (mock side, ground truth)."""
+
+    t: list[float] = field(default_factory=list)
+    enu: list[np.ndarray] = field(default_factory=list)  # (M, 3) per sample
+    speed: list[np.ndarray] = field(default_factory=list)  # (M,) per sample
+    rate: list[np.ndarray] = field(default_factory=list)  # (M,) setpoint rate at the mock, per sample
+    modes: list[tuple] = field(default_factory=list)
+    traffic: list[np.ndarray] = field(default_factory=list)  # (K, 3) per sample
+
+
+class Sampler:
+    """Samples the mock fleet from a thread: positions in the plan's ENU, speeds, setpoint rates."""
+
+    def __init__(self, fleet, plan: Plan, period_s: float = 0.1):
+        self.fleet, self.plan, self.period_s = fleet, plan, period_s
+        self.s = Samples()
+        self._stop = threading.Event()
+        self._th = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self):
+        self._th.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._th.join(2.0)
+
+    def _run(self):
+        from gcs_planner.geo import geodetic_to_enu
+
+        vs = [self.fleet.vehicle(s) for s in self.plan.vehicle_sysids]
+        while not self._stop.is_set():
+            geo = np.array([v.geodetic_now() for v in vs])
+            self.s.t.append(time.monotonic())
+            self.s.enu.append(geodetic_to_enu(geo, self.plan.origin).reshape(-1, 3))
+            self.s.speed.append(np.array([float(np.linalg.norm(v.velocity_ned_mps[:2])) for v in vs]))
+            self.s.rate.append(np.array([v.setpoint_rate_hz(1.0) for v in vs]))
+            self.s.modes.append(tuple(v.mode for v in vs))
+            tr = self.fleet.traffic
+            if tr is not None:
+                self.s.traffic.append(np.asarray(tr.positions_m(self.fleet.sim_time)).reshape(-1, 3))
+            self._stop.wait(self.period_s)
+
+    def min_separations(self, from_t: float = -math.inf) -> tuple[float, float]:
+        """(min distance vehicle-vehicle, min distance vehicle-traffic) over the samples after ``from_t``."""
+        keep = [i for i, t in enumerate(self.s.t) if t >= from_t]
+        e = np.array([self.s.enu[i] for i in keep])  # (T, M, 3)
+        d = np.linalg.norm(e[:, :, None, :] - e[:, None, :, :], axis=-1)
+        m = e.shape[1]
+        d[:, np.arange(m), np.arange(m)] = np.inf
+        vv = float(d.min()) if m > 1 else math.inf
+        vt = math.inf
+        if self.s.traffic:
+            tr = np.array([self.s.traffic[i] for i in keep])  # (T, K, 3)
+            vt = float(np.linalg.norm(e[:, :, None, :] - tr[:, None, :, :], axis=-1).min())
+        return vv, vt
+
+
+def run_loop(plan, links, cfg, controller=None, stop_after_s: float | None = None, hook=None):
+    """Run a LiveLoop to completion in a fresh event loop; returns (report, loop)."""
+    from gcs_planner.live.loop import LiveLoop
+
+    async def main():
+        for lk in set(links.values()):
+            await lk.open(timeout_s=5.0)
+        try:
+            loop = LiveLoop(plan, links, cfg, controller=controller)
+            tasks = []
+            if hook is not None:
+                tasks.append(asyncio.create_task(hook(loop)))
+            try:
+                return await loop.run(), loop
+            finally:
+                for t in tasks:
+                    t.cancel()
+        finally:
+            for lk in set(links.values()):
+                await lk.close()
+
+    return asyncio.run(main())
