@@ -18,10 +18,13 @@ Leg speed = 3-D leg length / leg duration, so a vehicle that flies each leg at i
 node k at ``T[k]``: that shared clock is what keeps the formation coordinated.  A zero-length leg
 (the plan waits at a node) becomes a hold time (param1) on that node's waypoint instead.
 
-Geodesy: every ENU point goes through :func:`gcs_planner.geo.enu_to_geodetic` (pymap3d) about the
-plan's origin, so ``geodetic_to_enu`` gives the plan's points back exactly.  Home is the ground
-under the start: ENU ``(x0, y0, ground_z)`` with ``ground_z`` = ``home_ground_m`` (the terrain
-height under the start above the frame's z = 0; default 0, i.e. launch at the origin's altitude).
+Geodesy: lat/lon of every ENU point through :func:`gcs_planner.geo.enu_to_geodetic` (pymap3d)
+about the plan's origin; altitude AMSL = ``origin.alt_m + z`` as :class:`Plan` defines it (the
+tangent plane's own altitude would drift up by d^2 / 2R, 7.8 m at 10 km, and break the terrain
+clearance the plan was made with).  Home is the ground
+under the start: ENU ``(x0, y0, ground_z)`` with ``ground_z`` = ``home_ground_m`` if given, else
+the plan's scenario terrain under the start, else 0 (launch at the origin's altitude); NAV_LAND
+goes to the ground under the goal, found the same way (see :func:`ground_heights`).
 Relative altitudes (frame 3) are geodetic altitude minus home AMSL; AMSL (frame 0) on request.
 Altitudes and speeds are rounded to 1 mm and 1 mm/s, home lat/lon to 1e-7 deg (the wire's unit).
 
@@ -84,7 +87,7 @@ class ConvertOptions:
     speed_tolerance: float = 0.01  # relative speed change that emits a DO_CHANGE_SPEED [-]
     acceptance_radius_m: float | None = None  # waypoint param2 [m]; None -> 10 % of the shortest leg in [0.5, 5]
     rally_at_goal: bool = False  # one rally point at each vehicle's goal
-    home_ground_m: float | tuple[float, ...] = 0.0  # ground z under each start above the frame's z = 0 [m]
+    home_ground_m: float | tuple[float, ...] | None = None  # ground z under each start [m]; None: plan terrain
     vehicle_type: int = MAV_TYPE_QUADROTOR  # MAV_TYPE
 
     def __post_init__(self) -> None:
@@ -96,7 +99,7 @@ class ConvertOptions:
             raise ConfigError(f"speed_tolerance must be in [0, 0.5), got {self.speed_tolerance}", field="speed_tolerance")
         if self.acceptance_radius_m is not None and not self.acceptance_radius_m > 0:
             raise ConfigError("acceptance_radius_m must be > 0", field="acceptance_radius_m")
-        if not isinstance(self.home_ground_m, (int, float)):
+        if self.home_ground_m is not None and not isinstance(self.home_ground_m, (int, float)):
             object.__setattr__(self, "home_ground_m", tuple(float(v) for v in self.home_ground_m))
 
 
@@ -123,6 +126,7 @@ class VehicleExport:
     excluded_zones: tuple[int, ...]
     breached_zones: tuple[int, ...]
     warnings: tuple[str, ...]
+    ground_source: str = "zero"  # where home's ground height came from: given | terrain | zero
 
 
 def zone_crossings(plan: Plan) -> tuple[ZoneCrossing, ...]:
@@ -158,6 +162,16 @@ def zone_crossings(plan: Plan) -> tuple[ZoneCrossing, ...]:
     return tuple(out)
 
 
+def plan_geodetic(enu_m: np.ndarray, plan: Plan) -> np.ndarray:
+    """(..., 3) plan ENU [m] -> (..., 3) lat_deg, lon_deg, alt AMSL [m] as the Plan defines them:
+    lat/lon through pymap3d, altitude ``origin.alt_m + z`` (the scenario's heights, terrain and
+    zone tops are heights above the origin's level, not above a tangent plane)."""
+    p = np.asarray(enu_m, dtype=float)
+    geo = enu_to_geodetic(p, plan.origin)
+    geo[..., 2] = plan.origin.alt_m + p[..., 2]
+    return geo
+
+
 def _yaw(flavour: Autopilot) -> float:
     """Waypoint yaw: NaN (keep the heading mode) on PX4 as QGC writes it; 0 (ignored) on ArduPilot."""
     return 0.0 if flavour is Autopilot.ARDUPILOTMEGA else float("nan")
@@ -173,13 +187,42 @@ def _speed_item(speed_mps: float) -> MissionItem:
                        param1=1.0, param2=float(speed_mps), param3=-1.0, param4=0.0)
 
 
-def _ground(options: ConvertOptions, n: int) -> np.ndarray:
+def plan_terrain(plan: Plan):
+    """The terrain of the plan's embedded scenario (an object with ``height_m(x, y)``), or None."""
+    if not plan.scenario or "terrain" not in plan.scenario:
+        return None
+    from gcs_planner.errors import GcsPlannerError
+    from gcs_planner.scenario import Scenario
+
+    try:
+        return Scenario.from_dict(plan.scenario, f"<plan:{plan.scenario_name}>").terrain
+    except GcsPlannerError as exc:
+        log.warning("cannot rebuild the plan's terrain (%s): home on the ground at z = 0", exc)
+        return None
+
+
+def ground_heights(plan: Plan, options: ConvertOptions) -> tuple[np.ndarray, np.ndarray, str]:
+    """(M,) ground z under each start, (M,) under each goal [m, frame z] and where they come from:
+    ``"given"`` (``home_ground_m``; the goal gets the start's value), ``"terrain"`` (the plan's
+    scenario terrain) or ``"zero"`` (no terrain: launch at the origin's altitude)."""
+    n = plan.n_vehicles
     g = options.home_ground_m
-    if isinstance(g, tuple):
-        if len(g) != n:
-            raise ConfigError(f"home_ground_m needs one value per vehicle ({n}), got {len(g)}", field="home_ground_m")
-        return np.asarray(g, dtype=float)
-    return np.full(n, float(g))
+    if g is not None:
+        if isinstance(g, tuple):
+            if len(g) != n:
+                raise ConfigError(f"home_ground_m needs one value per vehicle ({n}), got {len(g)}",
+                                  field="home_ground_m")
+            start = np.asarray(g, dtype=float)
+        else:
+            start = np.full(n, float(g))
+        return start, start.copy(), "given"
+    terrain = plan_terrain(plan)
+    if terrain is None:
+        return np.zeros(n), np.zeros(n), "zero"
+    s, e = plan.waypoints_m[:, 0, :2], plan.waypoints_m[:, -1, :2]
+    start = np.asarray(terrain.height_m(s[:, 0], s[:, 1]), dtype=float).reshape(n)
+    goal = np.asarray(terrain.height_m(e[:, 0], e[:, 1]), dtype=float).reshape(n)
+    return start, goal, "terrain"
 
 
 def acceptance_radius(plan: Plan, options: ConvertOptions) -> float:
@@ -193,14 +236,14 @@ def acceptance_radius(plan: Plan, options: ConvertOptions) -> float:
 
 
 def convert_vehicle(plan: Plan, i: int, options: ConvertOptions, *, ground_z_m: float = 0.0,
-                    accept_radius_m: float | None = None, excluded: Sequence[int] = ()) -> tuple[VehicleMission, tuple[LegTiming, ...]]:
+                    goal_ground_z_m: float | None = None, accept_radius_m: float | None = None, excluded: Sequence[int] = ()) -> tuple[VehicleMission, tuple[LegTiming, ...]]:
     """Vehicle ``i`` of ``plan`` -> its mission and leg timings (fence without ``excluded`` zones)."""
     flav = options.flavour
     sysid = plan.vehicle_sysids[i]
     P = plan.waypoints_m[i]  # (N, 3)
     T = plan.times_s  # (N,)
-    geo = enu_to_geodetic(P, plan.origin)  # (N, 3) lat, lon, alt AMSL
-    hgeo = enu_to_geodetic(np.array([P[0, 0], P[0, 1], ground_z_m]), plan.origin)
+    geo = plan_geodetic(P, plan)  # (N, 3) lat, lon, alt AMSL
+    hgeo = plan_geodetic(np.array([P[0, 0], P[0, 1], ground_z_m]), plan)
     home = HomePosition(lat_deg=deg_to_e7(float(hgeo[0])) / 1e7, lon_deg=deg_to_e7(float(hgeo[1])) / 1e7,
                         alt_amsl_m=round(float(hgeo[2]), 3))
     frame = options.frame.mav_frame
@@ -242,7 +285,8 @@ def convert_vehicle(plan: Plan, i: int, options: ConvertOptions, *, ground_z_m: 
             planned_speed_mps=float(speed[k]), commanded_speed_mps=0.0 if hold[k] else float(in_force),
             hold_s=float(dur[k]) if hold[k] else 0.0, waypoint_seq=wp_index[-1] + offset,
         ))
-    ground_goal = enu_to_geodetic(np.array([P[-1, 0], P[-1, 1], ground_z_m]), plan.origin)
+    gz = ground_z_m if goal_ground_z_m is None else goal_ground_z_m
+    ground_goal = plan_geodetic(np.array([P[-1, 0], P[-1, 1], gz]), plan)
     if options.end_action is EndAction.LAND:
         body.append(_pos_item(Cmd.NAV_LAND, frame, geo[-1], ground_goal[2] - ref, p4=yaw))
     elif options.end_action is EndAction.LOITER:
@@ -284,7 +328,7 @@ def convert_plan(plan: Plan, options: ConvertOptions | None = None) -> tuple[Veh
     Raises :class:`ConfigError` (policy ``error``) on the first vehicle whose path crosses a zone,
     naming the vehicle, the zone and the two ways out."""
     options = options or ConvertOptions()
-    ground = _ground(options, plan.n_vehicles)
+    ground, goal_ground, ground_source = ground_heights(plan, options)
     radius = acceptance_radius(plan, options)
     crossings = zone_crossings(plan)
     if crossings and options.over_zone is OverZonePolicy.ERROR:
@@ -312,10 +356,11 @@ def convert_plan(plan: Plan, options: ConvertOptions | None = None) -> tuple[Veh
             log.warning("%s", w)
         excluded = zones if options.over_zone is OverZonePolicy.EXCLUDE else ()
         breached = zones if options.over_zone is OverZonePolicy.INCLUDE else ()
-        mission, legs = convert_vehicle(plan, i, options, ground_z_m=float(ground[i]), accept_radius_m=radius,
+        mission, legs = convert_vehicle(plan, i, options, ground_z_m=float(ground[i]),
+                                        goal_ground_z_m=float(goal_ground[i]), accept_radius_m=radius,
                                         excluded=excluded)
         out.append(VehicleExport(index=i, mission=mission, legs=legs, crossings=mine, excluded_zones=excluded,
-                                 breached_zones=breached, warnings=tuple(warnings)))
+                                 breached_zones=breached, warnings=tuple(warnings), ground_source=ground_source))
     return tuple(out)
 
 
@@ -329,7 +374,8 @@ def flown_times_s(mission: VehicleMission) -> np.ndarray:
             speed = it.param2
         elif it.command == Cmd.NAV_WAYPOINT:
             amsl = it.z + (mission.home.alt_amsl_m if it.frame == Frame.GLOBAL_RELATIVE_ALT else 0.0)
-            p = geodetic_to_enu(np.array([it.lat_deg, it.lon_deg, amsl]), origin)
+            p = geodetic_to_enu(np.array([it.lat_deg, it.lon_deg, origin.alt_m]), origin)
+            p[2] = amsl - origin.alt_m
             if prev is not None:
                 d = float(np.linalg.norm(p - prev))
                 t += d / speed if d >= HOLD_LENGTH_M else 0.0

@@ -80,7 +80,7 @@ def export_fleet(
     frame: AltitudeFrame | str = AltitudeFrame.RELATIVE,
     over_zone_policy: OverZonePolicy | str = OverZonePolicy.ERROR,
     rally_at_goal: bool = False,
-    home_ground_m: float | Sequence[float] = 0.0,
+    home_ground_m: float | Sequence[float] | None = None,
     acceptance_radius_m: float | None = None,
     speed_tolerance: float = 0.01,
     source_path: str | Path | None = None,
@@ -91,7 +91,7 @@ def export_fleet(
     generic.  ``end_action``: land | rtl | loiter.  ``frame``: relative | amsl.
     ``over_zone_policy``: error | exclude | include (see :class:`OverZonePolicy`).
     ``home_ground_m``: ground height under each start above the plan frame's z = 0 [m] (one value or
-    one per vehicle).  ``source_path`` is recorded in the manifest.
+    one per vehicle); None: the plan's scenario terrain under each start (0 without terrain).  ``source_path`` is recorded in the manifest.
 
     Raises :class:`ConfigError` for bad options or an over-zone conflict under ``error`` and
     :class:`MissionFormatError` if a file fails validation; in both cases nothing is written.
@@ -100,7 +100,8 @@ def export_fleet(
     options = ConvertOptions(
         flavour=flavour, end_action=end_action, frame=frame, over_zone=over_zone_policy,
         rally_at_goal=rally_at_goal, acceptance_radius_m=acceptance_radius_m, speed_tolerance=speed_tolerance,
-        home_ground_m=home_ground_m if isinstance(home_ground_m, (int, float)) else tuple(home_ground_m),
+        home_ground_m=home_ground_m if home_ground_m is None or isinstance(home_ground_m, (int, float))
+        else tuple(home_ground_m),
     )
     exports = convert_plan(plan, options)
     out = Path(out_dir)
@@ -145,6 +146,7 @@ def build_manifest(
             "frame": options.frame.value, "over_zone": options.over_zone.value, "formats": list(formats),
             "rally_at_goal": options.rally_at_goal, "speed_tolerance": options.speed_tolerance,
             "synchronized_takeoff": True,
+            "home_ground": exports[0].ground_source if exports else "zero",
         },
         times_s=tuple(float(t) for t in plan.times_s),
         arrival_time_s=plan.arrival_time_s,

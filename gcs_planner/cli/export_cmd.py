@@ -87,7 +87,9 @@ def register(app: typer.Typer) -> None:
                  "which has no height: error (refuse) | exclude (leave the zone out of that vehicle's fence) | "
                  "include (keep it, accept the breach)"),
         rally_at_goal: bool = typer.Option(False, "--rally-at-goal", help="add a rally point at each goal"),
-        home_ground_m: float = typer.Option(0.0, "--home-ground", help="ground height under the starts above the plan's z=0 [m]"),
+        home_ground_m: Optional[float] = typer.Option(
+            None, "--home-ground",
+            help="ground height under the starts above the plan's z=0 [m] (default: the plan's terrain, else 0)"),
     ) -> None:
         """Write uavN.plan / uavN.waypoints / uavN.fence.waypoints per vehicle and fleet.json."""
         with user_errors():

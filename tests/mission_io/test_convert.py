@@ -112,3 +112,29 @@ def test_home_ground_sets_relative_altitudes(plan):
     m = convert_plan(plan, ConvertOptions(home_ground_m=(10.0, 20.0)))[1].mission
     assert m.home.alt_amsl_m == pytest.approx(508.0, abs=1e-3)
     assert m.items[0].z == pytest.approx(30.0, abs=0.02)
+
+
+def test_home_on_the_plan_terrain_by_default():
+    from dataclasses import replace
+
+    from gcs_planner.scenario import load_scenario
+
+    scen = load_scenario()
+    p = make_plan()
+    wp = p.waypoints_m.copy()
+    wp[:, :, 0] += 3400.0  # onto a hill of the default scenario
+    wp[:, :, 1] += 1400.0
+    wp[:, :, 2] += 900.0
+    p = replace(p, waypoints_m=wp, scenario=scen.to_dict(), nfz=())
+    ve = convert_plan(p)
+    ground = scen.terrain.height_m(wp[:, 0, 0], wp[:, 0, 1])
+    goal_ground = scen.terrain.height_m(wp[:, -1, 0], wp[:, -1, 1])
+    assert ground[0] > 100.0 and ve[0].ground_source == "terrain"
+    for i, v in enumerate(ve):
+        m = v.mission
+        assert m.home.alt_amsl_m == pytest.approx(ORIGIN.alt_m + ground[i], abs=0.05)
+        assert m.items[0].z == pytest.approx(wp[i, 0, 2] - ground[i], abs=0.05)  # relative to the ground
+        assert m.items[-1].command == Cmd.NAV_LAND
+        assert m.items[-1].z == pytest.approx(goal_ground[i] - ground[i], abs=0.05)
+    given = convert_plan(p, ConvertOptions(home_ground_m=0.0))
+    assert given[0].ground_source == "given" and given[0].mission.home.alt_amsl_m == pytest.approx(488.0, abs=0.05)
