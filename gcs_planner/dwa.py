@@ -58,7 +58,7 @@ class DwaMode(enum.StrEnum):
 
     FOLLOW = "follow"  # no obstacle / zone affects the path-following trajectory
     AVOID = "avoid"  # an obstacle or zone constrains it: the best admissible sample was chosen
-    BRAKE = "brake"  # no sample admissible: maximum-deceleration command
+    BRAKE = "brake"  # no sample admissible: maximum deceleration (or the latest-collision escape)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -503,6 +503,19 @@ def evaluate(
 # ---------------------------------------------------------------------- step 4: decision
 
 
+def _least_bad(ev: Evaluation, i_brake: int, dt: float) -> int:
+    """With no admissible sample: the brake row if no sample collides later than it; otherwise,
+    among the samples with the latest time to collision, the least obstacle intrusion, then the
+    least zone penetration (first index on ties)."""
+    ttc = np.minimum(ev.ttc_s, 1e9)
+    best = ttc.max()
+    if ttc[i_brake] >= best - 0.5 * dt:
+        return i_brake
+    cand = np.nonzero(ttc >= best - 0.5 * dt)[0]
+    j = np.lexsort((ev.terms["nfz"][cand], ev.terms["clearance"][cand]))[0]
+    return int(cand[j])
+
+
 def _row(xyz: tuple[np.ndarray, np.ndarray, np.ndarray], i: int) -> np.ndarray:
     """(T+1, 3) trajectory of sample ``i`` from the component-major rollout."""
     return np.stack([xyz[0][i], xyz[1][i], xyz[2][i]], axis=-1)
@@ -523,8 +536,11 @@ def dwa_control(
         cfg: parameters.  prev_cmd_mps: (3,) previous command, or None.
 
     Returns the best admissible sample (lowest weighted normalised cost; the first on ties, so the
-    result is deterministic), or -- if none is admissible -- the maximum-deceleration command with
-    ``mode == "brake"``.  The command is always finite and inside the speed limits.
+    result is deterministic).  If none is admissible, ``mode == "brake"`` and the command is the
+    maximum-deceleration command (the brake row) -- unless another sample collides strictly later
+    (an obstacle closing from behind or the side), then the latest-collision escape with the least
+    intrusion, instead of a stop in the obstacle's way.
+    The command is always finite and inside the speed limits.
     """
     pos = np.asarray(pos_m, dtype=float).reshape(3)
     vel = np.asarray(vel_mps, dtype=float).reshape(3)
@@ -542,7 +558,7 @@ def dwa_control(
     ev = evaluate(xyz, cmds, pos, t_s, ref, obstacles, nfz_arr, cfg, v_follow, prev)
     n_ok = int(ev.admissible.sum())
     if n_ok == 0:
-        i = cmds.shape[0] - 3  # brake row
+        i = _least_bad(ev, cmds.shape[0] - 3, cfg.dt_s)
         return DwaDecision(cmd_vel_mps=cmds[i].copy(), trajectory_m=_row(xyz, i), cost=math.inf,
                            n_admissible=0, min_ttc_s=float(ev.ttc_s[i]), mode=DwaMode.BRAKE)
     i = int(np.argmin(ev.cost))

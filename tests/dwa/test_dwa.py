@@ -106,14 +106,22 @@ def test_brakes_when_boxed_in():
     ring = np.column_stack([20 + 4 * np.cos(ang), 4 * np.sin(ang), np.full(16, 30.0)])
     ring = np.vstack([ring, [[20, 0, 34.5]], [[20, 0, 25.5]]])  # and above / below
     obs = Obstacles(pos_m=ring, vel_mps=np.zeros_like(ring), radius_m=np.full(len(ring), 1.0))
-    d = dwa_control(pos_m=[20.0, 0.0, 30.0], vel_mps=[6.0, 0.0, 0.0], t_s=2.5, ref=REF, obstacles=obs, cfg=CFG)
+    d = dwa_control(pos_m=[20.0, 0.0, 30.0], vel_mps=[1.0, 0.0, 0.0], t_s=2.5, ref=REF, obstacles=obs, cfg=CFG)
     assert d.mode in ("brake", "avoid")
     np.testing.assert_allclose(d.cmd_vel_mps, 0.0, atol=1e-12)  # the maximum-deceleration command
     # an obstacle closing head-on at 30 m/s from 8 m: nothing is admissible -> brake
     obs2 = Obstacles(pos_m=[[28.0, 0.0, 30.0]], vel_mps=[[-30.0, 0.0, 0.0]], radius_m=[6.0])
     d2 = dwa_control(pos_m=[20.0, 0.0, 30.0], vel_mps=[8.0, 0.0, 0.0], t_s=2.5, ref=REF, obstacles=obs2, cfg=CFG)
     assert d2.mode == "brake" and d2.n_admissible == 0 and d2.cost == np.inf
-    np.testing.assert_allclose(d2.cmd_vel_mps, 0.0)
+    assert _within_limits(d2.cmd_vel_mps, CFG)
+    assert d2.min_ttc_s > 0.0  # the least-bad escape: it does not stay in the obstacle's way
+    # same, but the obstacle is a wall that everything hits at once: the maximum-deceleration command
+    wall = np.column_stack([np.full(41, 24.5), np.linspace(-40, 40, 41), np.full(41, 30.0)])
+    wall = np.vstack([wall, wall + [0, 0, 4], wall - [0, 0, 4]])
+    obs3 = Obstacles(pos_m=wall, vel_mps=np.tile([-40.0, 0, 0], (len(wall), 1)), radius_m=np.full(len(wall), 3.0))
+    d3 = dwa_control(pos_m=[20.0, 0.0, 30.0], vel_mps=[8.0, 0.0, 0.0], t_s=2.5, ref=REF, obstacles=obs3, cfg=CFG)
+    assert d3.mode == "brake" and d3.n_admissible == 0
+    np.testing.assert_allclose(d3.cmd_vel_mps, 0.0)
 
 
 def test_follows_path_without_obstacles():
@@ -182,7 +190,7 @@ def test_from_plan_scales_limits():
 
 
 def test_core_does_not_import_io_libraries():
-    code = ("import sys, gcs_planner.dwa, gcs_planner.traffic;"
+    code = ("import sys, gcs_planner.dwa, gcs_planner.traffic, gcs_planner.simulate;"
             "bad=[m for m in ('matplotlib','pymavlink','mavsdk','typer') if m in sys.modules];"
             "print(bad); sys.exit(1 if bad else 0)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
