@@ -176,9 +176,17 @@ def upload(link: MavConn, sysid: int, items: Sequence[MissionItem],
         misses = 0
         last_nack: int | None = None
         while True:
+            all_sent = n > 0 and (n - 1) in sent and len(sent) == n
             msg = box.get(timeout_s=2 * timeouts.item_s if requested_any else timeouts.count_s)
             if msg is None:
                 misses += 1
+                if all_sent and misses * 2 * timeouts.item_s >= timeouts.count_s:
+                    # the vehicle has every item and sends its final ACK once, at once: after
+                    # count_s of silence the ACK is lost (or never comes); the caller decides
+                    exc = _fail(f"upload of {n} items: all items sent but no MISSION_ACK within "
+                                f"{misses * 2 * timeouts.item_s:.2f} s", sysid=sysid, mt=mt, seq=n - 1, retryable=True)
+                    exc.final_ack_missing = True  # type: ignore[attr-defined]
+                    raise exc
                 if misses <= timeouts.retries:
                     if not requested_any:
                         log.debug("sysid %d %s: resending MISSION_COUNT(%d)", sysid, mt.label, n)
@@ -189,15 +197,11 @@ def upload(link: MavConn, sysid: int, items: Sequence[MissionItem],
                     raise _fail(f"upload of {n} items: no answer to MISSION_COUNT after {timeouts.retries + 1} "
                                 f"tries ({timeouts.count_s:.2f} s each)", sysid=sysid, mt=mt, retryable=True)
                 waited = (timeouts.retries + 1) * 2 * timeouts.item_s
-                nxt = (max(sent) + 1) if sent else 0
+                nxt = min(set(range(n)) - sent)  # the first item the vehicle never asked for
                 why = f"; its last ack was {result_text(last_nack)}" if last_nack is not None else ""
-                if nxt >= n:
-                    exc = _fail(f"upload of {n} items: all items sent but no MISSION_ACK within {waited:.2f} s"
-                                f"{why}", sysid=sysid, mt=mt, seq=n - 1, retryable=True)
-                    exc.final_ack_missing = True  # type: ignore[attr-defined]
-                    raise exc
+                span = f"items 0..{nxt - 1} sent, " if nxt > 0 else ""
                 raise _fail(f"upload of {n} items: vehicle stopped requesting items for {waited:.2f} s "
-                            f"(items 0..{nxt - 1} sent, item {nxt} never requested){why}",
+                            f"({span}item {nxt} never requested){why}",
                             sysid=sysid, mt=mt, seq=nxt, retryable=True)
             mtype = msg.get_type()
             if mtype in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
@@ -291,7 +295,7 @@ def _await_item(link: MavConn, box: Mailbox, sysid: int, comp: int, mt: MissionT
     req = link.mav.mission_request_int_encode(sysid, comp, seq, int(mt))
     for _attempt in range(t.retries + 1):
         link.send(req)
-        deadline = time.monotonic() + (t.count_s if seq == 0 else t.item_s)
+        deadline = time.monotonic() + t.item_s
         while (left := deadline - time.monotonic()) > 0:
             msg = box.get(timeout_s=left)
             if msg is None:
@@ -455,8 +459,10 @@ def upload_verified(link: MavConn, sysid: int, items: Sequence[MissionItem],
     skip_home = bool(home_at_seq0) and mt is MissionType.MISSION and n > 0
     up = (lambda d, _t: progress(d, 2 * n)) if progress is not None else None
     down = (lambda d, _t: progress(n + d, 2 * n)) if progress is not None else None
+    history: list[MissionTransferError] = []
     for attempt in range(1, attempts + 1):
         try:
+            ack_missing = False
             try:
                 upload(link, sysid, its, mt, compid=compid, timeouts=timeouts, progress=up)
             except MissionTransferError as exc:
@@ -465,31 +471,50 @@ def upload_verified(link: MavConn, sysid: int, items: Sequence[MissionItem],
                 # every item went out but the vehicle's single final ACK was lost: the read-back
                 # below decides whether the vehicle holds the mission
                 log.info("sysid %d %s: %s; verifying by download", sysid, mt.label, exc)
+                ack_missing = True
             held = download(link, sysid, mt, compid=compid, timeouts=timeouts, progress=down)
-            compare_items(its, held, sysid=sysid, mission_type=mt, skip_home=skip_home)
+            try:
+                compare_items(its, held, sysid=sysid, mission_type=mt, skip_home=skip_home)
+            except MissionTransferError as exc:
+                if ack_missing:  # the upload had not completed after all: worth another attempt
+                    exc.retryable = True  # type: ignore[attr-defined]
+                raise
             return VerifiedUpload(sysid=sysid, mission_type=mt, n_items=n, attempts=attempt,
                                   home_skipped=skip_home, elapsed_s=time.monotonic() - t0)
         except MissionTransferError as exc:
+            history.append(exc)
             if getattr(exc, "retryable", False) and attempt < attempts:
                 log.info("sysid %d %s: attempt %d of %d failed (%s); retrying", sysid, mt.label, attempt,
                          attempts, exc)
                 continue
-            raise _annotated(exc, link, sysid, compid, mt, n, attempt, timeouts) from None
+            raise _annotated(history, link, sysid, compid, mt, n, timeouts) from None
     raise AssertionError("unreachable")  # pragma: no cover
 
 
-def _annotated(exc: MissionTransferError, link: MavConn, sysid: int, compid: int, mt: MissionType, n: int,
-               attempt: int, timeouts: Timeouts) -> MissionTransferError:
-    """Append what the vehicle holds now, so nothing half-written goes unreported."""
-    text = str(exc).split(": ", 1)[1] if ": " in str(exc) else str(exc)
+def _bare(exc: MissionTransferError) -> str:
+    """The message without the "vehicle sysid N, type, item k: " prefix."""
+    text = str(exc)
+    return text.split(": ", 1)[1] if ": " in text else text
+
+
+def _annotated(history: list[MissionTransferError], link: MavConn, sysid: int, compid: int, mt: MissionType,
+               n: int, timeouts: Timeouts) -> MissionTransferError:
+    """The last failure, with where earlier attempts failed and what the vehicle holds now, so
+    nothing half-written goes unreported.  ``seq``: the last attempt's item, else the latest known."""
+    exc = history[-1]
+    seq = exc.seq if exc.seq is not None else next((e.seq for e in reversed(history) if e.seq is not None), None)
     try:
         held = download(link, sysid, mt, compid=compid, timeouts=timeouts)
         state = f"the vehicle now holds {len(held)} {mt.label} items (sent {n})"
     except GcsPlannerError as exc2:
-        state = f"what the vehicle holds now is unknown ({exc2})"
-    tries = f" after {attempt} attempt{'s' if attempt > 1 else ''}"
-    new = MissionTransferError(f"{text}{tries}; {state}", sysid=exc.sysid, mission_type=exc.mission_type,
-                               seq=exc.seq, result=exc.result)
+        state = f"what the vehicle holds now is unknown ({_bare(exc2) if isinstance(exc2, MissionTransferError) else exc2})"
+    k = len(history)
+    tries = f" after {k} attempt{'s' if k > 1 else ''}"
+    earlier = "".join(
+        f"; attempt {i} failed at {f'item {e.seq}' if e.seq is not None else 'the start'}: {_bare(e)}"
+        for i, e in enumerate(history[:-1], start=1))
+    new = MissionTransferError(f"{_bare(exc)}{tries}{earlier}; {state}", sysid=exc.sysid,
+                               mission_type=exc.mission_type, seq=seq, result=exc.result)
     new.retryable = False  # type: ignore[attr-defined]
     return new
 
