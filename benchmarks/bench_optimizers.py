@@ -5,9 +5,14 @@ Run on demand (never pass/fail; the machine is shared, timings are indicative):
     python benchmarks/bench_optimizers.py                 # every method at 245 x 60
     python benchmarks/bench_optimizers.py --budget table  # Table A2 budgets (PSO, ABC 300 x 100)
     python benchmarks/bench_optimizers.py --dim 20 --runs 7
+    python benchmarks/bench_optimizers.py --functions planning --runs 15 --variants
 
 Prints per method and function: rows evaluated, median wall time of ``--runs`` seeds, and the
-median / best / worst fitness reached, plus random search at the same evaluations.
+median / lower quartile / upper quartile fitness reached, plus random search at the same
+evaluations.  ``planning`` is the paper model of the default scenario (``gcs_planner.model``);
+there MP-GWO gets the problem's ``components`` and ``repair`` (as the planner passes them) and
+an extra row "mp-gwo[plain]" without them.  ``--variants`` adds NI-GWO with the literal
+"scalar" reading of eq. 28's rand.
 """
 
 from __future__ import annotations
@@ -15,8 +20,27 @@ from __future__ import annotations
 import argparse
 import statistics
 
+import numpy as np
+
 from gcs_planner.optimize import ALGORITHMS, DEFAULT_BUDGETS, minimize
 from gcs_planner.optimize.testfunctions import random_search, shifted
+
+SCENARIO = "paper-5uav-v-11nfz"
+
+
+def problem_for(name: str, dim: int):
+    """(fun, bounds, extra keyword arguments per method label)."""
+    if name != "planning":
+        fn = shifted(name, dim, seed=0)
+        return fn, fn.bounds, {}
+    from gcs_planner.model.problem import build_problem
+    from gcs_planner.scenario import load_scenario
+
+    prob = build_problem(load_scenario(SCENARIO))
+    prob.fun(np.tile(prob.bounds.mean(axis=1), (2, 1)))  # numba JIT outside the timing
+    return prob.fun, prob.bounds, {"mp-gwo": {"components": prob.components,
+                                              "repair": prob.repair},
+                                   "mp-gwo[plain]": {}}
 
 
 def main() -> None:
@@ -25,27 +49,37 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=5, help="seeds per method and function")
     ap.add_argument("--budget", choices=["equal", "table"], default="equal",
                     help="equal: 245 x 60 for all; table: Table A2 per method")
-    ap.add_argument("--functions", default="sphere,rastrigin")
+    ap.add_argument("--functions", default="sphere,rastrigin",
+                    help="comma list of sphere, rastrigin, ackley, rosenbrock, planning")
+    ap.add_argument("--variants", action="store_true", help="add ni-gwo[scalar]")
     args = ap.parse_args()
 
     print(f"dim {args.dim}, {args.runs} seeds, budget {args.budget}")
-    print(f"{'function':<10} {'method':<7} {'agents x iter':>13} {'nfev':>6} {'wall ms':>8} "
-          f"{'median f':>12} {'best f':>12} {'worst f':>12}")
+    print(f"{'function':<10} {'method':<14} {'agents x iter':>13} {'nfev':>6} {'wall ms':>8} "
+          f"{'median f':>11} {'q25 f':>11} {'q75 f':>11}")
+
+    def row(name, label, res):
+        f = np.array([r.fun for r in res])
+        q25, q50, q75 = np.percentile(f, [25, 50, 75])
+        wall = statistics.median(r.wall_time_s for r in res) * 1e3
+        budget = f"{res[0].params.get('n_agents', '-')} x {res[0].params.get('maxiter', '-')}"
+        print(f"{name:<10} {label:<14} {budget:>13} {res[0].nfev:>6} {wall:>8.1f} "
+              f"{q50:>11.4g} {q25:>11.4g} {q75:>11.4g}", flush=True)
+
     for name in args.functions.split(","):
-        fn = shifted(name, args.dim, seed=0)
-        for method in ALGORITHMS:
+        fun, bounds, extra = problem_for(name, args.dim)
+        labels = list(ALGORITHMS) + (["ni-gwo[scalar]"] if args.variants else [])
+        labels += [k for k in extra if k not in labels]
+        for label in labels:
+            method = label.split("[")[0]
+            kw = dict(extra.get(label, {}))
+            if label == "ni-gwo[scalar]":
+                kw["options"] = {"leader_rand": "scalar"}
             n, it = DEFAULT_BUDGETS[method] if args.budget == "table" else (245, 60)
-            res = [minimize(fn, fn.bounds, method=method, n_agents=n, maxiter=it, rng=s)
-                   for s in range(args.runs)]
-            f = [r.fun for r in res]
-            wall = statistics.median(r.wall_time_s for r in res) * 1e3
-            print(f"{name:<10} {method:<7} {f'{n} x {it}':>13} {res[0].nfev:>6} {wall:>8.1f} "
-                  f"{statistics.median(f):>12.4g} {min(f):>12.4g} {max(f):>12.4g}")
-        rs = [random_search(fn, fn.bounds, nfev=245 * 60, rng=s) for s in range(args.runs)]
-        f = [r.fun for r in rs]
-        wall = statistics.median(r.wall_time_s for r in rs) * 1e3
-        print(f"{name:<10} {'random':<7} {'-':>13} {rs[0].nfev:>6} {wall:>8.1f} "
-              f"{statistics.median(f):>12.4g} {min(f):>12.4g} {max(f):>12.4g}")
+            row(name, label, [minimize(fun, bounds, method=method, n_agents=n, maxiter=it,
+                                       rng=s, **kw) for s in range(args.runs)])
+        row(name, "random", [random_search(fun, bounds, nfev=245 * 60, rng=s)
+                             for s in range(args.runs)])
 
 
 if __name__ == "__main__":

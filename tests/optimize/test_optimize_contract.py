@@ -203,3 +203,16 @@ def test_package_is_pure():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=60, check=True)
     assert out.stdout.strip() == ""
+
+
+@pytest.mark.parametrize("method", ALGORITHMS)
+def test_steppable_solver_matches_front_door(method):
+    from gcs_planner.optimize import solver_class
+
+    solver = solver_class(method)(sphere_out, BOUNDS, n_agents=N, maxiter=IT, rng=11)
+    while solver.nit < solver.maxiter:
+        solver.step()
+    with pytest.raises(RuntimeError):
+        solver.step()
+    a, b = solver.result(), run(method, rng=11)
+    assert as_tuple(a) == as_tuple(b)
