@@ -14,8 +14,11 @@ Per vehicle ``i`` with nodes ``P = plan.waypoints_m[i]`` (N, 3) and shared times
     NAV_WAYPOINT (16)       node N-1 (the goal)
     end action              NAV_LAND (21) at the goal | NAV_RETURN_TO_LAUNCH (20) | NAV_LOITER_UNLIM (17)
 
-Leg speed = 3-D leg length / leg duration, so a vehicle that flies each leg at its speed reaches
-node k at ``T[k]``: that shared clock is what keeps the formation coordinated.  A zero-length leg
+Leg ground speed = horizontal leg length / leg duration (DO_CHANGE_SPEED param1 = 1 is ground
+speed, the horizontal speed PX4 and ArduPilot hold on a 3-D line; the climb follows the line's
+slope), so a vehicle that flies each leg at its speed reaches node k at ``T[k]``: that shared
+clock is what keeps the formation coordinated.  A vertical leg cannot be timed by a speed: it is
+warned about.  A zero-length leg
 (the plan waits at a node) becomes a hold time (param1) on that node's waypoint instead.
 
 Geodesy: lat/lon of every ENU point through :func:`gcs_planner.geo.enu_to_geodetic` (pymap3d)
@@ -236,8 +239,9 @@ def acceptance_radius(plan: Plan, options: ConvertOptions) -> float:
 
 
 def convert_vehicle(plan: Plan, i: int, options: ConvertOptions, *, ground_z_m: float = 0.0,
-                    goal_ground_z_m: float | None = None, accept_radius_m: float | None = None, excluded: Sequence[int] = ()) -> tuple[VehicleMission, tuple[LegTiming, ...]]:
-    """Vehicle ``i`` of ``plan`` -> its mission and leg timings (fence without ``excluded`` zones)."""
+                    goal_ground_z_m: float | None = None, accept_radius_m: float | None = None, excluded: Sequence[int] = ()) -> tuple[VehicleMission, tuple[LegTiming, ...], tuple[str, ...]]:
+    """Vehicle ``i`` of ``plan`` -> its mission, leg timings and warnings (fence without the
+    ``excluded`` zones)."""
     flav = options.flavour
     sysid = plan.vehicle_sysids[i]
     P = plan.waypoints_m[i]  # (N, 3)
@@ -252,10 +256,15 @@ def convert_vehicle(plan: Plan, i: int, options: ConvertOptions, *, ground_z_m: 
     yaw = _yaw(flav)
     radius = acceptance_radius(plan, options) if accept_radius_m is None else accept_radius_m
 
-    seg = np.linalg.norm(np.diff(P, axis=0), axis=1)  # (N-1,)
-    dur = np.diff(T)  # (N-1,)
+    d = np.diff(P, axis=0)  # (N-1, 3)
+    seg = np.linalg.norm(d, axis=1)  # (N-1,) 3-D leg length [m]
+    seg_h = np.linalg.norm(d[:, :2], axis=1)  # (N-1,) horizontal leg length [m]
+    dur = np.diff(T)  # (N-1,) [s]
     hold = seg < HOLD_LENGTH_M
-    speed = np.where(hold, 0.0, seg / dur)
+    vertical = ~hold & (seg_h < HOLD_LENGTH_M)
+    # DO_CHANGE_SPEED param1 = 1 is ground speed: the horizontal speed both autopilots hold on a
+    # 3-D line (the climb rate follows from the line's slope, within the vehicle's limits)
+    ground_speed = np.where(hold | vertical, 0.0, seg_h / dur)
 
     # body items; the index in ``body`` + offset = the seq once built (offset 1 with the ArduPilot home)
     offset = 1 if flav is Autopilot.ARDUPILOTMEGA else 0
@@ -263,7 +272,8 @@ def convert_vehicle(plan: Plan, i: int, options: ConvertOptions, *, ground_z_m: 
     wp_index = [len(body)]
     body.append(_pos_item(Cmd.NAV_WAYPOINT, frame, geo[0], alt[0], p2=radius, p4=yaw))
     legs: list[LegTiming] = []
-    in_force: float | None = None  # speed commanded so far [m/s]
+    warnings: list[str] = []
+    in_force: float | None = None  # ground speed commanded so far [m/s]
     t_flown = float(T[0])  # arrival time at node k flying the commanded speeds [s]
     for k in range(len(seg)):
         if hold[k]:
@@ -271,18 +281,24 @@ def convert_vehicle(plan: Plan, i: int, options: ConvertOptions, *, ground_z_m: 
             w = body[wp_index[-1]]
             body[wp_index[-1]] = replace(w, param1=round(w.param1 + float(dur[k]), 3))
             t_flown += float(dur[k])
+        elif vertical[k]:
+            warnings.append(f"uav{sysid} leg {k} is vertical ({d[k, 2]:+.1f} m in {dur[k]:.1f} s): its timing "
+                            f"follows the vehicle's climb / descent rate, not a commanded speed")
+            t_flown = float(T[k + 1])
         else:
             # keep the speed in force while the arrival at node k+1 stays within tol x leg duration
-            drift = math.inf if in_force is None else abs(t_flown + seg[k] / in_force - T[k + 1])
+            drift = math.inf if in_force is None else abs(t_flown + seg_h[k] / in_force - T[k + 1])
             if drift > options.speed_tolerance * dur[k]:
-                in_force = round(float(speed[k]), 3)
+                in_force = round(float(ground_speed[k]), 3)
                 body.append(_speed_item(in_force))
-            t_flown += float(seg[k]) / in_force
+            t_flown += float(seg_h[k]) / in_force
         wp_index.append(len(body))
         body.append(_pos_item(Cmd.NAV_WAYPOINT, frame, geo[k + 1], alt[k + 1], p2=radius, p4=yaw))
         legs.append(LegTiming(
             index=k, from_node=k, to_node=k + 1, start_s=float(T[k]), end_s=float(T[k + 1]), length_m=float(seg[k]),
-            planned_speed_mps=float(speed[k]), commanded_speed_mps=0.0 if hold[k] else float(in_force),
+            horizontal_length_m=float(seg_h[k]), climb_rate_mps=float(d[k, 2] / dur[k]),
+            planned_speed_mps=float(seg[k] / dur[k]), ground_speed_mps=float(ground_speed[k]),
+            commanded_speed_mps=0.0 if (hold[k] or in_force is None) else float(in_force),
             hold_s=float(dur[k]) if hold[k] else 0.0, waypoint_seq=wp_index[-1] + offset,
         ))
     gz = ground_z_m if goal_ground_z_m is None else goal_ground_z_m
@@ -314,7 +330,7 @@ def convert_vehicle(plan: Plan, i: int, options: ConvertOptions, *, ground_z_m: 
         cruise_speed_mps=mean_speed, hover_speed_mps=mean_speed, vehicle_type=options.vehicle_type,
         name=f"uav{sysid}",
     )
-    return mission, tuple(legs)
+    return mission, tuple(legs), tuple(warnings)
 
 
 def _zone_text(plan: Plan, z: int) -> str:
@@ -356,17 +372,19 @@ def convert_plan(plan: Plan, options: ConvertOptions | None = None) -> tuple[Veh
             log.warning("%s", w)
         excluded = zones if options.over_zone is OverZonePolicy.EXCLUDE else ()
         breached = zones if options.over_zone is OverZonePolicy.INCLUDE else ()
-        mission, legs = convert_vehicle(plan, i, options, ground_z_m=float(ground[i]),
+        mission, legs, leg_warnings = convert_vehicle(plan, i, options, ground_z_m=float(ground[i]),
                                         goal_ground_z_m=float(goal_ground[i]), accept_radius_m=radius,
                                         excluded=excluded)
         out.append(VehicleExport(index=i, mission=mission, legs=legs, crossings=mine, excluded_zones=excluded,
-                                 breached_zones=breached, warnings=tuple(warnings), ground_source=ground_source))
+                                 breached_zones=breached, warnings=tuple(warnings) + leg_warnings,
+                                 ground_source=ground_source))
     return tuple(out)
 
 
 def flown_times_s(mission: VehicleMission) -> np.ndarray:
     """(n_wp,) arrival time at each NAV_WAYPOINT after the first, flying straight legs at the
-    speed in force and waiting the hold times (param1) [s]; the inverse check of the timing."""
+    ground speed in force and waiting the hold times (param1) [s]; the inverse check of the
+    timing.  Vertical legs take no time here (their timing is the vehicle's climb rate)."""
     origin = GeoOrigin(lat_deg=mission.home.lat_deg, lon_deg=mission.home.lon_deg, alt_m=mission.home.alt_amsl_m)
     t, speed, prev, out = 0.0, math.nan, None, []
     for it in mission.body_items:
@@ -377,7 +395,7 @@ def flown_times_s(mission: VehicleMission) -> np.ndarray:
             p = geodetic_to_enu(np.array([it.lat_deg, it.lon_deg, origin.alt_m]), origin)
             p[2] = amsl - origin.alt_m
             if prev is not None:
-                d = float(np.linalg.norm(p - prev))
+                d = float(np.linalg.norm((p - prev)[:2]))  # ground speed: horizontal distance
                 t += d / speed if d >= HOLD_LENGTH_M else 0.0
                 out.append(t)
             t += it.param1  # hold at this waypoint [s]

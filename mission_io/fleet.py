@@ -14,8 +14,9 @@ Layout (format ``gcs-planner/fleet`` version 1)::
      "vehicles": [{"index", "sysid", "name", "flavour", "home": {lat_deg, lon_deg, alt_amsl_m},
                    "files": {"plan": "uav1.plan", "waypoints": ..., "fence": ..., "rally": ...},
                    "takeoff_offset_s": 0.0, "arrival_time_s", "n_items", "n_fence_items", "n_rally_items",
-                   "legs": [{index, from_node, to_node, start_s, end_s, length_m, planned_speed_mps,
-                             commanded_speed_mps, hold_s, waypoint_seq}],
+                   "legs": [{index, from_node, to_node, start_s, end_s, length_m, horizontal_length_m,
+                             climb_rate_mps, planned_speed_mps, ground_speed_mps, commanded_speed_mps,
+                             hold_s, waypoint_seq}],
                    "excluded_zones": [k, ...], "breached_zones": [k, ...], "warnings": [...]}]}
 """
 
@@ -45,8 +46,11 @@ class LegTiming:
     start_s: float  # plan time at node k [s] (from the synchronized take-off)
     end_s: float  # plan time at node k + 1 [s]
     length_m: float  # 3-D leg length [m]
-    planned_speed_mps: float  # length / duration [m/s] (0 for a hold)
-    commanded_speed_mps: float  # speed in force on this leg after DO_CHANGE_SPEED de-duplication [m/s]
+    horizontal_length_m: float  # horizontal leg length [m]
+    climb_rate_mps: float  # vertical speed needed on this leg, + up [m/s]
+    planned_speed_mps: float  # 3-D length / duration [m/s] (0 for a hold)
+    ground_speed_mps: float  # horizontal length / duration [m/s]: what keeps the timestamps
+    commanded_speed_mps: float  # ground speed in force on this leg (DO_CHANGE_SPEED de-duplicated) [m/s]
     hold_s: float = 0.0  # wait at node k instead of flying (zero-length leg) [s]
     waypoint_seq: int = -1  # seq (in the uploaded items) of the waypoint of node k + 1
 

@@ -25,7 +25,8 @@ def test_px4_items_takeoff_one_waypoint_per_node_speeds_and_land(plan):
     assert m.home.alt_amsl_m == pytest.approx(488.0, abs=1e-3)
     spd = [it for it in m.items if it.command == Cmd.DO_CHANGE_SPEED]
     assert [(s.param1, s.param3, s.frame) for s in spd] == [(1.0, -1.0, 2)] * 2
-    assert [s.param2 for s in spd] == pytest.approx([np.hypot(100, 10) / 10, np.hypot(100, 10) / 15], abs=1e-3)
+    # ground speed = horizontal length / duration (the climb follows the line's slope)
+    assert [s.param2 for s in spd] == pytest.approx([100 / 10, 100 / 15], abs=1e-3)
 
 
 def test_flown_times_keep_the_shared_timestamps(plan):
@@ -36,7 +37,9 @@ def test_flown_times_keep_the_shared_timestamps(plan):
         # the manifest timing says the same: commanded speed x duration ~ leg length
         for leg in ve.legs:
             assert leg.end_s - leg.start_s == pytest.approx(leg.length_m / leg.planned_speed_mps)
-            assert leg.commanded_speed_mps == pytest.approx(leg.planned_speed_mps, rel=0.011)
+            assert leg.end_s - leg.start_s == pytest.approx(leg.horizontal_length_m / leg.ground_speed_mps)
+            assert leg.commanded_speed_mps == pytest.approx(leg.ground_speed_mps, rel=0.011)
+        assert ve.legs[0].climb_rate_mps == pytest.approx(1.0)
 
 
 def test_hold_leg_becomes_a_hold_time_not_a_zero_speed():
@@ -138,3 +141,16 @@ def test_home_on_the_plan_terrain_by_default():
         assert m.items[-1].z == pytest.approx(goal_ground[i] - ground[i], abs=0.05)
     given = convert_plan(p, ConvertOptions(home_ground_m=0.0))
     assert given[0].ground_source == "given" and given[0].mission.home.alt_amsl_m == pytest.approx(488.0, abs=0.05)
+
+
+def test_vertical_leg_is_warned_not_given_a_zero_speed():
+    from dataclasses import replace
+
+    p = make_plan()
+    wp = p.waypoints_m.copy()
+    wp[:, 1, :2] = wp[:, 0, :2]  # leg 0 climbs straight up 10 m
+    ve = convert_plan(replace(p, waypoints_m=wp))[0]
+    assert any("leg 0 is vertical" in w for w in ve.warnings)
+    speeds = [it.param2 for it in ve.mission.items if it.command == Cmd.DO_CHANGE_SPEED]
+    assert speeds and all(s > 0 for s in speeds)
+    assert ve.legs[0].commanded_speed_mps == 0.0 and ve.legs[1].commanded_speed_mps == pytest.approx(20.0)  # 200 m in 10 s
