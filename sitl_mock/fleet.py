@@ -409,6 +409,7 @@ class MockFleet:
     def _handle(self, v: MockVehicle, msg, link: Link, now: float) -> None:
         try:
             v.handle(msg, link, now)
+            v.flush_heartbeat()
         except Exception as exc:  # a bug in the mock must not kill the fleet: record it
             log.exception("sysid %d: handling %s failed", v.sysid, msg.get_type())
             self.errors.append(exc)

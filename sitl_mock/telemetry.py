@@ -19,16 +19,18 @@ if TYPE_CHECKING:  # pragma: no cover
 SYS_STATUS, GPS_RAW_INT, ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT = 1, 24, 30, 32, 33
 MISSION_CURRENT, GPS_GLOBAL_ORIGIN, VFR_HUD, FENCE_STATUS = 42, 49, 74, 162
 AUTOPILOT_VERSION, HOME_POSITION, EXTENDED_SYS_STATE = 148, 242, 245
+BATTERY_STATUS, EKF_STATUS_REPORT = 147, 193  # EKF_STATUS_REPORT: ArduPilot dialect only
 FAST = (GLOBAL_POSITION_INT, LOCAL_POSITION_NED, ATTITUDE)
 
 # REQUEST_DATA_STREAM groups (ArduPilot GCS_MAVLink streams, reduced to what the mock sends)
 DATA_STREAMS = {
     1: (GPS_RAW_INT,),  # RAW_SENSORS
-    2: (SYS_STATUS, GPS_RAW_INT, MISSION_CURRENT, FENCE_STATUS, EXTENDED_SYS_STATE),  # EXTENDED_STATUS
+    2: (SYS_STATUS, GPS_RAW_INT, MISSION_CURRENT, FENCE_STATUS, EXTENDED_SYS_STATE,
+        BATTERY_STATUS),  # EXTENDED_STATUS
     6: (GLOBAL_POSITION_INT, LOCAL_POSITION_NED),  # POSITION
     10: (ATTITUDE,),  # EXTRA1
     11: (VFR_HUD,),  # EXTRA2
-    12: (HOME_POSITION, GPS_GLOBAL_ORIGIN),  # EXTRA3 (mock: the low-rate ones)
+    12: (HOME_POSITION, GPS_GLOBAL_ORIGIN, EKF_STATUS_REPORT),  # EXTRA3 (mock: the low-rate ones)
 }
 
 SENSORS = (1 | 2 | 4 | 8 | 32 | 1024 | 2048 | 4096 | 8192 | 16384 | 32768 | 0x200000 | 0x2000000)
@@ -66,7 +68,10 @@ class Telemetry:
             GPS_GLOBAL_ORIGIN: self.gps_global_origin, VFR_HUD: self.vfr_hud,
             FENCE_STATUS: self.fence_status, AUTOPILOT_VERSION: self.autopilot_version,
             HOME_POSITION: self.home_position, EXTENDED_SYS_STATE: self.extended_sys_state,
+            BATTERY_STATUS: self.battery_status,
         }
+        if vehicle.flavour is Flavour.ARDUPILOT:
+            self.builders[EKF_STATUS_REPORT] = self.ekf_status_report
 
     def set_interval(self, msg_id: int, interval_s: float | None) -> None:
         """Stream ``msg_id`` every ``interval_s`` seconds (None or <= 0: stop)."""
@@ -178,6 +183,14 @@ class Telemetry:
                                                int(round(alt * 1000)), 0.0, 0.0, 0.0,
                                                [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
                                                int(self.v.uptime_s() * 1e6))
+
+    def battery_status(self):
+        cells = [4050] * 4 + [65535] * 6
+        return self.v.mav.battery_status_encode(0, 1, 1, 2500, cells, 500, -1, -1, 90)
+
+    def ekf_status_report(self):
+        flags = 1 | 2 | 4 | 8 | 16 | 32 | 128 | 256 | 512  # attitude, velocities, positions, pred.
+        return self.v.mav.ekf_status_report_encode(flags, 0.05, 0.05, 0.05, 0.02, 0.0)
 
     def extended_sys_state(self):
         return self.v.mav.extended_sys_state_encode(0, self.v.landed_state())

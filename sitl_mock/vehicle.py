@@ -134,6 +134,7 @@ class MockVehicle:
         self.gcs_seen = False
         self.statustexts: deque[tuple[float, int, str]] = deque(maxlen=200)
         self._hb_next = 0.0
+        self._hb_pending = False
 
     # ------------------------------------------------------------------ thread-safe accessors
     def _locked(self):
@@ -272,7 +273,13 @@ class MockVehicle:
                                          self.mode.custom_mode, state)
 
     def send_heartbeat_now(self) -> None:
-        self.emit(self.heartbeat())
+        """Queue an extra HEARTBEAT (state changed); sent after the current ACK / tick."""
+        self._hb_pending = True
+
+    def flush_heartbeat(self) -> None:
+        if self._hb_pending:
+            self._hb_pending = False
+            self.emit(self.heartbeat())
 
     # ------------------------------------------------------------------ modes / arming
     def _set_mode(self, mode: Px4Mode | ApMode, reason: str = "") -> None:
@@ -414,6 +421,7 @@ class MockVehicle:
 
     # ------------------------------------------------------------------ input
     def handle(self, msg, link, now: float) -> None:
+        """Act on one received message (already filtered by target_system)."""
         t = msg.get_type()
         if t == "BAD_DATA":
             return
@@ -448,6 +456,9 @@ class MockVehicle:
                 self.request_mode(mode, link)
         elif t == "REQUEST_DATA_STREAM":
             self._on_request_data_stream(msg)
+        elif t == "PING":
+            if msg.target_system == 0:
+                self.reply(link, self.mav.ping_encode(msg.time_usec, msg.seq, peer[0], peer[1]))
         elif t == "TIMESYNC":
             if msg.tc1 == 0:
                 self.reply(link, self.mav.timesync_encode(time.monotonic_ns(), msg.ts1,
@@ -910,10 +921,11 @@ class MockVehicle:
         self.pitch_rad = -math.atan2(a_fwd, 9.81)
         self.roll_rad = math.atan2(a_right, 9.81)
         # auto-disarm after landing
-        if self.armed and self.on_ground and self._has_flown:
+        if self.armed and self.on_ground and self._has_flown:  # (simulated time)
+            t_sim = self.fleet.sim_time
             if self._ground_since is None:
-                self._ground_since = now
-            elif now - self._ground_since >= self._p("COM_DISARM_LAND", "DISARM_DELAY", 0.2):
+                self._ground_since = t_sim
+            elif t_sim - self._ground_since >= self._p("COM_DISARM_LAND", "DISARM_DELAY", 0.2):
                 self._disarm()
         else:
             self._ground_since = None
@@ -986,7 +998,8 @@ class MockVehicle:
         """Heartbeat, telemetry streams and mission retries due at ``now``."""
         if now >= self._hb_next:
             self._hb_next = now + 1.0
-            self.emit(self.heartbeat())
+            self._hb_pending = True
+        self.flush_heartbeat()
         for mid in self.telemetry.due(now):
             m = self.telemetry.build(mid)
             if m is not None:

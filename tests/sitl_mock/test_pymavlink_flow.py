@@ -29,10 +29,10 @@ def mission_for(fleet, sysid, ardupilot: bool, n=3):
 @pytest.mark.parametrize("flavour, port", [("px4", 20100), ("ardupilot", 20110)])
 def test_pymavlink_full_flow(mock_fleet_factory, flavour, port):
     ap = flavour == "ardupilot"
-    fleet = mock_fleet_factory(n_vehicles=1, flavour=flavour, base_port=port,
-                               arm_delay_s=2.5 if ap else 0.0, speedup=3.0)
-    v = fleet.vehicle(1)
-    with PymavlinkClient(fleet.url(1)) as c:
+    with PymavlinkClient(f"udpin://127.0.0.1:{port}") as c:  # listening before the vehicle boots
+        fleet = mock_fleet_factory(n_vehicles=1, flavour=flavour, base_port=port,
+                                   arm_delay_s=1.5 if ap else 0.0, speedup=6.0)
+        v = fleet.vehicle(1)
         hb = c.heartbeat()
         assert hb.autopilot == (3 if ap else 12) and hb.type == 2
         c.send_heartbeat()
@@ -66,7 +66,7 @@ def test_pymavlink_full_flow(mock_fleet_factory, flavour, port):
 
         # arming (ArduPilot: once the position estimate settled)
         if ap:
-            fleet.wait_until(lambda: v.uptime_s() > 2.55, 4)
+            fleet.wait_until(lambda: v.uptime_s() > 1.55, 4)
             assert c.command(176, 1, ApMode.GUIDED) == ACCEPTED
         assert c.command(400, 1) == ACCEPTED
         c.wait("HEARTBEAT", lambda m: m.base_mode & 128)
