@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from enum import Enum
 from typing import Sequence
 
@@ -49,6 +49,7 @@ import numpy as np
 from gcs_planner.errors import ConfigError
 from gcs_planner.geo import enu_to_geodetic, geodetic_to_enu
 from gcs_planner.plan import GeoOrigin, Plan
+from gcs_planner.vehicle_model import MultirotorLimits
 from mission_io.fleet import LegTiming
 from mission_io.items import Autopilot, Cmd, Frame, MissionItem, MissionType, deg_to_e7
 from mission_io.mission import (
@@ -92,6 +93,7 @@ class ConvertOptions:
     rally_at_goal: bool = False  # one rally point at each vehicle's goal
     home_ground_m: float | tuple[float, ...] | None = None  # ground z under each start [m]; None: plan terrain
     vehicle_type: int = MAV_TYPE_QUADROTOR  # MAV_TYPE
+    limits: MultirotorLimits | None = field(default_factory=MultirotorLimits)  # warn above these; None: no check
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "flavour", parse_flavour(self.flavour))
@@ -167,10 +169,13 @@ def zone_crossings(plan: Plan) -> tuple[ZoneCrossing, ...]:
 
 def plan_geodetic(enu_m: np.ndarray, plan: Plan) -> np.ndarray:
     """(..., 3) plan ENU [m] -> (..., 3) lat_deg, lon_deg, alt AMSL [m] as the Plan defines them:
-    lat/lon through pymap3d, altitude ``origin.alt_m + z`` (the scenario's heights, terrain and
-    zone tops are heights above the origin's level, not above a tangent plane)."""
+    lat/lon of the point's foot ``(x, y, 0)`` through pymap3d, altitude ``origin.alt_m + z`` (the
+    scenario's heights, terrain and zone tops are heights above the origin's level, not above a
+    tangent plane, and "up" is the local vertical everywhere)."""
     p = np.asarray(enu_m, dtype=float)
-    geo = enu_to_geodetic(p, plan.origin)
+    flat = p.copy()
+    flat[..., 2] = 0.0  # lat/lon of the point's foot: points above one another share lat/lon
+    geo = enu_to_geodetic(flat, plan.origin)
     geo[..., 2] = plan.origin.alt_m + p[..., 2]
     return geo
 
@@ -226,6 +231,22 @@ def ground_heights(plan: Plan, options: ConvertOptions) -> tuple[np.ndarray, np.
     start = np.asarray(terrain.height_m(s[:, 0], s[:, 1]), dtype=float).reshape(n)
     goal = np.asarray(terrain.height_m(e[:, 0], e[:, 1]), dtype=float).reshape(n)
     return start, goal, "terrain"
+
+
+def _limit_warnings(sysid: int, ground_speed: np.ndarray, climb: np.ndarray,
+                    limits: MultirotorLimits | None) -> list[str]:
+    """One line when some legs need more ground speed or climb rate than ``limits`` allow: such a
+    vehicle falls behind the shared clock (and the formation's coordination with it)."""
+    if limits is None:
+        return []
+    fast = ground_speed > limits.speed_max_mps * 1.001
+    steep = np.abs(climb) > limits.vz_max_mps * 1.001
+    bad = fast | steep
+    if not bad.any():
+        return []
+    return [f"uav{sysid}: {int(bad.sum())} of {len(bad)} legs exceed the vehicle limits (ground speed up to "
+            f"{ground_speed.max():.1f} m/s, limit {limits.speed_max_mps:g}; climb/descent up to "
+            f"{np.abs(climb).max():.1f} m/s, limit {limits.vz_max_mps:g}): it will fall behind the plan's clock"]
 
 
 def acceptance_radius(plan: Plan, options: ConvertOptions) -> float:
@@ -301,6 +322,7 @@ def convert_vehicle(plan: Plan, i: int, options: ConvertOptions, *, ground_z_m: 
             commanded_speed_mps=0.0 if (hold[k] or in_force is None) else float(in_force),
             hold_s=float(dur[k]) if hold[k] else 0.0, waypoint_seq=wp_index[-1] + offset,
         ))
+    warnings.extend(_limit_warnings(sysid, ground_speed, d[:, 2] / dur, options.limits))
     gz = ground_z_m if goal_ground_z_m is None else goal_ground_z_m
     ground_goal = plan_geodetic(np.array([P[-1, 0], P[-1, 1], gz]), plan)
     if options.end_action is EndAction.LAND:

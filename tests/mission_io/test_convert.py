@@ -154,3 +154,17 @@ def test_vertical_leg_is_warned_not_given_a_zero_speed():
     speeds = [it.param2 for it in ve.mission.items if it.command == Cmd.DO_CHANGE_SPEED]
     assert speeds and all(s > 0 for s in speeds)
     assert ve.legs[0].commanded_speed_mps == 0.0 and ve.legs[1].commanded_speed_mps == pytest.approx(20.0)  # 200 m in 10 s
+
+
+def test_legs_beyond_the_vehicle_limits_are_warned_once_per_vehicle():
+    from dataclasses import replace
+
+    from gcs_planner.vehicle_model import MultirotorLimits
+
+    p = make_plan()
+    assert all(not ve.warnings for ve in convert_plan(p))  # 10 m/s, 1 m/s climb: within the defaults
+    slow = ConvertOptions(limits=MultirotorLimits(speed_max_mps=8.0, vz_max_mps=3.0))
+    ve = convert_plan(p, slow)[0]
+    (w,) = ve.warnings
+    assert w.startswith("uav1: 3 of 4 legs exceed the vehicle limits") and "fall behind" in w
+    assert not convert_plan(replace(p), ConvertOptions(limits=None))[0].warnings
