@@ -175,11 +175,13 @@ def upload(link: MavConn, sysid: int, items: Sequence[MissionItem],
         sent: set[int] = set()
         misses = 0
         last_nack: int | None = None
+        window_end = time.monotonic() + timeouts.count_s
         while True:
-            all_sent = n > 0 and (n - 1) in sent and len(sent) == n
-            msg = box.get(timeout_s=2 * timeouts.item_s if requested_any else timeouts.count_s)
-            if msg is None:
+            all_sent = n > 0 and len(sent) == n
+            msg = box.get(timeout_s=window_end - time.monotonic())
+            if msg is None:  # a whole window without a request: one miss
                 misses += 1
+                window_end = time.monotonic() + (2 * timeouts.item_s if requested_any else timeouts.count_s)
                 if all_sent and misses * 2 * timeouts.item_s >= timeouts.count_s:
                     # the vehicle has every item and sends its final ACK once, at once: after
                     # count_s of silence the ACK is lost (or never comes); the caller decides
@@ -213,6 +215,7 @@ def upload(link: MavConn, sysid: int, items: Sequence[MissionItem],
                     continue
                 requested_any = True
                 misses = 0
+                window_end = time.monotonic() + 2 * timeouts.item_s
                 link.send(_item_msg(link, sysid, comp, its[seq]))
                 last_sent = seq
                 if seq not in sent:

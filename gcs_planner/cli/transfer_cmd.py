@@ -111,7 +111,9 @@ def _upload(missions: Path, connect: list[str], sysids: list[int], no_fence: boo
     chosen = [by_sysid[s] for s in (sysids or sorted(by_sysid))]
     timeouts = Timeouts(retries=retries, heartbeat_s=max(timeout_s, 0.1))
     links = _open_links(connect)
-    out = Console(soft_wrap=True)
+    import sys
+
+    out = Console() if sys.stdout.isatty() else Console(width=160)
     try:
         where = _discover(links, [vm.sysid for vm in chosen], timeout_s)
         results: dict[int, VehicleResult] = {}
