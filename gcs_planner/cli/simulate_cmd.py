@@ -1,9 +1,180 @@
-"""CLI command group `simulate_cmd` (not yet written)."""
+"""``gcs-planner simulate``: fly a plan in closed loop with DWA against moving obstacles.
+
+Parses, calls :mod:`gcs_planner.simulate`, renders; no logic of its own beyond aggregation.
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import math
+from pathlib import Path
+from typing import Any, Optional
+
 import typer
+
+from gcs_planner.cli.common import user_errors
+from gcs_planner.errors import EXIT_RESULT_UNACCEPTABLE, ConfigError
+
+SIM_FORMAT = "gcs-planner/sim"
+SIM_VERSION = 1
+
+
+def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Aggregate the metrics of several runs (encounters)."""
+    def vals(key: str) -> list[float]:
+        return [r[key] for r in runs if r.get(key) is not None]
+
+    delays = [d for r in runs for d in r["arrival_delay_s"] if d is not None]
+    clear = vals("min_obstacle_clearance_m")
+    sep = vals("min_vehicle_separation_m")
+    return {
+        "n_runs": len(runs),
+        "collisions_obstacle": sum(r["collisions_obstacle"] for r in runs),
+        "collisions_vehicle": sum(r["collisions_vehicle"] for r in runs),
+        "runs_with_collision": sum(1 for r in runs if r["collisions_obstacle"] or r["collisions_vehicle"]),
+        "separation_violations": sum(r["separation_violations"] for r in runs),
+        "nfz_entries": sum(r["nfz_entries"] for r in runs),
+        "not_arrived": sum(r["n_vehicles"] - r["n_arrived"] for r in runs),
+        "min_obstacle_clearance_m": min(clear) if clear else None,
+        "min_vehicle_separation_m": min(sep) if sep else None,
+        "max_cross_track_m": max(vals("max_cross_track_m")),
+        "arrival_delay_s": {
+            "mean": sum(delays) / len(delays) if delays else None,
+            "median": sorted(delays)[len(delays) // 2] if delays else None,
+            "max": max(delays) if delays else None,
+        },
+    }
+
+
+def _render(title: str, rows: list[tuple[str, str]]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=title, show_header=True)
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    for k, v in rows:
+        table.add_row(k, v)
+    Console().print(table)
+
+
+def _fmt(v: Any, unit: str = "") -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.2f}{unit}" if math.isfinite(v) else "inf"
+    return f"{v}{unit}"
+
+
+def _tracks(res: Any, every_s: float = 1.0) -> dict[str, Any]:
+    """Flown tracks and obstacle tracks, down-sampled to ``every_s`` (for plotting elsewhere)."""
+    dt = res.metrics["dt_s"] or 1.0
+    stride = max(1, int(round(every_s / dt)))
+    idx = list(range(0, len(res.times_s), stride))
+    if idx[-1] != len(res.times_s) - 1:
+        idx.append(len(res.times_s) - 1)
+    return {
+        "times_s": res.times_s[idx],
+        "vehicles_m": res.pos_m[:, idx],
+        "obstacles_m": res.obstacle_pos_m[idx].transpose(1, 0, 2),
+        "obstacle_ids": list(res.obstacle_ids),
+    }
+
+
+def simulate_command(
+    result: Path = typer.Argument(..., help="result JSON written by `gcs-planner plan`"),
+    traffic: Optional[Path] = typer.Option(None, "--traffic", help="moving obstacles (traffic TOML)"),
+    encounters: int = typer.Option(0, "--encounters", min=0, help="run N seeded random crossing encounters"),
+    seed: int = typer.Option(0, "--seed", help="seed for --encounters"),
+    out: Path = typer.Option(Path("out"), "--out", help="output folder for sim.json and sim.png"),
+    static: bool = typer.Option(False, "--static", help="give DWA the obstacles with zero velocity (comparison)"),
+    t_max: Optional[float] = typer.Option(None, "--t-max", help="stop time [s] (default 2 x planned arrival + 10)"),
+    plot: bool = typer.Option(True, "--plot/--no-plot", help="write sim.png"),
+    strict: bool = typer.Option(False, "--strict", help="exit 8 on any collision or no-fly-zone entry"),
+) -> None:
+    """Fly the plan in a closed-loop simulation: each vehicle driven by the DWA local planner around
+    its planned path, against moving obstacles (--traffic file, or --encounters N random crossers).
+    Writes sim.json (metrics) and sim.png (planned dashed, flown solid, obstacle tracks)."""
+    with user_errors():
+        from gcs_planner.dwa import DwaConfig
+        from gcs_planner.plan_file import _clean, atomic_write_text, read_plan
+        from gcs_planner.simulate import crossing_encounters, simulate
+        from gcs_planner.traffic import Traffic, load_traffic
+
+        if traffic is not None and encounters:
+            raise ConfigError("give --traffic or --encounters, not both", field="--traffic")
+        if t_max is not None and not t_max > 0:
+            raise ConfigError("must be > 0", field="--t-max")
+        plan = read_plan(result)
+        cfg = DwaConfig.from_plan(plan)
+        if encounters:
+            scenes = crossing_encounters(plan, encounters, seed=seed)
+            source: Any = {"encounters": encounters, "seed": seed}
+        else:
+            scenes = [load_traffic(traffic, origin=plan.origin) if traffic is not None else Traffic()]
+            source = str(traffic) if traffic is not None else None
+        runs = []
+        results = []
+        for tr in scenes:
+            res = simulate(plan, tr, cfg=cfg, t_max_s=t_max, static_obstacles=static)
+            runs.append(res.metrics)
+            results.append(res)
+        doc: dict[str, Any] = {
+            "format": SIM_FORMAT, "version": SIM_VERSION, "plan": str(result), "scenario": plan.scenario_name,
+            "traffic": source, "static_obstacles": static, "dwa": dataclasses.asdict(cfg),
+        }
+        if encounters:
+            doc["summary"] = _summary(runs)
+            doc["runs"] = runs
+            worst = min(range(len(runs)), key=lambda j: (runs[j]["min_obstacle_clearance_m"]
+                                                          if runs[j]["min_obstacle_clearance_m"] is not None
+                                                          else math.inf))
+        else:
+            doc["metrics"] = runs[0]
+            doc["tracks"] = _tracks(results[0])
+            worst = 0
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "sim.json", json.dumps(_clean(doc), indent=1, allow_nan=False) + "\n")
+        if plot:
+            from gcs_planner.sim_plots import draw_simulation
+
+            label = f"encounter {worst} (closest)" if encounters else (traffic.name if traffic else "no traffic")
+            draw_simulation(results[worst], out / "sim.png", nfz=plan.nfz,
+                            title=f"{plan.scenario_name}: {label}" + (" [static obstacles]" if static else ""))
+        if encounters:
+            s = doc["summary"]
+            rows = [("encounters", _fmt(s["n_runs"])), ("runs with a collision", _fmt(s["runs_with_collision"])),
+                    ("collisions (obstacle / vehicle)", f"{s['collisions_obstacle']} / {s['collisions_vehicle']}"),
+                    ("separation violations", _fmt(s["separation_violations"])),
+                    ("no-fly-zone entries", _fmt(s["nfz_entries"])), ("vehicles not arrived", _fmt(s["not_arrived"])),
+                    ("min obstacle clearance", _fmt(s["min_obstacle_clearance_m"], " m")),
+                    ("min vehicle separation", _fmt(s["min_vehicle_separation_m"], " m")),
+                    ("max cross-track", _fmt(s["max_cross_track_m"], " m")),
+                    ("arrival delay mean / median / max",
+                     " / ".join(_fmt(s["arrival_delay_s"][k], " s") for k in ("mean", "median", "max")))]
+            bad = s["collisions_obstacle"] + s["collisions_vehicle"] + s["nfz_entries"]
+        else:
+            m = runs[0]
+            rows = [("vehicles arrived", f"{m['n_arrived']} / {m['n_vehicles']}"),
+                    ("obstacles", _fmt(m["n_obstacles"])),
+                    ("collisions (obstacle / vehicle)", f"{m['collisions_obstacle']} / {m['collisions_vehicle']}"),
+                    ("separation violations", _fmt(m["separation_violations"])),
+                    ("no-fly-zone entries", _fmt(m["nfz_entries"])),
+                    ("min obstacle clearance", _fmt(m["min_obstacle_clearance_m"], " m")),
+                    ("min vehicle separation", _fmt(m["min_vehicle_separation_m"], " m")),
+                    ("cross-track max / mean", f"{_fmt(m['max_cross_track_m'], ' m')} / {_fmt(m['mean_cross_track_m'], ' m')}"),
+                    ("sync error max / mean", f"{_fmt(m['max_sync_error_m'], ' m')} / {_fmt(m['mean_sync_error_m'], ' m')}"),
+                    ("planned arrival", _fmt(m["planned_arrival_s"], " s")),
+                    ("arrival delay per vehicle", ", ".join(_fmt(d, " s") for d in m["arrival_delay_s"])),
+                    ("DWA modes", ", ".join(f"{k} {v}" for k, v in m["modes"].items()))]
+            bad = m["collisions_obstacle"] + m["collisions_vehicle"] + m["nfz_entries"]
+        _render(f"simulate {plan.scenario_name}", rows)
+        typer.echo(f"wrote {out / 'sim.json'}" + (f" and {out / 'sim.png'}" if plot else ""))
+    if strict and bad:
+        raise typer.Exit(EXIT_RESULT_UNACCEPTABLE)
 
 
 def register(app: typer.Typer) -> None:
-    """Add this group's commands to ``app``."""
+    """Add ``simulate`` to ``app``."""
+    app.command("simulate")(simulate_command)

@@ -1,10 +1,8 @@
-"""Shared fixtures: a small synthetic multirotor-scale plan (3 vehicles in a V, 12 m spacing)."""
+"""A small synthetic multirotor-scale plan (3 vehicles in a V, 12 m spacing) for the tests."""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
-
 from gcs_planner.plan import GeoOrigin, NoFlyZoneM, Plan
 
 
@@ -18,8 +16,3 @@ def v_plan(length_m: float = 160.0, speed_mps: float = 8.0, n_nodes: int = 5, nf
     return Plan(scenario_name="synthetic-3uav-v", origin=GeoOrigin(lat_deg=47.397742, lon_deg=8.545594, alt_m=488.0),
                 waypoints_m=wp, times_s=times, nfz=zones, safety_distance_m=5.0, speed_min_mps=2.0,
                 speed_max_mps=12.0, algorithm="synthetic")
-
-
-@pytest.fixture
-def plan3() -> Plan:
-    return v_plan()
