@@ -101,7 +101,8 @@ class ConvertOptions:
         object.__setattr__(self, "frame", _enum(AltitudeFrame, self.frame, "frame"))
         object.__setattr__(self, "over_zone", _enum(OverZonePolicy, self.over_zone, "over_zone"))
         if not (0.0 <= self.speed_tolerance < 0.5):
-            raise ConfigError(f"speed_tolerance must be in [0, 0.5), got {self.speed_tolerance}", field="speed_tolerance")
+            raise ConfigError(f"speed_tolerance must be in [0, 0.5), got {self.speed_tolerance}",
+                              field="speed_tolerance")
         if self.acceptance_radius_m is not None and not self.acceptance_radius_m > 0:
             raise ConfigError("acceptance_radius_m must be > 0", field="acceptance_radius_m")
         if self.home_ground_m is not None and not isinstance(self.home_ground_m, (int, float)):
@@ -259,8 +260,16 @@ def acceptance_radius(plan: Plan, options: ConvertOptions) -> float:
     return float(np.clip(0.1 * shortest, 0.5, 5.0))
 
 
-def convert_vehicle(plan: Plan, i: int, options: ConvertOptions, *, ground_z_m: float = 0.0,
-                    goal_ground_z_m: float | None = None, accept_radius_m: float | None = None, excluded: Sequence[int] = ()) -> tuple[VehicleMission, tuple[LegTiming, ...], tuple[str, ...]]:
+def convert_vehicle(
+    plan: Plan,
+    i: int,
+    options: ConvertOptions,
+    *,
+    ground_z_m: float = 0.0,
+    goal_ground_z_m: float | None = None,
+    accept_radius_m: float | None = None,
+    excluded: Sequence[int] = (),
+) -> tuple[VehicleMission, tuple[LegTiming, ...], tuple[str, ...]]:
     """Vehicle ``i`` of ``plan`` -> its mission, leg timings and warnings (fence without the
     ``excluded`` zones)."""
     flav = options.flavour
@@ -336,7 +345,7 @@ def convert_vehicle(plan: Plan, i: int, options: ConvertOptions, *, ground_z_m: 
     for z_idx, zone in enumerate(plan.nfz):
         if z_idx in excluded:
             continue
-        c = enu_to_geodetic(np.array([zone.x_m, zone.y_m, 0.0]), plan.origin)
+        c = plan_geodetic(np.array([zone.x_m, zone.y_m, 0.0]), plan)
         fence.append(fence_item(Cmd.NAV_FENCE_CIRCLE_EXCLUSION, float(c[0]), float(c[1]), param1=zone.radius_m))
     rally = []
     if options.rally_at_goal:
@@ -357,7 +366,8 @@ def convert_vehicle(plan: Plan, i: int, options: ConvertOptions, *, ground_z_m: 
 
 def _zone_text(plan: Plan, z: int) -> str:
     zone = plan.nfz[z]
-    return f"no-fly zone {z} (centre {zone.x_m:.0f}, {zone.y_m:.0f} m, radius {zone.radius_m:g} m, top {zone.height_m:g} m)"
+    return (f"no-fly zone {z} (centre {zone.x_m:.0f}, {zone.y_m:.0f} m, radius {zone.radius_m:g} m, "
+            f"top {zone.height_m:g} m)")
 
 
 def convert_plan(plan: Plan, options: ConvertOptions | None = None) -> tuple[VehicleExport, ...]:
@@ -390,16 +400,17 @@ def convert_plan(plan: Plan, options: ConvertOptions | None = None) -> tuple[Veh
             act = ("left out of its fence" if options.over_zone is OverZonePolicy.EXCLUDE
                    else "kept in its fence: the vehicle will breach it")
             warnings.append(f"uav{plan.vehicle_sysids[i]} {how} {_zone_text(plan, z)}: {act}")
-        for w in warnings:
-            log.warning("%s", w)
         excluded = zones if options.over_zone is OverZonePolicy.EXCLUDE else ()
         breached = zones if options.over_zone is OverZonePolicy.INCLUDE else ()
-        mission, legs, leg_warnings = convert_vehicle(plan, i, options, ground_z_m=float(ground[i]),
-                                        goal_ground_z_m=float(goal_ground[i]), accept_radius_m=radius,
-                                        excluded=excluded)
+        mission, legs, leg_warnings = convert_vehicle(
+            plan, i, options, ground_z_m=float(ground[i]), goal_ground_z_m=float(goal_ground[i]),
+            accept_radius_m=radius, excluded=excluded,
+        )
+        warnings.extend(leg_warnings)
+        for w in warnings:
+            log.warning("%s", w)
         out.append(VehicleExport(index=i, mission=mission, legs=legs, crossings=mine, excluded_zones=excluded,
-                                 breached_zones=breached, warnings=tuple(warnings) + leg_warnings,
-                                 ground_source=ground_source))
+                                 breached_zones=breached, warnings=tuple(warnings), ground_source=ground_source))
     return tuple(out)
 
 

@@ -91,7 +91,8 @@ def export_fleet(
     generic.  ``end_action``: land | rtl | loiter.  ``frame``: relative | amsl.
     ``over_zone_policy``: error | exclude | include (see :class:`OverZonePolicy`).
     ``home_ground_m``: ground height under each start above the plan frame's z = 0 [m] (one value or
-    one per vehicle); None: the plan's scenario terrain under each start (0 without terrain).  ``source_path`` is recorded in the manifest.
+    one per vehicle); None: the plan's scenario terrain under each start (0 without terrain).
+    ``source_path`` is recorded in the manifest.
 
     Raises :class:`ConfigError` for bad options or an over-zone conflict under ``error`` and
     :class:`MissionFormatError` if a file fails validation; in both cases nothing is written.

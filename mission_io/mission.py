@@ -126,7 +126,8 @@ class VehicleMission:
         if has_home_item(self.flavour) and self.items:
             h = self.items[0]
             if h.command != Cmd.NAV_WAYPOINT or h.frame != Frame.GLOBAL:
-                raise MissionFormatError("ArduPilot mission: must be the home item (NAV_WAYPOINT, frame 0)", key="items[0]")
+                raise MissionFormatError("ArduPilot mission: must be the home item (NAV_WAYPOINT, frame 0)",
+                                         key="items[0]")
         if not (self.cruise_speed_mps > 0 and self.hover_speed_mps > 0):
             raise MissionFormatError("cruise and hover speeds must be > 0", key="cruise_speed_mps")
         if not self.name:

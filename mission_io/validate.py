@@ -141,7 +141,8 @@ def validate_plan_tree(tree: Any, path: str | Path | None = None, *, strict: boo
             c.get(it, "Altitude", where, "num")
             c.get(it, "AMSLAltAboveTerrain", where, "num_or_null")
             if mode not in ALTITUDE_MODE_FRAMES:
-                c.fail(f"{where}AltitudeMode", f"AltitudeMode {mode} unknown (1 relative, 2 AMSL, 3 calc above terrain, 4 terrain frame)")
+                c.fail(f"{where}AltitudeMode",
+                       f"AltitudeMode {mode} unknown (1 relative, 2 AMSL, 3 calc above terrain, 4 terrain frame)")
             if strict and frame not in ALTITUDE_MODE_FRAMES[mode]:
                 c.fail(f"{where}AltitudeMode", f"AltitudeMode {mode} does not go with frame {frame}")
         lat, lon = (0.0 if p is None else p for p in params[4:6])

@@ -137,7 +137,8 @@ def parse_wpl_rows(text: str, path: str | Path | None = None, *, strict: bool = 
     """
     if strict:
         if "\r" in text:
-            raise MissionFormatError("CR line ending (QGC WPL must use LF)", path=path, line=1 + text[: text.index("\r")].count("\n"))
+            raise MissionFormatError("CR line ending (QGC WPL must use LF)", path=path,
+                                     line=1 + text[: text.index("\r")].count("\n"))
         if text and not text.endswith("\n"):
             raise MissionFormatError("last line does not end with LF", path=path, line=text.count("\n") + 1)
         lines = text.split("\n")[:-1] if text else []
@@ -201,7 +202,8 @@ def parse_wpl_rows(text: str, path: str | Path | None = None, *, strict: bool = 
         first = rows[0].item.seq
         allowed = (0,) if strict else (0, 1)
         if first not in allowed:
-            raise MissionFormatError(f"first seq is {first}, want {' or '.join(map(str, allowed))}", path=path, line=rows[0].line)
+            raise MissionFormatError(f"first seq is {first}, want {' or '.join(map(str, allowed))}", path=path,
+                                     line=rows[0].line)
         for k, r in enumerate(rows):
             if r.item.seq != first + k:
                 raise MissionFormatError(f"seq {r.item.seq} out of order (want {first + k})", path=path, line=r.line)

@@ -78,7 +78,8 @@ def register(app: typer.Typer) -> None:
         result: Path = typer.Argument(..., help="result JSON written by `gcs-planner plan` (out/result.json)"),
         format: str = typer.Option("plan,waypoints", "--format", "-f", help="comma list: plan, waypoints"),
         out_dir: Path = typer.Option(Path("missions"), "--dir", "-d", help="output folder"),
-        flavour: str = typer.Option("px4", "--flavour", help="px4 (no home item) | ardupilot (home at seq 0) | generic"),
+        flavour: str = typer.Option("px4", "--flavour",
+                                    help="px4 (no home item) | ardupilot (home at seq 0) | generic"),
         end_action: str = typer.Option("land", "--end-action", help="land | rtl | loiter"),
         frame: str = typer.Option("relative", "--frame", help="relative (frame 3, above home) | amsl (frame 0)"),
         over_zone: str = typer.Option(
@@ -115,7 +116,8 @@ def register(app: typer.Typer) -> None:
     def show(
         path: Path = typer.Argument(..., help=".plan, .waypoints, fleet.json or an export folder"),
         draw: Optional[Path] = typer.Option(None, "--draw", help="also write a top-view PNG here"),
-        flavour: Optional[str] = typer.Option(None, "--flavour", help="read as px4 | ardupilot (default: from the file)"),
+        flavour: Optional[str] = typer.Option(None, "--flavour",
+                                              help="read as px4 | ardupilot (default: from the file)"),
     ) -> None:
         """Print the items of a mission file as a table (and draw them)."""
         with user_errors():

@@ -153,7 +153,8 @@ def test_vertical_leg_is_warned_not_given_a_zero_speed():
     assert any("leg 0 is vertical" in w for w in ve.warnings)
     speeds = [it.param2 for it in ve.mission.items if it.command == Cmd.DO_CHANGE_SPEED]
     assert speeds and all(s > 0 for s in speeds)
-    assert ve.legs[0].commanded_speed_mps == 0.0 and ve.legs[1].commanded_speed_mps == pytest.approx(20.0)  # 200 m in 10 s
+    assert ve.legs[0].commanded_speed_mps == 0.0
+    assert ve.legs[1].commanded_speed_mps == pytest.approx(20.0)  # 200 m in 10 s
 
 
 def test_legs_beyond_the_vehicle_limits_are_warned_once_per_vehicle():
