@@ -214,6 +214,15 @@ class PymavlinkClient:
             self.drain()
             time.sleep(1.0 / rate_hz)
 
+    def collect(self) -> list:
+        """Everything already received (oldest first), without waiting."""
+        out = []
+        while (m := self.conn.recv_match(blocking=False)) is not None:
+            out.append(m)
+            if m.get_type() == "STATUSTEXT":
+                self.statustexts.append((m.get_srcSystem(), m.severity, m.text))
+        return out
+
     def drain(self) -> int:
         """Discard everything already received; returns how many messages."""
         n = 0

@@ -813,7 +813,14 @@ class MockVehicle:
             self.emit(self.mav.mission_item_reached_encode(seq))
 
     def _advance(self, to: int | None = None) -> None:
-        self.mission_seq = self.mission_seq + 1 if to is None else to
+        nxt = self.mission_seq + 1 if to is None else to
+        n = len(self.missions.held[0])
+        if nxt >= n:  # past the last item: done, MISSION_CURRENT stays at the last item
+            nxt = max(0, n - 1)
+            self._mission_done = True
+            if self.flavour is Flavour.PX4:
+                self.statustext(None, 6, "Mission finished, loitering")
+        self.mission_seq = nxt
         self._hold_until = None
         self._hold = self.pos.copy()
         self.emit(self.telemetry.mission_current())
@@ -826,12 +833,7 @@ class MockVehicle:
         if ap and self.mission_seq == 0:
             self.mission_seq = 1
         for _ in range(16):  # DO_ items run at once
-            if self.mission_seq >= len(items):
-                if not self._mission_done:
-                    self._mission_done = True
-                    self.emit(self.telemetry.mission_current())
-                    if self.flavour is Flavour.PX4:
-                        self.statustext(None, 6, "Mission finished, loitering")
+            if self._mission_done or self.mission_seq >= len(items):
                 return np.zeros(3) if self.on_ground else self._goto(self._hold, self.cruise_mps())
             it = items[self.mission_seq]
             c = it.command
@@ -852,6 +854,8 @@ class MockVehicle:
                 self._advance()
                 continue
             break
+        if self._mission_done:
+            return np.zeros(3) if self.on_ground else self._goto(self._hold, self.cruise_mps())
         it = items[self.mission_seq]
         c = it.command
         if c == 22:  # TAKEOFF
