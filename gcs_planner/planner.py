@@ -14,8 +14,8 @@ no-fly-zone crossings (``benchmarks/feasibility.py`` prints both):
    along the timed segments (prioritised planning).  Heights follow the terrain floor under each
    segment plus a margin.  The constructed row and noisy copies of it seed 20 % of the initial
    population; the rest is uniformly random as usual.  The construction evaluates no fitness.
-2. **Polish**: a local search around the optimizer's best row (isotropic Gaussian steps with a
-   shrinking scale, best-so-far kept, plus the MP-GWO repair of the best), ``POLISH_ITERS`` batches
+2. **Polish**: a local search around the optimizer's best row (the MP-GWO repair of the best,
+   then sparse Gaussian steps with a shrinking scale, best-so-far kept), ``POLISH_ITERS`` batches
    of ``POLISH_BATCH`` rows.  Every row it evaluates is counted in the plan's ``nfev``.
 
 Pure module: no I/O, one seeded Generator per call (sub-stages get ``rng.spawn``).
@@ -42,7 +42,8 @@ DP_PENALTY = 1.0e6  # construction cost of a zone crossing or leaving the box [m
 DP_PENALTY_CONFLICT = 1.0e4  # construction cost of a horizontal near miss [m] (heights may separate)
 POLISH_ITERS = 10
 POLISH_BATCH = 49
-POLISH_SIGMA = (0.02, 0.001)  # first and last step scale, fraction of each variable's range
+POLISH_SIGMA = (0.01, 0.0005)  # first and last step scale, fraction of each variable's range
+POLISH_DENSITY = 0.05  # probability that a polish step moves a coordinate
 
 ProgressFn = Callable[[int, int, float], None]  # (iteration done, total iterations, best fitness)
 
@@ -84,18 +85,22 @@ def construct_detour(problem: Problem) -> np.ndarray:
 
 
 def _polish(problem: Problem, x: np.ndarray, fx: float, rng: np.random.Generator) -> tuple[np.ndarray, float, int]:
-    """Stage 2: local search around x; returns (best row, its fitness, rows evaluated)."""
+    """Stage 2: local search around x; returns (best row, its fitness, rows evaluated).
+
+    The MP-GWO repair of x first, then ``POLISH_ITERS`` batches of ``POLISH_BATCH`` sparse Gaussian
+    steps (each coordinate moved with probability ``POLISH_DENSITY``) with a shrinking scale;
+    the best so far is kept."""
     b = problem.bounds
     width = b[:, 1] - b[:, 0]
-    nfev = 0
     rep = problem.repair(x[None])
     fr = problem.fun(rep)
-    nfev += 1
+    nfev = 1
     if fr[0] < fx:
         x, fx = rep[0], float(fr[0])
-    sig = np.geomspace(POLISH_SIGMA[0], POLISH_SIGMA[1], POLISH_ITERS)
-    for s in sig:
-        cand = np.clip(x + rng.standard_normal((POLISH_BATCH, x.size)) * (s * width), b[:, 0], b[:, 1])
+    for s in np.geomspace(POLISH_SIGMA[0], POLISH_SIGMA[1], POLISH_ITERS):
+        move = rng.random((POLISH_BATCH, x.size)) < POLISH_DENSITY
+        step = rng.standard_normal((POLISH_BATCH, x.size)) * (s * width)
+        cand = np.clip(x + np.where(move, step, 0.0), b[:, 0], b[:, 1])
         fc = problem.fun(cand)
         nfev += POLISH_BATCH
         k = int(np.argmin(fc))

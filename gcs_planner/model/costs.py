@@ -28,7 +28,7 @@ BAND_FRACTIONS = np.arange(1, 8) / 8.0  # inner points per segment where the hei
 THREAT_MIN_DIST_FRAC = 0.05  # distance to a zone axis floored at this fraction of the radius
 THREAT_SCALE = 10.0  # the "10" of the flattened eq. 8, read as 10 r_i / d
 HEIGHT_PENALTY = 1.0e3  # "inf" of eq. 14 made finite: cost per node out of the band [cells]
-BAND_MARGIN_CELLS = 0.25  # the costs keep this extra clearance [cells] for the chord between samples
+BAND_MARGIN_CELLS = 0.5  # the costs keep this extra clearance [cells] for the chord between samples
 GRID_MAX_NODES = 513  # terrain resampled on at most this many nodes per axis for the cost
 
 

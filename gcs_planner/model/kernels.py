@@ -17,7 +17,7 @@ from numba import njit
 from gcs_planner.model.costs import HEIGHT_PENALTY, THREAT_MIN_DIST_FRAC, THREAT_SCALE, CostModel
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", fastmath=True)
 def _bilinear(v, x0, y0, dx, dy, x, y):
     ny, nx = v.shape
     fx = min(max((x - x0) / dx, 0.0), nx - 1.0)
@@ -30,7 +30,7 @@ def _bilinear(v, x0, y0, dx, dy, x, y):
             + v[j + 1, i] * (1 - tx) * ty + v[j + 1, i + 1] * tx * ty)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy", fastmath=True)
 def _violation(v, x0, y0, dx, dy, bx0, bx1, by0, by1, zmax, clr, x, y, z):
     h = z - _bilinear(v, x0, y0, dx, dy, x, y) - clr
     viol = (max(0.0, -h) + max(0.0, z - zmax) + max(0.0, bx0 - x) + max(0.0, x - bx1)
@@ -38,7 +38,7 @@ def _violation(v, x0, y0, dx, dy, bx0, bx1, by0, by1, zmax, clr, x, y, z):
     return h, viol
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=True)
 def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, box, zmax, clr,
                      yaw_max, pitch_max, delta, cell, Q):  # pragma: no cover - compiled
     n = X.shape[0]
