@@ -93,6 +93,7 @@ class MavConn:
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
         self.rx_count = 0  # packets parsed [count]
+        self.dead_reason: str | None = None  # set when the link is known to be gone
         self.cache: dict[str, Any] = {}  # per-link memo for callers (e.g. vehicle capabilities)
 
     # ----------------------------------------------------------------------------- lifecycle
@@ -107,6 +108,10 @@ class MavConn:
             self._conn = mavutil.mavlink_connection(u.pymavlink(), **kwargs)
         except (OSError, ValueError) as exc:
             raise LinkError(f"cannot open {u}: {exc}") from None
+        if hasattr(self._conn, "handle_eof"):  # TCP: pymavlink would print "EOF on TCP socket" forever
+            self._conn.handle_eof = lambda: self._peer_gone("the peer closed the TCP connection")
+            self._conn.handle_disconnect = lambda: self._peer_gone("the TCP connection was reset")
+        self.dead_reason = None
         self._stop.clear()
         for target, name in ((self._rx_loop, "rx"), (self._hb_loop, "hb")):
             t = threading.Thread(target=target, name=f"mavconn-{name}-{u.port}", daemon=True)
@@ -161,6 +166,7 @@ class MavConn:
         deadline = time.monotonic() + timeout_s
         with self._hb_cond:
             while True:
+                self.check_alive()
                 if sysid is None and self._autopilots:
                     return min(self._autopilots.values(), key=lambda a: a.sysid)
                 if sysid is not None and sysid in self._autopilots:
@@ -196,17 +202,31 @@ class MavConn:
             with self._state_lock:
                 self._boxes[sysid] = q
             try:
-                yield Mailbox(q)
+                yield Mailbox(q, self)
             finally:
                 with self._state_lock:
                     self._boxes.pop(sysid, None)
 
+    def check_alive(self) -> None:
+        """LinkError if the link is known to be gone (TCP peer closed)."""
+        if self.dead_reason is not None:
+            raise LinkError(f"{self.url}: {self.dead_reason}")
+
     # ----------------------------------------------------------------------------- threads
+    def _peer_gone(self, reason: str) -> None:
+        self.dead_reason = reason
+        raise _PeerGone(reason)
+
     def _rx_loop(self) -> None:
         conn = self._conn
         while not self._stop.is_set():
             try:
                 msg = conn.recv_match(blocking=True, timeout=0.1)
+            except _PeerGone:
+                log.warning("%s: %s", self.url, self.dead_reason)
+                with self._hb_cond:
+                    self._hb_cond.notify_all()
+                return
             except (OSError, ValueError) as exc:  # a dead socket: log once per second at most
                 log.debug("%s: receive error: %s", self.url, exc)
                 time.sleep(0.1)
@@ -247,17 +267,24 @@ class MavConn:
             self._stop.wait(self.heartbeat_period_s)
 
 
+class _PeerGone(Exception):
+    """Raised inside pymavlink's receive path when a TCP peer went away."""
+
+
 class Mailbox:
     """The messages one vehicle sent to us during one transfer, oldest first."""
 
-    def __init__(self, q: queue.Queue):
+    def __init__(self, q: queue.Queue, link: MavConn):
         self._q = q
+        self._link = link
 
     def get(self, *, timeout_s: float) -> Any | None:
-        """The next message, or None after ``timeout_s``."""
+        """The next message, or None after ``timeout_s``; LinkError if the link is gone."""
+        self._link.check_alive()
         try:
             return self._q.get(timeout=max(timeout_s, 0.0))
         except queue.Empty:
+            self._link.check_alive()
             return None
 
     def drain(self) -> int:

@@ -240,6 +240,7 @@ def upload(link: MavConn, sysid: int, items: Sequence[MissionItem],
                     last_nack = code
                     continue
                 where = f"item {last_sent}" if last_sent is not None else "MISSION_COUNT"
+                _cancel(link, sysid, comp, mt)  # an ArduPilot NACK may not end its side of the transfer
                 raise _fail(f"vehicle rejected the upload of {n} items at {where}: {result_text(code)}",
                             sysid=sysid, mt=mt, seq=last_sent, result=code, retryable=code in _RETRYABLE_RESULTS)
 

@@ -246,3 +246,25 @@ def test_result_text_covers_every_mission_result():
     assert result_text(4) == "MAV_MISSION_NO_SPACE (Mission items exceed storage space)"
     assert result_text(13).startswith("MAV_MISSION_INVALID_SEQUENCE")
     assert result_text(99) == "unknown MAV_MISSION_RESULT 99"
+
+
+def test_tcp_peer_that_closes_is_a_link_error_not_a_print_loop(capsys):
+    import socket
+
+    from gcs_planner.errors import LinkError
+
+    srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    srv.bind(("127.0.0.1", 21026))
+    srv.listen(1)
+    try:
+        with MavConn("tcpout://127.0.0.1:21026") as link:
+            peer, _ = srv.accept()
+            peer.close()  # the vehicle goes away
+            t0 = time.monotonic()
+            with pytest.raises(LinkError, match="TCP connection (was reset|closed)|closed the TCP connection"):
+                link.wait_autopilot(1, timeout_s=5.0)
+            assert time.monotonic() - t0 < 2.0
+    finally:
+        srv.close()
+    assert capsys.readouterr().out.count("EOF on TCP socket") == 0
