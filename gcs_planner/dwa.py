@@ -14,11 +14,13 @@ that, for a multirotor flown by velocity setpoints, in the plan's ENU frame (z u
    with the exact discrete semantics of :func:`gcs_planner.vehicle_model.step` (first-order lag,
    acceleration clipped).  Under a constant command the velocity error keeps its direction, so the
    rollout is closed-form per step: one ``(n_samples, n_steps + 1, 3)`` array, no Python loop.
-3. :func:`evaluate` -- obstacles predicted at constant velocity with a radius growing with time
+3. :func:`raw_terms` + :func:`evaluate` -- obstacles predicted at constant velocity with a radius growing with time
    (``radius_m + r_obstacle + margin_m + growth_mps * t``); time to collision per sample;
    admissible (V_s) only if TTC > stopping time ``|v| / brake_accel + reaction_time`` and no
    predicted point enters a no-fly-zone cylinder; cost terms normalised across the admissible
    samples (min-max with a physical floor on the range so noise is not amplified) and weighted.
+   Steps 2-3 run in one fused numba kernel (:mod:`gcs_planner.dwa_kernel`) by default; the
+   vectorized numpy path (``backend="numpy"``) is the reference it is tested against.
 4. :func:`dwa_control` -- the entry point: the best admissible sample, or brake if none is.
 
 Cost groups (eq. 35): length/progress = cross-track distance to the planned path (``w_track``);
@@ -401,85 +403,135 @@ class Evaluation:
     terms: dict[str, np.ndarray]  # raw (un-normalised) cost terms, each (S,)
 
 
-def evaluate(
-    traj_m: np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray], cmds_mps: np.ndarray, pos_m: np.ndarray,
-    t_s: float, ref: Reference, obstacles: Obstacles, nfz: np.ndarray, cfg: DwaConfig, v_follow: np.ndarray,
-    prev_cmd_mps: np.ndarray | None,
-) -> Evaluation:
-    """Admissibility and cost of every rollout for the commands (S, 3).
+@dataclass(frozen=True, slots=True, kw_only=True)
+class _Scene:
+    """What the per-sample terms need, prepared once per decision (sizes K', Z', T', G are small)."""
 
-    ``traj_m``: (S, T+1, 3) positions, or the component-major (x, y, z) tuple of (S, T+1) arrays
-    (what :func:`dwa_control` passes: contiguous per-component arrays are several times faster).
-    """
-    if isinstance(traj_m, np.ndarray):
-        x, y, z = (np.ascontiguousarray(traj_m[..., i]) for i in range(3))
-    else:
-        x, y, z = traj_m
-    s_n, t_n = x.shape
-    dt = cfg.dt_s
-    horizon = (t_n - 1) * dt
-    tk = dt * np.arange(t_n)  # (T+1,) prediction times
-    pos = np.asarray(pos_m, dtype=float)
+    obs_p0: np.ndarray  # (K', 3) relevant obstacles' positions [m]
+    obs_v: np.ndarray  # (K', 3) their velocities [m/s]
+    r_eff: np.ndarray  # (K', T+1) conflict radius per step [m]
+    soft: np.ndarray  # (K',) clearance radius [m]
+    zones: np.ndarray  # (Z', 4) near zones: x, y, radius + vehicle radius, top [m]
+    inside_zone: bool  # the vehicle is inside a zone now (then zones are a cost, not a constraint)
+    ks: np.ndarray  # (T',) int steps for the path terms
+    ref_pts: np.ndarray  # (T', 3) reference positions at those steps [m]
+    seg_a: np.ndarray  # (G, 3) path legs near the current time [m]
+    seg_b: np.ndarray  # (G, 3)
+    z_end: float  # reference altitude at the horizon [m]
+
+
+def _scene(pos: np.ndarray, t_s: float, ref: Reference, obstacles: Obstacles, nfz: np.ndarray, cfg: DwaConfig) -> _Scene:
+    n, dt = cfg.n_steps, cfg.dt_s
+    tk = dt * np.arange(n + 1)  # (T+1,) prediction times
     reach = max(cfg.speed_max_mps, cfg.vz_max_mps) * tk + 1e-6  # generous reach of any sample [m]
-
-    # --- obstacles: constant-velocity prediction, radius growing with time
-    ttc = np.full(s_n, np.inf)
-    clear_cost = np.zeros(s_n)
-    if obstacles.n:
-        obs_p = obstacles.pos_m[:, None, :] + obstacles.vel_mps[:, None, :] * tk[None, :, None]  # (K, T+1, 3)
-        r_hard = cfg.radius_m + obstacles.radius_m  # (K,)
-        r_pred = r_hard[:, None] + cfg.margin_m + cfg.growth_mps * tk[None, :]  # (K, T+1)
-        soft = r_hard + cfg.safety_distance_m  # (K,)
-        rel = obs_p - pos[None, None, :]
-        d_now = np.sqrt(np.einsum("kti,kti->kt", rel, rel))  # (K, T+1)
-        relevant = np.nonzero(np.any(d_now < np.maximum(r_pred, soft[:, None]) + reach[None, :], axis=1))[0]
-        hit = np.zeros((s_n, t_n), dtype=bool)
-        for j in relevant:  # K' relevant obstacles (a few); each pass is vectorized over samples x steps
-            # already inside the predicted radius: a conflict is getting closer than now (lets it escape)
-            r_eff = np.minimum(r_pred[j], max(d_now[j, 0] - 1e-3, r_hard[j]))  # (T+1,)
-            dx, dy, dz = x - obs_p[j, :, 0], y - obs_p[j, :, 1], z - obs_p[j, :, 2]
-            d2 = dx * dx + dy * dy + dz * dz  # (S, T+1)
-            hit |= d2 < r_eff * r_eff
-            np.maximum(clear_cost, soft[j] - np.sqrt(d2.min(axis=1)), out=clear_cost)
-        if relevant.size:
-            first = np.argmax(hit, axis=1)
-            ttc = np.where(hit[np.arange(s_n), first], first * dt, np.inf)
-    speed = np.hypot(cmds_mps[:, 0], cmds_mps[:, 1])
-    stop_s = np.maximum(speed - cfg.speed_min_mps, 0.0) / cfg.brake_accel_mps2 + cfg.reaction_time_s
-    ok = ttc > stop_s
-    ttc_cost = np.where(np.isfinite(ttc), (horizon - np.minimum(ttc, horizon)) / horizon + 0.1, 0.0)
-
-    # --- no-fly zones (vertical cylinders): hard if entering from outside, soft near the wall
-    nfz_cost = np.zeros(s_n)
+    # obstacles: constant-velocity prediction, radius growing with time
+    r_hard = cfg.radius_m + obstacles.radius_m  # (K,)
+    r_pred = r_hard[:, None] + cfg.margin_m + cfg.growth_mps * tk[None, :]  # (K, T+1)
+    soft = r_hard + cfg.safety_distance_m  # (K,)
+    obs_p = obstacles.pos_m[:, None, :] + obstacles.vel_mps[:, None, :] * tk[None, :, None]  # (K, T+1, 3)
+    rel = obs_p - pos[None, None, :]
+    d_now = np.sqrt(np.einsum("kti,kti->kt", rel, rel))  # (K, T+1) obstacle to where we are now
+    rel_k = np.nonzero(np.any(d_now < np.maximum(r_pred, soft[:, None]) + reach[None, :], axis=1))[0]
+    # already inside the predicted radius: a conflict is getting closer than now (lets it escape)
+    r_eff = np.minimum(r_pred[rel_k], np.maximum(d_now[rel_k, :1] - 1e-3, r_hard[rel_k, None]))
+    # no-fly zones near enough to matter
     zones = np.asarray(nfz, dtype=float).reshape(-1, 4)
-    if zones.shape[0]:
-        gap_now = np.hypot(pos[0] - zones[:, 0], pos[1] - zones[:, 1]) - zones[:, 2] - cfg.radius_m  # (Z,)
-        inside_now = bool(np.any((gap_now < 0) & (pos[2] < zones[:, 3])))
-        worst = np.full(s_n, np.inf)  # smallest wall gap over the rollout (negative = inside)
-        for j in np.nonzero(gap_now < reach[-1] + cfg.nfz_buffer_m)[0]:
-            zx, zy, zr, zh = zones[j]
-            gap = np.hypot(x - zx, y - zy) - (zr + cfg.radius_m)
-            gap = np.where(z < zh, gap, np.inf)
-            np.minimum(worst, gap.min(axis=1), out=worst)
-        if not inside_now:
-            ok &= worst >= 0.0
-        nfz_cost = np.where(np.isfinite(worst), np.maximum(0.0, cfg.nfz_buffer_m - worst), 0.0)
-
-    # --- path following, coordination, flight characteristics (every `stride`-th step is enough)
-    stride = max(1, (t_n - 1) // 10)
-    ks = np.arange(stride, t_n, stride)
-    xs, ys, zs = x[:, ks], y[:, ks], z[:, ks]
-    ref_pts = ref.at(t_s + tk[ks])  # (T', 3) where the plan says we should be
-    sync = np.sqrt((xs - ref_pts[:, 0]) ** 2 + (ys - ref_pts[:, 1]) ** 2 + (zs - ref_pts[:, 2]) ** 2).mean(axis=1)
+    gap_now = np.hypot(pos[0] - zones[:, 0], pos[1] - zones[:, 1]) - zones[:, 2] - cfg.radius_m  # (Z,)
+    inside = bool(np.any((gap_now < 0) & (pos[2] < zones[:, 3])))
+    near = zones[gap_now < reach[-1] + cfg.nfz_buffer_m].copy()
+    near[:, 2] += cfg.radius_m
+    # path terms on every stride-th step
+    stride = max(1, n // 10)
+    ks = np.arange(stride, n + 1, stride)
     lo_t, hi_t = t_s - cfg.horizon_s, t_s + 2.0 * cfg.horizon_s + cfg.lookahead_s
     seg = np.nonzero((ref.times_s[1:] >= lo_t) & (ref.times_s[:-1] <= hi_t))[0]
     if seg.size == 0:  # before the start or after the end of the plan: the nearest leg
         seg = np.array([0 if t_s < ref.times_s[0] else len(ref.times_s) - 2])
-    track = _segment_distance(xs, ys, zs, ref.path_m[seg], ref.path_m[seg + 1]).mean(axis=1)
+    return _Scene(obs_p0=obstacles.pos_m[rel_k], obs_v=obstacles.vel_mps[rel_k], r_eff=r_eff, soft=soft[rel_k],
+                  zones=near, inside_zone=inside, ks=ks, ref_pts=ref.at(t_s + tk[ks]), seg_a=ref.path_m[seg],
+                  seg_b=ref.path_m[seg + 1], z_end=float(ref.at(t_s + n * dt)[2]))
+
+
+def _terms_numpy(xyz: tuple[np.ndarray, np.ndarray, np.ndarray], sc: _Scene, dt: float) -> tuple[np.ndarray, ...]:
+    """(ttc, clearance, worst zone gap, track, sync), each (S,), from component-major rollouts."""
+    x, y, z = xyz
+    s_n, t_n = x.shape
+    tk = dt * np.arange(t_n)
+    ttc = np.full(s_n, np.inf)
+    clear = np.zeros(s_n)
+    if sc.obs_p0.shape[0]:
+        hit = np.zeros((s_n, t_n), dtype=bool)
+        for j in range(sc.obs_p0.shape[0]):  # K' relevant obstacles; each pass is vectorized over S x T
+            op = sc.obs_p0[j][None, :] + sc.obs_v[j][None, :] * tk[:, None]  # (T+1, 3)
+            dx, dy, dz = x - op[:, 0], y - op[:, 1], z - op[:, 2]
+            d2 = dx * dx + dy * dy + dz * dz  # (S, T+1)
+            hit |= d2 < sc.r_eff[j] * sc.r_eff[j]
+            np.maximum(clear, sc.soft[j] - np.sqrt(d2.min(axis=1)), out=clear)
+        first = np.argmax(hit, axis=1)
+        ttc = np.where(hit[np.arange(s_n), first], first * dt, np.inf)
+    worst = np.full(s_n, np.inf)  # smallest wall gap over the rollout (negative = inside)
+    for zx, zy, zr, zh in sc.zones:
+        gap = np.where(z < zh, np.hypot(x - zx, y - zy) - zr, np.inf)
+        np.minimum(worst, gap.min(axis=1), out=worst)
+    xs, ys, zs = x[:, sc.ks], y[:, sc.ks], z[:, sc.ks]
+    r = sc.ref_pts
+    sync = np.sqrt((xs - r[:, 0]) ** 2 + (ys - r[:, 1]) ** 2 + (zs - r[:, 2]) ** 2).mean(axis=1)
+    track = _segment_distance(xs, ys, zs, sc.seg_a, sc.seg_b).mean(axis=1)
+    return ttc, clear, worst, track, sync
+
+
+def raw_terms(
+    pos_m: np.ndarray, vel_mps: np.ndarray, cmds_mps: np.ndarray, t_s: float, ref: Reference, obstacles: Obstacles,
+    nfz: np.ndarray, cfg: DwaConfig, *, backend: str = "numba",
+) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray], bool]:
+    """Roll out every command and measure it: (clipped cmds (S, 3), trajectories (S, T+1, 3),
+    raw terms {ttc_s, clearance, zone_gap, track, sync} each (S,), vehicle inside a zone now).
+
+    ``backend``: "numba" (fused kernel, :mod:`gcs_planner.dwa_kernel`) or "numpy" (the vectorized
+    reference); same values to rounding.
+    """
+    pos = np.asarray(pos_m, dtype=float)
+    sc = _scene(pos, t_s, ref, obstacles, nfz, cfg)
+    lim = cfg.limits()
+    if backend == "numba":
+        from gcs_planner.dwa_kernel import raw_terms_kernel
+
+        v0 = clip_velocity(np.asarray(vel_mps, dtype=float), lim)
+        cmds = clip_velocity(np.asarray(cmds_mps, dtype=float), lim)
+        traj = np.empty((cmds.shape[0], cfg.n_steps + 1, 3))
+        ttc, clear, worst, track, sync = raw_terms_kernel(
+            pos, v0, cmds, lim.accel_max_mps2, lim.accel_z_max_mps2, max(lim.tau_s, cfg.dt_s), cfg.dt_s,
+            cfg.n_steps, sc.obs_p0, sc.obs_v, sc.r_eff ** 2, sc.soft, sc.zones, sc.ks.astype(np.int64),
+            sc.ref_pts, sc.seg_a, sc.seg_b, traj)
+    elif backend == "numpy":
+        cmds, xyz, _ = _rollout_xyz(pos, vel_mps, cmds_mps, cfg)
+        ttc, clear, worst, track, sync = _terms_numpy(xyz, sc, cfg.dt_s)
+        traj = np.stack(xyz, axis=-1)
+    else:
+        raise ValueError(f"raw_terms: unknown backend {backend!r}")
+    terms = {"ttc_s": ttc, "clearance": clear, "zone_gap": worst, "track": track, "sync": sync,
+             "z_end": traj[:, -1, 2] - sc.z_end}
+    return cmds, traj, terms, sc.inside_zone
+
+
+def evaluate(
+    cmds_mps: np.ndarray, raw: dict[str, np.ndarray], inside_zone: bool, cfg: DwaConfig, v_follow: np.ndarray,
+    prev_cmd_mps: np.ndarray | None,
+) -> Evaluation:
+    """Admissibility and weighted normalised cost of every sample from its raw terms."""
+    s_n = cmds_mps.shape[0]
+    horizon = cfg.n_steps * cfg.dt_s
+    ttc, clear_cost, worst, track, sync = raw["ttc_s"], raw["clearance"], raw["zone_gap"], raw["track"], raw["sync"]
+    speed = np.hypot(cmds_mps[:, 0], cmds_mps[:, 1])
+    stop_s = np.maximum(speed - cfg.speed_min_mps, 0.0) / cfg.brake_accel_mps2 + cfg.reaction_time_s
+    ok = ttc > stop_s  # V_s: can still stop (plus reaction) before the predicted conflict
+    ttc_cost = np.where(np.isfinite(ttc), (horizon - np.minimum(ttc, horizon)) / horizon + 0.1, 0.0)
+    if not inside_zone:  # entering a zone is inadmissible; from inside, getting out is a cost
+        ok &= worst >= 0.0
+    nfz_cost = np.where(np.isfinite(worst), np.maximum(0.0, cfg.nfz_buffer_m - worst), 0.0)
     v_pref = float(np.sqrt(v_follow @ v_follow))
     speed_gap = np.abs(np.sqrt(np.einsum("si,si->s", cmds_mps, cmds_mps)) - v_pref)
-    z_end = float(ref.at(t_s + horizon)[2])
-    alt = np.abs(z[:, -1] - z_end)
+    alt = np.abs(raw["z_end"])
     vert = np.abs(cmds_mps[:, 2])
     if prev_cmd_mps is None:
         smooth = np.zeros(s_n)
@@ -516,14 +568,9 @@ def _least_bad(ev: Evaluation, i_brake: int, dt: float) -> int:
     return int(cand[j])
 
 
-def _row(xyz: tuple[np.ndarray, np.ndarray, np.ndarray], i: int) -> np.ndarray:
-    """(T+1, 3) trajectory of sample ``i`` from the component-major rollout."""
-    return np.stack([xyz[0][i], xyz[1][i], xyz[2][i]], axis=-1)
-
-
 def dwa_control(
     *, pos_m: np.ndarray, vel_mps: np.ndarray, t_s: float, ref: Reference, obstacles: Obstacles | None = None,
-    nfz: np.ndarray | None = None, cfg: DwaConfig, prev_cmd_mps: np.ndarray | None = None,
+    nfz: np.ndarray | None = None, cfg: DwaConfig, prev_cmd_mps: np.ndarray | None = None, backend: str = "numba",
 ) -> DwaDecision:
     """One DWA decision for one vehicle.
 
@@ -534,6 +581,7 @@ def dwa_control(
         obstacles: traffic and the other fleet vehicles, same frame (None = none).
         nfz: (Z, 4) no-fly zones x_m, y_m, radius_m, height_m (None/empty = none).
         cfg: parameters.  prev_cmd_mps: (3,) previous command, or None.
+        backend: "numba" (fused kernel, default) or "numpy" (vectorized reference, same result).
 
     Returns the best admissible sample (lowest weighted normalised cost; the first on ties, so the
     result is deterministic).  If none is admissible, ``mode == "brake"`` and the command is the
@@ -554,16 +602,16 @@ def dwa_control(
 
     v_follow = path_following_velocity(pos, t_s, ref, cfg)
     cmds = sample_velocities(vel, v_follow, prev, cfg)
-    cmds, xyz, _ = _rollout_xyz(pos, vel, cmds, cfg)
-    ev = evaluate(xyz, cmds, pos, t_s, ref, obstacles, nfz_arr, cfg, v_follow, prev)
+    cmds, traj, raw, inside = raw_terms(pos, vel, cmds, t_s, ref, obstacles, nfz_arr, cfg, backend=backend)
+    ev = evaluate(cmds, raw, inside, cfg, v_follow, prev)
     n_ok = int(ev.admissible.sum())
     if n_ok == 0:
         i = _least_bad(ev, cmds.shape[0] - 3, cfg.dt_s)
-        return DwaDecision(cmd_vel_mps=cmds[i].copy(), trajectory_m=_row(xyz, i), cost=math.inf,
+        return DwaDecision(cmd_vel_mps=cmds[i].copy(), trajectory_m=traj[i].copy(), cost=math.inf,
                            n_admissible=0, min_ttc_s=float(ev.ttc_s[i]), mode=DwaMode.BRAKE)
     i = int(np.argmin(ev.cost))
     i_follow = cmds.shape[0] - 2
     affected = bool(ev.threatened[i_follow] or not ev.admissible[i_follow] or ev.threatened[i])
-    return DwaDecision(cmd_vel_mps=cmds[i].copy(), trajectory_m=_row(xyz, i), cost=float(ev.cost[i]),
+    return DwaDecision(cmd_vel_mps=cmds[i].copy(), trajectory_m=traj[i].copy(), cost=float(ev.cost[i]),
                        n_admissible=n_ok, min_ttc_s=float(ev.ttc_s[i]),
                        mode=DwaMode.AVOID if affected else DwaMode.FOLLOW)

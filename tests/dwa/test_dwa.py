@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from gcs_planner.dwa import (
-    DwaConfig, DwaMode, Obstacles, Reference, dwa_control, rollout, sample_velocities,
+    DwaConfig, DwaMode, Obstacles, Reference, dwa_control, path_following_velocity, raw_terms, rollout,
+    sample_velocities,
 )
 from gcs_planner.vehicle_model import step
 
@@ -58,6 +59,30 @@ def test_rollout_equals_vehicle_model_step():
         p, v = step(p, v, cmds, CFG.dt_s, CFG.limits())
         np.testing.assert_allclose(traj[:, k + 1], p, atol=1e-9)
         np.testing.assert_allclose(tv[:, k + 1], v, atol=1e-9)
+
+
+def test_numba_kernel_matches_numpy_reference():
+    rng = np.random.default_rng(11)
+    for _ in range(25):
+        pos = rng.uniform([0, -20, 20], [150, 40, 40])
+        vel = rng.uniform(-12, 12, 3) * [1, 1, 0.25]
+        k = int(rng.integers(0, 6))
+        obs = Obstacles(pos_m=pos + rng.normal(0, 15, (k, 3)), vel_mps=rng.normal(0, 5, (k, 3)),
+                        radius_m=rng.uniform(0.5, 3, k))
+        nfz = np.column_stack([pos[:2] + rng.normal(0, 30, (3, 2)), rng.uniform(5, 20, 3), rng.uniform(10, 80, 3)])
+        t = float(rng.uniform(-2, 30))
+        cmds = sample_velocities(vel, path_following_velocity(pos, t, REF, CFG), None, CFG)
+        a = raw_terms(pos, vel, cmds, t, REF, obs, nfz, CFG, backend="numba")
+        b = raw_terms(pos, vel, cmds, t, REF, obs, nfz, CFG, backend="numpy")
+        np.testing.assert_allclose(a[0], b[0])
+        np.testing.assert_allclose(a[1], b[1], atol=1e-9)
+        assert a[3] == b[3]
+        for key in a[2]:
+            np.testing.assert_allclose(a[2][key], b[2][key], atol=1e-9, err_msg=key)  # inf == inf too
+        da = dwa_control(pos_m=pos, vel_mps=vel, t_s=t, ref=REF, obstacles=obs, nfz=nfz, cfg=CFG)
+        db = dwa_control(pos_m=pos, vel_mps=vel, t_s=t, ref=REF, obstacles=obs, nfz=nfz, cfg=CFG, backend="numpy")
+        np.testing.assert_allclose(da.cmd_vel_mps, db.cmd_vel_mps, atol=1e-9)
+        assert da.mode == db.mode and da.n_admissible == db.n_admissible
 
 
 def test_samples_inside_window_and_limits():
