@@ -167,7 +167,7 @@ class MockFleet:
             return None
         if isinstance(traffic, (str, Path)):
             from gcs_planner.traffic import load_traffic
-            return load_traffic(traffic)
+            return load_traffic(traffic, origin=self.vehicles[0].origin)
         return traffic
 
     def start(self) -> "MockFleet":

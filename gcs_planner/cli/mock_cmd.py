@@ -1,9 +1,51 @@
-"""CLI command group `mock_cmd` (not yet written)."""
+"""``gcs-planner mock``: run a fleet of mock autopilots (sitl_mock) on 127.0.0.1 until Ctrl-C."""
 
 from __future__ import annotations
 
+import time
+from pathlib import Path
+from typing import Optional
+
 import typer
+
+from gcs_planner.cli.common import user_errors
+
+
+def mock(
+    vehicles: int = typer.Option(5, "--vehicles", "-n", help="Number of vehicles (sysids from --sysid-base)."),
+    flavour: str = typer.Option("px4", "--flavour", help="px4 or ardupilot."),
+    base_port: int = typer.Option(14540, "--base-port", help="Vehicle i sends to 127.0.0.1:BASE+i (client listens: udpin)."),
+    gcs_port: Optional[int] = typer.Option(None, "--gcs-port", help="Also one shared GCS link carrying all sysids (like 14550)."),
+    traffic: Optional[Path] = typer.Option(None, "--traffic", help="Traffic TOML: moving obstacles broadcast as ADSB_VEHICLE."),
+    arm_delay: Optional[float] = typer.Option(None, "--arm-delay", help="Arming refused this long after boot, seconds (default PX4 0, ArduPilot 3)."),
+    speedup: float = typer.Option(1.0, "--speedup", help="Simulated seconds of motion per wall second."),
+    rate_hz: Optional[float] = typer.Option(None, "--rate-hz", help="Fast telemetry rate in Hz (default 20)."),
+    sysid_base: int = typer.Option(1, "--sysid-base", help="System id of the first vehicle."),
+    duration: float = typer.Option(0.0, "--duration", help="Stop after this many seconds (0: run until Ctrl-C)."),
+    no_relay: bool = typer.Option(False, "--no-relay", help="Do not forward each vehicle's position to the others' links."),
+) -> None:
+    """Start simulated PX4 / ArduCopter autopilots and print where each one sends (clients listen
+    there with udpin, as for PX4 SITL: MAVSDK ``udpin://127.0.0.1:14540``)."""
+    with user_errors():
+        from sitl_mock import MockFleet
+
+        fleet = MockFleet(n_vehicles=vehicles, flavour=flavour, base_port=base_port,
+                          gcs_port=gcs_port, traffic=traffic, arm_delay_s=arm_delay,
+                          speedup=speedup, rate_hz=rate_hz, sysid_base=sysid_base,
+                          relay_peers=not no_relay)
+        with fleet:
+            for line in fleet.describe():
+                typer.echo(line)
+            if fleet.traffic is not None:
+                typer.echo(f"traffic: {fleet.traffic.n_obstacles} obstacles as ADSB_VEHICLE")
+            typer.echo("running; Ctrl-C to stop" if duration <= 0 else f"running for {duration:g} s")
+            deadline = time.monotonic() + duration if duration > 0 else None
+            while deadline is None or time.monotonic() < deadline:
+                time.sleep(0.1 if deadline is None else max(0.0, min(0.1, deadline - time.monotonic())))
+                if fleet.loop_error is not None:
+                    raise fleet.loop_error
 
 
 def register(app: typer.Typer) -> None:
-    """Add this group's commands to ``app``."""
+    """Add the ``mock`` command to ``app``."""
+    app.command("mock")(mock)
