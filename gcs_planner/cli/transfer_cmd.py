@@ -154,17 +154,31 @@ def _run_with_progress(jobs, attempts, timeouts, sequential, upload_fleet):
         return []
     if not progress_enabled():
         return upload_fleet(jobs, attempts=attempts, timeouts=timeouts, parallel=not sequential)
+    from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  transient=False) as prog:
-        tasks = {job.sysid: prog.add_task(f"sysid {job.sysid} {job.name}", total=None) for _l, job in jobs}
+                  transient=False, console=Console(stderr=True)) as prog:
+        # one bar per vehicle over mission, fence and rally: each item counts once uploaded, once read back
+        base: dict[tuple[int, str], int] = {}
+        totals: dict[int, int] = {}
+        for _l, job in jobs:
+            parts = [("mission", job.mission)] + ([("fence", job.fence), ("rally", job.rally)] if job.upload_fence else [])
+            acc = 0
+            for label, its in parts:
+                base[(job.sysid, label)] = acc
+                acc += 2 * len(its)
+            totals[job.sysid] = max(acc, 1)
+        tasks = {job.sysid: prog.add_task(f"sysid {job.sysid} {job.name}", total=totals[job.sysid]) for _l, job in jobs}
 
-        def cb(sid: int, label: str, done: int, total: int) -> None:
-            prog.update(tasks[sid], description=f"sysid {sid} {label} (upload + read-back)", completed=done,
-                        total=max(total, 1))
+        def cb(sid: int, label: str, done: int, _total: int) -> None:
+            prog.update(tasks[sid], description=f"sysid {sid} {label}", completed=base[(sid, label)] + done)
 
-        return upload_fleet(jobs, attempts=attempts, timeouts=timeouts, parallel=not sequential, progress=cb)
+        results = upload_fleet(jobs, attempts=attempts, timeouts=timeouts, parallel=not sequential, progress=cb)
+        for r in results:
+            prog.update(tasks[r.sysid], description=f"sysid {r.sysid} {'verified' if r.ok else 'FAILED'}",
+                        **({"completed": totals[r.sysid]} if r.ok else {}))
+        return results
 
 
 # ------------------------------------------------------------------------------------------ download

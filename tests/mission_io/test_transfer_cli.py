@@ -84,3 +84,16 @@ def test_missing_vehicle_exits_5_and_unknown_sysid_exits_3(tmp_path):
     assert "vehicle sysid 2: no heartbeat" in r.stderr
     r = runner.invoke(app, ["upload", str(out), "-c", "udpin://127.0.0.1:21241", "--sysid", "9"])
     assert r.exit_code == 3 and "no vehicle with sysid 9" in r.stderr
+
+
+def test_progress_bars_reach_the_end_for_verified_vehicles(tmp_path, monkeypatch):
+    monkeypatch.setenv("GCS_PROGRESS", "1")
+    out = tmp_path / "missions"
+    export_fleet(make_plan(), out, formats="plan", flavour="px4")
+    with MockFleet(n_vehicles=2, flavour="px4", base_port=21250) as fleet:
+        fleet.vehicle(2).faults.reject_item(3, 0, 4)
+        r = runner.invoke(app, ["upload", str(out), "-c", fleet.url(1), "-c", fleet.url(2), "--timeout", "5"])
+    assert r.exit_code == 6
+    n1 = len(load_fleet_missions(out)[1][0].items)
+    assert "sysid 1 verified" in r.stderr and f"{2 * (n1 + 1)}/{2 * (n1 + 1)}" in r.stderr  # mission + 1 fence
+    assert "sysid 2 FAILED" in r.stderr
