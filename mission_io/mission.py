@@ -24,6 +24,28 @@ from mission_io.items import Autopilot, Cmd, Frame, MissionItem, MissionType, de
 MAV_TYPE_FIXED_WING = 1
 MAV_TYPE_QUADROTOR = 2
 
+# MISSION_ITEM_INT x/y encoding by frame: global frames carry degE7, local frames metres x 1e4,
+# every other frame (MAV_FRAME_MISSION 2 ...) param5/param6 as plain integers
+GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
+LOCAL_FRAMES = frozenset({1, 4, 7, 8, 9, 12, 20, 21})
+
+
+def xy_scale(frame: int) -> float:
+    """Integer x/y per unit of param5/param6 for ``frame`` (1e7 global, 1e4 local, 1 otherwise)."""
+    return 1e7 if frame in GLOBAL_FRAMES else 1e4 if frame in LOCAL_FRAMES else 1.0
+
+
+def params_to_xy(frame: int, p5: float, p6: float) -> tuple[int, int]:
+    """param5/param6 (degrees, metres or raw values; NaN -> 0) -> MISSION_ITEM_INT x/y."""
+    k = xy_scale(frame)
+    return tuple(0 if math.isnan(v) else int(round(v * k)) for v in (float(p5), float(p6)))  # type: ignore[return-value]
+
+
+def xy_to_params(frame: int, x: int, y: int) -> tuple[float, float]:
+    """MISSION_ITEM_INT x/y -> param5/param6 (degrees for global frames)."""
+    k = xy_scale(frame)
+    return x / k, y / k
+
 
 class EndAction(Enum):
     """What a vehicle does after its final waypoint."""

@@ -21,7 +21,9 @@ from typing import Any
 from gcs_planner.errors import MissionFormatError
 from gcs_planner.plan_file import atomic_write_text
 from mission_io.items import Autopilot, Cmd, Frame, MissionItem, MissionType, deg_to_e7
-from mission_io.mission import HomePosition, VehicleMission, build_items, parse_flavour, renumber
+from mission_io.mission import (
+    HomePosition, VehicleMission, build_items, params_to_xy, parse_flavour, renumber, xy_to_params,
+)
 from mission_io.validate import load_plan_json, validate_plan_text, validate_plan_tree
 from mission_io.wpl import read_text
 
@@ -49,7 +51,8 @@ def _item_tree(it: MissionItem, jump_id: int) -> dict[str, Any]:
         command=int(it.command),
         doJumpId=jump_id,
         frame=int(it.frame),
-        params=[_j(it.param1), _j(it.param2), _j(it.param3), _j(it.param4), it.x / 1e7, it.y / 1e7, _j(it.z)],
+        params=[_j(it.param1), _j(it.param2), _j(it.param3), _j(it.param4), *xy_to_params(it.frame, it.x, it.y),
+                _j(it.z)],
         type="SimpleItem",
     )
     return tree
@@ -144,11 +147,11 @@ def tree_to_mission(
     body = []
     for it in mission["items"]:
         p = it["params"]
-        lat, lon = (0.0 if v is None else float(v) for v in p[4:6])
+        x, y = params_to_xy(it["frame"], _num(p[4]), _num(p[5]))
         body.append(MissionItem(
             seq=0, frame=it["frame"], command=it["command"], autocontinue=int(it["autoContinue"]),
             param1=_num(p[0]), param2=_num(p[1]), param3=_num(p[2]), param4=_num(p[3]),
-            x=deg_to_e7(lat), y=deg_to_e7(lon), z=0.0 if p[6] is None else float(p[6]),
+            x=x, y=y, z=0.0 if p[6] is None else float(p[6]),
         ))
     fence = []
     geo = tree["geoFence"]

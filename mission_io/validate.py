@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs_planner.errors import MissionFormatError
+from mission_io.mission import GLOBAL_FRAMES, xy_scale
 from mission_io.wpl import WplRow, parse_wpl_rows
 
 # QGC item AltitudeMode -> the MAV_FRAME it goes with
@@ -146,7 +147,10 @@ def validate_plan_tree(tree: Any, path: str | Path | None = None, *, strict: boo
             if strict and frame not in ALTITUDE_MODE_FRAMES[mode]:
                 c.fail(f"{where}AltitudeMode", f"AltitudeMode {mode} does not go with frame {frame}")
         lat, lon = (0.0 if p is None else p for p in params[4:6])
-        c.latlon(lat, lon, f"{where}params")
+        if frame in GLOBAL_FRAMES:
+            c.latlon(lat, lon, f"{where}params")
+        elif not all(abs(v * xy_scale(frame)) < 2**31 for v in (lat, lon)):
+            c.fail(f"{where}params", f"params 5/6 out of the int32 range of frame {frame}: {lat}, {lon}")
 
     # geoFence
     c.version(fence, "geoFence.", 2)

@@ -8,7 +8,8 @@
 What we write (``docs/formats.md``): header exactly ``QGC WPL 110``, LF endings, exactly 12 TAB
 fields, integers in the integer columns (seq, current, frame, command, autocontinue), lat/lon in
 degrees with 8 decimals (exact for degE7 integers), params and altitude as shortest exact decimals,
-NaN written as 0.
+NaN written as 0.  The lat/lon columns hold param5/param6: degrees in global frames, metres in
+local frames, the raw integer otherwise (MISSION_ITEM_INT's x/y encoding).
 
 * Mission files: row 0 is home (``0 1 0 16 0 0 0 0 lat lon home_amsl 1``) on every flavour, the
   mission rows follow from seq 1.  Reading a mission file for PX4 drops that row (home goes to
@@ -35,8 +36,10 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from gcs_planner.errors import MissionFormatError
-from mission_io.items import Autopilot, Cmd, MissionItem, MissionType, deg_to_e7
-from mission_io.mission import HomePosition, VehicleMission, build_items, parse_flavour, renumber
+from mission_io.items import Autopilot, Cmd, MissionItem, MissionType
+from mission_io.mission import (
+    GLOBAL_FRAMES, HomePosition, VehicleMission, build_items, params_to_xy, parse_flavour, renumber, xy_scale,
+)
 
 log = logging.getLogger(__name__)
 
@@ -60,9 +63,10 @@ def fmt_float(v: float) -> str:
     return np.format_float_positional(v, unique=True, trim="0")
 
 
-def fmt_deg_e7(v_e7: int) -> str:
-    """degE7 integer -> degrees with 8 decimals (exact: reading back and rounding gives ``v_e7``)."""
-    return f"{int(v_e7) / 1e7:.8f}"
+def fmt_xy(frame: int, v: int) -> str:
+    """MISSION_ITEM_INT x or y -> the lat/lon column: degrees (global frames), metres (local) or the
+    raw integer, with 8 decimals (exact: reading back, scaling and rounding gives ``v``)."""
+    return f"{int(v) / xy_scale(frame):.8f}"
 
 
 def format_row(it: MissionItem, *, seq: int | None = None, current: int | None = None) -> str:
@@ -73,7 +77,7 @@ def format_row(it: MissionItem, *, seq: int | None = None, current: int | None =
         str(int(it.frame)),
         str(int(it.command)),
         fmt_float(it.param1), fmt_float(it.param2), fmt_float(it.param3), fmt_float(it.param4),
-        fmt_deg_e7(it.x), fmt_deg_e7(it.y),
+        fmt_xy(it.frame, it.x), fmt_xy(it.frame, it.y),
         fmt_float(it.z),
         str(int(bool(it.autocontinue))),
     ]
@@ -190,12 +194,15 @@ def parse_wpl_rows(text: str, path: str | Path | None = None, *, strict: bool = 
                         path=path, line=lineno,
                     )
         lat, lon = (0.0 if math.isnan(v) else v for v in vals[4:6])
-        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+        if ints[2] in GLOBAL_FRAMES and not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
             raise MissionFormatError(f"lat/lon out of range: {lat}, {lon}", path=path, line=lineno)
+        x, y = params_to_xy(ints[2], lat, lon)
+        if not all(-2**31 <= v < 2**31 for v in (x, y)):
+            raise MissionFormatError(f"x/y out of the int32 range: {lat}, {lon}", path=path, line=lineno)
         item = MissionItem(
             seq=ints[0], current=ints[1], frame=ints[2], command=ints[3], autocontinue=ints[11],
             param1=vals[0], param2=vals[1], param3=vals[2], param4=vals[3],
-            x=deg_to_e7(lat), y=deg_to_e7(lon), z=0.0 if math.isnan(vals[6]) else vals[6],
+            x=x, y=y, z=0.0 if math.isnan(vals[6]) else vals[6],
         )
         rows.append(WplRow(line=lineno, item=item))
     if rows:

@@ -27,12 +27,15 @@ def items_table(items, title: str):
     from rich.table import Table
 
     t = Table(title=title, show_lines=False)
-    for col in ("seq", "command", "frame", "p1", "p2", "p3", "p4", "lat [deg]", "lon [deg]", "alt [m]"):
+    from mission_io.mission import xy_to_params
+
+    for col in ("seq", "command", "frame", "p1", "p2", "p3", "p4", "lat / x", "lon / y", "alt [m]"):
         t.add_column(col, justify="left" if col in ("command", "frame") else "right")
     for it in items:
+        p5, p6 = xy_to_params(it.frame, it.x, it.y)
         t.add_row(str(it.seq), f"{CMD_NAMES.get(it.command, '')} ({it.command})".strip(),
                   f"{FRAME_NAMES.get(it.frame, '')} ({it.frame})", _p(it.param1), _p(it.param2), _p(it.param3),
-                  _p(it.param4), f"{it.x / 1e7:.7f}", f"{it.y / 1e7:.7f}", f"{it.z:.3f}")
+                  _p(it.param4), f"{p5:.7f}", f"{p6:.7f}", f"{it.z:.3f}")
     return t
 
 

@@ -9,14 +9,18 @@ import time
 from dataclasses import replace
 
 import pytest
+from hypothesis import given, settings
 from pymavlink import mavwp
 from pymavlink.dialects.v20 import common as mavlink2
 
 from mission_io.export import export_fleet
 from mission_io.fleet import load_fleet_missions
-from mission_io.items import MissionItem, MissionType, deg_to_e7
-from mission_io.mission import VehicleMission
+from mission_io.items import MissionItem, MissionType
+from mission_io.mission import VehicleMission, params_to_xy, renumber
+from mission_io.plan_json import mission_to_plan_text
+from mission_io.wpl import mission_to_wpl
 from mio_plans import make_plan
+from mio_strategies import missions
 
 VARIANTS = {
     "px4": dict(flavour="px4", frame="relative", end_action="land", rally_at_goal=True),
@@ -51,7 +55,8 @@ def _assert_items(got, want):
 def _from_pymavlink(w, mission_type=MissionType.MISSION) -> MissionItem:
     return MissionItem(seq=w.seq, frame=w.frame, command=w.command, current=w.current, autocontinue=w.autocontinue,
                        param1=w.param1, param2=w.param2, param3=w.param3, param4=w.param4,
-                       x=deg_to_e7(w.x), y=deg_to_e7(w.y), z=w.z, mission_type=int(mission_type))
+                       x=params_to_xy(w.frame, w.x, w.y)[0], y=params_to_xy(w.frame, w.x, w.y)[1], z=w.z,
+                       mission_type=int(mission_type))
 
 
 def _wpl_rows(m: VehicleMission) -> list[MissionItem]:
@@ -142,3 +147,32 @@ def _plain(it) -> MissionItem:
     return MissionItem(seq=it.seq, frame=it.frame, command=it.command, current=it.current,
                        autocontinue=it.autocontinue, param1=it.param1, param2=it.param2, param3=it.param3,
                        param4=it.param4, x=it.x, y=it.y, z=it.z, mission_type=it.mission_type)
+
+
+@settings(max_examples=25, deadline=None)
+@given(m=missions())
+def test_mavsdk_reads_random_missions_as_written(mavsdk_systems, m):
+    """Random missions of any flavour, written by us, read by MAVSDK (PX4: one to one): .plan
+    mission / fence / rally and the .waypoints rows (home row 0 + mission)."""
+    mr = mavsdk_systems["px4"]
+    data = mr.import_qgroundcontrol_mission_from_string(mission_to_plan_text(m))
+    _assert_items(data.mission_items, renumber(m.body_items, MissionType.MISSION))
+    _assert_items(data.geofence_items, m.fence_items)
+    _assert_items(data.rally_items, m.rally_items)
+    rows = mr.import_mission_planner_mission_from_string(mission_to_wpl(m)).mission_items
+    _assert_items(rows, renumber(_wpl_rows(m), MissionType.MISSION))
+
+
+@settings(max_examples=25, deadline=None)
+@given(m=missions())
+def test_pymavlink_reads_random_missions_as_written(m):
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "m.waypoints")
+        with open(path, "w") as fh:
+            fh.write(mission_to_wpl(m))
+        loader = mavwp.MAVWPLoader()
+        n = loader.load(path)
+        got = [_from_pymavlink(loader.wp(i)) for i in range(n)]
+    _assert_items(got, renumber(_wpl_rows(m), MissionType.MISSION))
