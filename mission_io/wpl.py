@@ -290,7 +290,7 @@ def wpl_to_mission(
         raise MissionFormatError(f"not a mission file (it holds {mission.mission_type.label} items)", path=path)
     home = mission.home
     if home is None:
-        pos = next((it for it in mission.items if it.x or it.y), None)
+        pos = next((it for it in mission.items if it.frame in GLOBAL_FRAMES and (it.x or it.y)), None)
         if pos is None:
             raise MissionFormatError("no home row and no positional item to place home", path=path)
         log.warning("%s: no home row; using the first positional item as home at 0 m AMSL", path or "<string>")
