@@ -93,7 +93,7 @@ def register(app: typer.Typer) -> None:
         rally_at_goal: bool = typer.Option(False, "--rally-at-goal", help="add a rally point at each goal"),
         home_ground_m: Optional[float] = typer.Option(
             None, "--home-ground",
-            help="ground height under the starts above the plan's z=0 [m] (default: the plan's terrain, else 0)"),
+            help="ground height in m under the starts above the plan's z=0 (default: the plan's terrain, else 0)"),
     ) -> None:
         """Write uavN.plan / uavN.waypoints / uavN.fence.waypoints per vehicle and fleet.json."""
         with user_errors():
