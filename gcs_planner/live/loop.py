@@ -33,6 +33,7 @@ import logging
 import math
 import time
 from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Callable, Mapping, Protocol
@@ -140,6 +141,9 @@ class DwaController:
         self._refs = [dwa.Reference(path_m=plan.waypoints_m[i], times_s=plan.times_s) for i in range(plan.n_vehicles)]
         self._nfz = np.array([[z.x_m, z.y_m, z.radius_m, z.height_m] for z in plan.nfz], dtype=float).reshape(-1, 4)
         self._prev: dict[int, np.ndarray] = {}
+        # warm-up: the first decision pays one-off set-up costs (about a second), not the live loop
+        self.decide(0, plan.waypoints_m[0, 0], np.zeros(3), 0.0, _empty_tracks())
+        self._prev.clear()
 
     def decide(self, index: int, pos_m: np.ndarray, vel_mps: np.ndarray, t_s: float,
                obstacles: TrackSet) -> ControlOutput:
@@ -152,6 +156,10 @@ class DwaController:
         mode = getattr(d, "mode", "")
         return ControlOutput(cmd_vel_mps=cmd, mode=str(getattr(mode, "value", mode)),
                              min_ttc_s=float(getattr(d, "min_ttc_s", math.inf)))
+
+
+def _empty_tracks() -> TrackSet:
+    return TrackSet.empty()
 
 
 def _default_dwa_config(plan: Plan) -> object:
@@ -270,8 +278,9 @@ class LiveLoop:
 
     async def run(self) -> FlightReport:
         """Prepare every vehicle, fly, end; returns the report.  FlightError if preparation fails."""
-        if self.controller is None:
-            self.controller = DwaController(self.plan)
+        if self.controller is None:  # built (and warmed up) off the event loop
+            self.controller = await asyncio.to_thread(DwaController, self.plan)
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="live-controller")
         status_task = asyncio.create_task(self._status_task(), name="live status")
         sender = asyncio.create_task(self._sender(), name="live sender")
         planner: asyncio.Task | None = None
@@ -327,6 +336,7 @@ class LiveLoop:
                 for t in (v.reentry, v.ending):
                     if t is not None and not t.done():
                         t.cancel()
+            self._pool.shutdown(wait=False, cancel_futures=True)
             if self.status is not None:
                 self.status(self)
 
@@ -640,8 +650,10 @@ class LiveLoop:
                 if v.sm.state is not VehicleState.FOLLOWING or v.pos_m is None or v.vel_mps is None:
                     continue
                 obstacles = self._obstacles_for(v, fleet, traffic)
-                try:
-                    out = self.controller.decide(v.index, v.pos_m, v.vel_mps, self.t_plan_s, obstacles)
+                try:  # in a worker thread: a slow decision never stalls the sender
+                    out = await asyncio.get_running_loop().run_in_executor(
+                        self._pool, self.controller.decide, v.index, v.pos_m.copy(), v.vel_mps.copy(), self.t_plan_s,
+                        obstacles)
                     cmd = np.asarray(out.cmd_vel_mps, dtype=float)
                 except (ValueError, FloatingPointError, ZeroDivisionError) as exc:
                     log.warning("vehicle sysid %d: controller failed (%s): stop", v.sysid, exc)
@@ -652,7 +664,6 @@ class LiveLoop:
                 v.n_clipped += int(sp.clipped)
                 v.setpoint, v.t_cmd_s = sp, time.monotonic()
                 v.control_mode, v.min_ttc_s = out.mode, out.min_ttc_s
-                await asyncio.sleep(0)  # let the sender run between decisions
             await asyncio.sleep(max(0.0, period - (time.monotonic() - t_cycle)))
 
     async def _status_task(self) -> None:

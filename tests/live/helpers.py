@@ -57,7 +57,8 @@ class Samples:
     speed: list[np.ndarray] = field(default_factory=list)  # (M,) per sample
     rate: list[np.ndarray] = field(default_factory=list)  # (M,) setpoint rate at the mock, per sample
     modes: list[tuple] = field(default_factory=list)
-    traffic: list[np.ndarray] = field(default_factory=list)  # (K, 3) per sample
+    sp_h: list[np.ndarray] = field(default_factory=list)  # (M,) horizontal speed of the last setpoint at the mock
+    traffic: list = field(default_factory=list)  # (K, 3) per sample, or None before any traffic
 
 
 class Sampler:
@@ -88,9 +89,13 @@ class Sampler:
             self.s.speed.append(np.array([float(np.linalg.norm(v.velocity_ned_mps[:2])) for v in vs]))
             self.s.rate.append(np.array([v.setpoint_rate_hz(1.0) for v in vs]))
             self.s.modes.append(tuple(v.mode for v in vs))
+            sps = [v.last_setpoint for v in vs]
+            self.s.sp_h.append(np.array([math.nan if sp is None or sp.velocity_ned_mps[0] is None else
+                                         math.hypot(sp.velocity_ned_mps[0], sp.velocity_ned_mps[1] or 0.0)
+                                         for sp in sps]))
             tr = self.fleet.traffic
-            if tr is not None:
-                self.s.traffic.append(np.asarray(tr.positions_m(self.fleet.sim_time)).reshape(-1, 3))
+            self.s.traffic.append(None if tr is None else
+                                  np.asarray(tr.positions_m(self.fleet.sim_time)).reshape(-1, 3))
             self._stop.wait(self.period_s)
 
     def min_separations(self, from_t: float = -math.inf) -> tuple[float, float]:
@@ -102,9 +107,10 @@ class Sampler:
         d[:, np.arange(m), np.arange(m)] = np.inf
         vv = float(d.min()) if m > 1 else math.inf
         vt = math.inf
-        if self.s.traffic:
-            tr = np.array([self.s.traffic[i] for i in keep])  # (T, K, 3)
-            vt = float(np.linalg.norm(e[:, :, None, :] - tr[:, None, :, :], axis=-1).min())
+        for j, i in enumerate(keep):
+            tr = self.s.traffic[i]
+            if tr is not None and tr.size:
+                vt = min(vt, float(np.linalg.norm(e[j][:, None, :] - tr[None, :, :], axis=-1).min()))
         return vv, vt
 
 
@@ -130,3 +136,20 @@ def run_loop(plan, links, cfg, controller=None, stop_after_s: float | None = Non
                 await lk.close()
 
     return asyncio.run(main())
+
+
+def ensure_avoidance_param(fleet, flavour: str, value: float) -> None:
+    """Give every mock vehicle its onboard-avoidance parameter (AVD_ENABLE / NAV_TRAFF_AVOID).
+
+    The mock's parameter tables do not list them yet; until they do, add them here (the mock's
+    ``Param`` record, INT32 on PX4 / INT8 on ArduPilot, as the real autopilots declare them).
+    """
+    from sitl_mock.params import Param
+
+    name, ptype = ("NAV_TRAFF_AVOID", 6) if flavour == "px4" else ("AVD_ENABLE", 2)
+    for v in fleet.vehicles:
+        if v.params.lookup(name) is None:
+            v.params._params[name] = Param(name, float(value), ptype)
+            v.params._order.append(name)
+        else:
+            v.set_param(name, value)
