@@ -13,21 +13,34 @@ from gcs_planner.plan import GeoOrigin
 
 
 def enu_to_geodetic(enu_m: np.ndarray, origin: GeoOrigin) -> np.ndarray:
-    """(..., 3) ENU [m] about ``origin`` -> (..., 3) (lat_deg, lon_deg, alt_amsl_m)."""
+    """(..., 3) local ENU [m] about ``origin`` -> (..., 3) (lat_deg, lon_deg, alt_amsl_m).
+
+    Convention (the ``Plan`` frame): east/north are tangent-plane coordinates at the origin
+    (pymap3d), z is height above the origin's altitude, so ``alt_amsl_m = origin.alt_m + z``
+    exactly, as ground stations treat relative altitude.  (A pure tangent-plane "up" would sag
+    by about 7.8 m at 10 km from the origin through the Earth's curvature.)
+    """
     p = np.asarray(enu_m, dtype=float)
-    lat, lon, alt = pymap3d.enu2geodetic(
-        p[..., 0], p[..., 1], p[..., 2], origin.lat_deg, origin.lon_deg, origin.alt_m
+    lat, lon, _ = pymap3d.enu2geodetic(
+        p[..., 0], p[..., 1], np.zeros_like(p[..., 0]), origin.lat_deg, origin.lon_deg, origin.alt_m
     )
-    return np.stack([np.asarray(lat), np.asarray(lon), np.asarray(alt)], axis=-1)
+    alt = origin.alt_m + p[..., 2]
+    return np.stack([np.asarray(lat, dtype=float), np.asarray(lon, dtype=float), alt], axis=-1)
 
 
 def geodetic_to_enu(geo: np.ndarray, origin: GeoOrigin) -> np.ndarray:
-    """(..., 3) (lat_deg, lon_deg, alt_amsl_m) -> (..., 3) ENU [m] about ``origin``."""
+    """(..., 3) (lat_deg, lon_deg, alt_amsl_m) -> (..., 3) local ENU [m]; inverse of
+    :func:`enu_to_geodetic` (z = alt_amsl_m - origin.alt_m; east/north to well under 1 mm)."""
     g = np.asarray(geo, dtype=float)
-    e, n, u = pymap3d.geodetic2enu(
-        g[..., 0], g[..., 1], g[..., 2], origin.lat_deg, origin.lon_deg, origin.alt_m
-    )
-    return np.stack([np.asarray(e), np.asarray(n), np.asarray(u)], axis=-1)
+    lat, lon = g[..., 0], g[..., 1]
+    # east/north of the point on the tangent plane's z = 0 surface: the ellipsoidal height of
+    # that surface point is found by one forward pass, then the projection is exact.
+    e0, n0, _ = pymap3d.geodetic2enu(lat, lon, np.full_like(lat, origin.alt_m),
+                                     origin.lat_deg, origin.lon_deg, origin.alt_m)
+    _, _, h_plane = pymap3d.enu2geodetic(e0, n0, np.zeros_like(lat), origin.lat_deg, origin.lon_deg, origin.alt_m)
+    e, n, _ = pymap3d.geodetic2enu(lat, lon, h_plane, origin.lat_deg, origin.lon_deg, origin.alt_m)
+    z = g[..., 2] - origin.alt_m
+    return np.stack([np.asarray(e, dtype=float), np.asarray(n, dtype=float), z], axis=-1)
 
 
 def enu_to_ned(v: np.ndarray) -> np.ndarray:

@@ -328,7 +328,7 @@ def dem_to_enu_grid(
     For each ENU node (x, y, 0): pymap3d gives (lat, lon); the DEM is sampled bilinearly there
     (no-data holes filled from the nearest valid sample, clamped outside the tile); the surface
     point (lat, lon, h_amsl) is converted back to ENU and its up component is the frame height
-    (this is h_amsl - origin.alt_m, less the Earth's curvature drop of the tangent plane).
+    (this is h_amsl - origin.alt_m: the Plan frame's z convention, see gcs_planner.geo).
 
     Returns (heights_m (ny, nx), x0_m, y0_m, cell_m).
     """

@@ -122,7 +122,8 @@ def _write_geotiff(path, *, pixel_is_point=False, holes=False):
 
 
 def _expected_frame_z(x, y):
-    """Independent check with WGS-84 radii: local lat/lon of ENU (x, y) and the tangent-plane drop."""
+    """Independent check with WGS-84 radii: local lat/lon of ENU (x, y); frame z = AMSL - origin alt
+    (the Plan convention, gcs_planner.geo: no tangent-plane curvature drop)."""
     a, f = 6378137.0, 1 / 298.257223563
     e2 = f * (2 - f)
     phi = math.radians(ORIGIN.lat_deg)
@@ -131,8 +132,7 @@ def _expected_frame_z(x, y):
     n_rad = a / math.sqrt(w)  # prime vertical radius
     lat = ORIGIN.lat_deg + np.degrees(y / m_rad)
     lon = ORIGIN.lon_deg + np.degrees(x / (n_rad * math.cos(phi)))
-    drop = x**2 / (2 * n_rad) + y**2 / (2 * m_rad)
-    return _dem_height(lat, lon) - ORIGIN.alt_m - drop
+    return _dem_height(lat, lon) - ORIGIN.alt_m
 
 
 @pytest.mark.parametrize("pixel_is_point", [False, True])
