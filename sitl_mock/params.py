@@ -44,6 +44,7 @@ def _px4(sysid: int) -> list[Param]:
         Param("RTL_RETURN_ALT", 30.0, REAL32, "m"),
         Param("GF_ACTION", 1, INT32),  # mock default: 1 = warning only (PX4 default 2 = hold)
         Param("MAV_0_RATE", 1200, INT32, "B/s"),
+        Param("NAV_TRAFF_AVOID", 1, INT32),  # 1 = warn only (PX4 default)
     ]
 
 
@@ -65,6 +66,7 @@ def _ardupilot(sysid: int) -> list[Param]:
         Param("FENCE_ENABLE", 1, INT8),
         Param("FENCE_ACTION", 0, INT8),  # mock default: 0 = report only (ArduPilot default 1)
         Param("FENCE_TYPE", 7, INT8),
+        Param("AVD_ENABLE", 0, INT8),  # ADS-B avoidance off (ArduPilot default)
     ]
 
 
