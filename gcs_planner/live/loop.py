@@ -278,9 +278,10 @@ class LiveLoop:
 
     async def run(self) -> FlightReport:
         """Prepare every vehicle, fly, end; returns the report.  FlightError if preparation fails."""
-        if self.controller is None:  # built (and warmed up) off the event loop
-            self.controller = await asyncio.to_thread(DwaController, self.plan)
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="live-controller")
+        build: asyncio.Future | None = None
+        if self.controller is None:  # built (and warmed up) off the event loop, while the vehicles get ready
+            build = asyncio.get_running_loop().run_in_executor(self._pool, DwaController, self.plan)
         status_task = asyncio.create_task(self._status_task(), name="live status")
         sender = asyncio.create_task(self._sender(), name="live sender")
         planner: asyncio.Task | None = None
@@ -302,6 +303,8 @@ class LiveLoop:
                     raise all_prep.exception()  # type: ignore[misc]
                 return self._report(interrupted=True)
             stop_wait.cancel()
+            if build is not None:
+                self.controller = await build
             # synchronized start
             now = time.monotonic()
             for v in self.runs:
@@ -568,10 +571,15 @@ class LiveLoop:
             log.warning("vehicle sysid %d: re-entering offboard failed: %s", v.sysid, exc)
             await asyncio.sleep(1.0)
 
+    def _needs_end(self, v: VehicleRun) -> bool:
+        """Armed (maybe climbing, maybe failed half-way) or streaming: it needs a hold / land."""
+        tel = v.link.telemetry(v.sysid)
+        return v.streaming or v.sm.state in AIRBORNE_STATES or (tel is not None and tel.armed)
+
     async def _end(self, v: VehicleRun, action: ArrivalAction) -> None:
         """Hold or land one vehicle, then stop its stream; bounded, never raises."""
         try:
-            if v.sm.state in AIRBORNE_STATES or v.streaming:
+            if self._needs_end(v):
                 await v.link.set_mode(v.sysid, FlightMode.HOLD if action is ArrivalAction.HOLD else FlightMode.LAND,
                                       self.cfg.mode_timeout_s)
         except GcsPlannerError as exc:
@@ -583,15 +591,17 @@ class LiveLoop:
                 v.sm.to(VehicleState.DONE, time.monotonic())
 
     async def _end_all(self, action: ArrivalAction) -> None:
+        """Hold (or land) every vehicle that needs it, at once; bounded."""
         tasks = []
         for v in self.runs:
             if v.ending is not None and not v.ending.done():
                 tasks.append(v.ending)
-            elif v.sm.state not in (VehicleState.DONE,):
-                if v.sm.state in AIRBORNE_STATES or v.streaming:
-                    tasks.append(asyncio.create_task(self._end(v, action)))
-                elif v.sm.can(VehicleState.DONE):
-                    v.sm.to(VehicleState.DONE, time.monotonic())
+            elif v.sm.state is VehicleState.DONE:
+                continue
+            elif self._needs_end(v):
+                tasks.append(asyncio.create_task(self._end(v, action), name=f"{action.value} sysid {v.sysid}"))
+            elif v.sm.can(VehicleState.DONE):
+                v.sm.to(VehicleState.DONE, time.monotonic())
         if tasks:
             await asyncio.wait(tasks, timeout=self.cfg.mode_timeout_s + 2.0)
 
