@@ -384,12 +384,14 @@ def _segment_distance(x: np.ndarray, y: np.ndarray, z: np.ndarray, a: np.ndarray
     return np.sqrt(best)
 
 
-def _normalise(c: np.ndarray, ok: np.ndarray, floor: float) -> np.ndarray:
-    """Min-max over the admissible samples, with ``floor`` as the smallest range (then 0..1)."""
+def _normalise_rows(table: np.ndarray, ok: np.ndarray, floors: np.ndarray) -> np.ndarray:
+    """Each row of (R, S) min-max normalised over the admissible columns, with ``floors`` (R,) as
+    the smallest range (so a spread below the floor is not blown up to 0..1)."""
     if not np.any(ok):
-        return np.zeros_like(c)
-    lo, hi = c[ok].min(), c[ok].max()
-    return (c - lo) / max(hi - lo, floor)
+        return np.zeros_like(table)
+    sub = table[:, ok]
+    lo, hi = sub.min(axis=1), sub.max(axis=1)
+    return (table - lo[:, None]) / np.maximum(hi - lo, floors)[:, None]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -540,11 +542,11 @@ def evaluate(
         smooth = np.sqrt(np.einsum("si,si->s", dc, dc))
 
     fm, fv = cfg.norm_floor_m, cfg.norm_floor_mps
-    cost = (cfg.w_track * _normalise(track, ok, fm) + cfg.w_sync * _normalise(sync, ok, fm)
-            + cfg.w_speed * _normalise(speed_gap, ok, fv) + cfg.w_clearance * _normalise(clear_cost, ok, fm)
-            + cfg.w_ttc * _normalise(ttc_cost, ok, 0.1) + cfg.w_nfz * _normalise(nfz_cost, ok, fm)
-            + cfg.w_alt * _normalise(alt, ok, fm) + cfg.w_vertical * _normalise(vert, ok, fv)
-            + cfg.w_smooth * _normalise(smooth, ok, fv))
+    table = np.stack([track, sync, speed_gap, clear_cost, ttc_cost, nfz_cost, alt, vert, smooth])  # (9, S)
+    weights = np.array([cfg.w_track, cfg.w_sync, cfg.w_speed, cfg.w_clearance, cfg.w_ttc, cfg.w_nfz, cfg.w_alt,
+                        cfg.w_vertical, cfg.w_smooth])
+    floors = np.array([fm, fm, fv, fm, 0.1, fm, fm, fv, fv])
+    cost = weights @ _normalise_rows(table, ok, floors)
     cost = np.where(ok, cost, np.inf)
     threatened = (clear_cost > 0) | np.isfinite(ttc) | (nfz_cost > 0)
     terms = {"track": track, "sync": sync, "speed_gap": speed_gap, "clearance": clear_cost, "ttc": ttc_cost,

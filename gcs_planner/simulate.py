@@ -42,7 +42,7 @@ from gcs_planner.plan import Plan
 from gcs_planner.traffic import Traffic, straight_obstacle
 from gcs_planner.vehicle_model import step
 
-__all__ = ["SimResult", "crossing_encounters", "simulate", "MODES"]
+__all__ = ["SimResult", "crossing_encounters", "simulate", "summarize", "MODES"]
 
 MODES = (DwaMode.FOLLOW, DwaMode.AVOID, DwaMode.BRAKE)  # mode codes 0, 1, 2 in SimResult.modes
 _MODE_CODE = {m: i for i, m in enumerate(MODES)}
@@ -318,3 +318,30 @@ def crossing_encounters(
                 origin=plan.origin, source=f"<encounter {j}>")
         for j in range(n)
     ]
+
+
+def summarize(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Aggregate the metrics of several runs (e.g. encounters): totals, minima, arrival-delay stats."""
+    def vals(key: str) -> list[float]:
+        return [r[key] for r in runs if r.get(key) is not None]
+
+    delays = [d for r in runs for d in r["arrival_delay_s"] if d is not None]
+    clear = vals("min_obstacle_clearance_m")
+    sep = vals("min_vehicle_separation_m")
+    return {
+        "n_runs": len(runs),
+        "collisions_obstacle": sum(r["collisions_obstacle"] for r in runs),
+        "collisions_vehicle": sum(r["collisions_vehicle"] for r in runs),
+        "runs_with_collision": sum(1 for r in runs if r["collisions_obstacle"] or r["collisions_vehicle"]),
+        "separation_violations": sum(r["separation_violations"] for r in runs),
+        "nfz_entries": sum(r["nfz_entries"] for r in runs),
+        "not_arrived": sum(r["n_vehicles"] - r["n_arrived"] for r in runs),
+        "min_obstacle_clearance_m": min(clear) if clear else None,
+        "min_vehicle_separation_m": min(sep) if sep else None,
+        "max_cross_track_m": max(vals("max_cross_track_m"), default=None),
+        "arrival_delay_s": {
+            "mean": sum(delays) / len(delays) if delays else None,
+            "median": float(np.median(delays)) if delays else None,
+            "max": max(delays) if delays else None,
+        },
+    }

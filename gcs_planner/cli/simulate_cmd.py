@@ -20,33 +20,6 @@ SIM_FORMAT = "gcs-planner/sim"
 SIM_VERSION = 1
 
 
-def _summary(runs: list[dict[str, Any]]) -> dict[str, Any]:
-    """Aggregate the metrics of several runs (encounters)."""
-    def vals(key: str) -> list[float]:
-        return [r[key] for r in runs if r.get(key) is not None]
-
-    delays = [d for r in runs for d in r["arrival_delay_s"] if d is not None]
-    clear = vals("min_obstacle_clearance_m")
-    sep = vals("min_vehicle_separation_m")
-    return {
-        "n_runs": len(runs),
-        "collisions_obstacle": sum(r["collisions_obstacle"] for r in runs),
-        "collisions_vehicle": sum(r["collisions_vehicle"] for r in runs),
-        "runs_with_collision": sum(1 for r in runs if r["collisions_obstacle"] or r["collisions_vehicle"]),
-        "separation_violations": sum(r["separation_violations"] for r in runs),
-        "nfz_entries": sum(r["nfz_entries"] for r in runs),
-        "not_arrived": sum(r["n_vehicles"] - r["n_arrived"] for r in runs),
-        "min_obstacle_clearance_m": min(clear) if clear else None,
-        "min_vehicle_separation_m": min(sep) if sep else None,
-        "max_cross_track_m": max(vals("max_cross_track_m")),
-        "arrival_delay_s": {
-            "mean": sum(delays) / len(delays) if delays else None,
-            "median": sorted(delays)[len(delays) // 2] if delays else None,
-            "max": max(delays) if delays else None,
-        },
-    }
-
-
 def _render(title: str, rows: list[tuple[str, str]]) -> None:
     from rich.console import Console
     from rich.table import Table
@@ -87,6 +60,8 @@ def simulate_command(
     traffic: Optional[Path] = typer.Option(None, "--traffic", help="moving obstacles (traffic TOML)"),
     encounters: int = typer.Option(0, "--encounters", min=0, help="run N seeded random crossing encounters"),
     seed: int = typer.Option(0, "--seed", help="seed for --encounters"),
+    together: bool = typer.Option(False, "--together",
+                                  help="fly all --encounters obstacles in one run (the paper's Figure 13 setting)"),
     out: Path = typer.Option(Path("out"), "--out", help="output folder for sim.json and sim.png"),
     static: bool = typer.Option(False, "--static", help="give DWA the obstacles with zero velocity (comparison)"),
     t_max: Optional[float] = typer.Option(None, "--t-max", help="stop time [s] (default 2 x planned arrival + 10)"),
@@ -99,7 +74,7 @@ def simulate_command(
     with user_errors():
         from gcs_planner.dwa import DwaConfig
         from gcs_planner.plan_file import _clean, atomic_write_text, read_plan
-        from gcs_planner.simulate import crossing_encounters, simulate
+        from gcs_planner.simulate import crossing_encounters, simulate, summarize
         from gcs_planner.traffic import Traffic, load_traffic
 
         if traffic is not None and encounters:
@@ -108,9 +83,14 @@ def simulate_command(
             raise ConfigError("must be > 0", field="--t-max")
         plan = read_plan(result)
         cfg = DwaConfig.from_plan(plan)
+        if together and not encounters:
+            raise ConfigError("needs --encounters N", field="--together")
         if encounters:
             scenes = crossing_encounters(plan, encounters, seed=seed)
-            source: Any = {"encounters": encounters, "seed": seed}
+            source: Any = {"encounters": encounters, "seed": seed, "together": together}
+            if together:
+                scenes = [Traffic(obstacles=tuple(o for tr in scenes for o in tr.obstacles), origin=plan.origin,
+                                  source=f"<{encounters} encounters together>")]
         else:
             scenes = [load_traffic(traffic, origin=plan.origin) if traffic is not None else Traffic()]
             source = str(traffic) if traffic is not None else None
@@ -124,8 +104,9 @@ def simulate_command(
             "format": SIM_FORMAT, "version": SIM_VERSION, "plan": str(result), "scenario": plan.scenario_name,
             "traffic": source, "static_obstacles": static, "dwa": dataclasses.asdict(cfg),
         }
-        if encounters:
-            doc["summary"] = _summary(runs)
+        multi = bool(encounters) and not together
+        if multi:
+            doc["summary"] = summarize(runs)
             doc["runs"] = runs
             worst = min(range(len(runs)), key=lambda j: (runs[j]["min_obstacle_clearance_m"]
                                                           if runs[j]["min_obstacle_clearance_m"] is not None
@@ -139,10 +120,12 @@ def simulate_command(
         if plot:
             from gcs_planner.sim_plots import draw_simulation
 
-            label = f"encounter {worst} (closest)" if encounters else (traffic.name if traffic else "no traffic")
+            label = (f"encounter {worst} of {encounters} (closest)" if multi else
+                     f"{encounters} crossing obstacles (seed {seed})" if encounters else
+                     (traffic.name if traffic else "no traffic"))
             draw_simulation(results[worst], out / "sim.png", nfz=plan.nfz,
                             title=f"{plan.scenario_name}: {label}" + (" [static obstacles]" if static else ""))
-        if encounters:
+        if multi:
             s = doc["summary"]
             rows = [("encounters", _fmt(s["n_runs"])), ("runs with a collision", _fmt(s["runs_with_collision"])),
                     ("collisions (obstacle / vehicle)", f"{s['collisions_obstacle']} / {s['collisions_vehicle']}"),

@@ -47,6 +47,13 @@ def test_simulate_encounters_summary(tmp_path):
     assert doc["summary"]["n_runs"] == 2 and len(doc["runs"]) == 2
     assert doc["summary"]["runs_with_collision"] == 0
     assert not (out / "sim.png").exists()
+    # --together: the same obstacles in one run (one picture, one metrics block)
+    r2 = CliRunner().invoke(app, ["simulate", str(res), "--encounters", "2", "--seed", "3", "--together",
+                                  "--out", str(out)])
+    assert r2.exit_code == 0, r2.output
+    doc2 = json.loads((out / "sim.json").read_text())
+    assert doc2["metrics"]["n_obstacles"] == 2 and doc2["metrics"]["collisions_obstacle"] == 0
+    assert (out / "sim.png").exists()
 
 
 def test_simulate_errors_are_one_line(tmp_path):
@@ -58,3 +65,5 @@ def test_simulate_errors_are_one_line(tmp_path):
     assert "obstacle[0].velocity_mps" in r.output and "Traceback" not in r.output
     r2 = CliRunner().invoke(app, ["simulate", str(tmp_path / "missing.json")])
     assert r2.exit_code == 4 and "no such file" in r2.output
+    r3 = CliRunner().invoke(app, ["simulate", str(res), "--together"])
+    assert r3.exit_code == 3 and "--together" in r3.output
