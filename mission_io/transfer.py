@@ -476,7 +476,15 @@ def upload_verified(link: MavConn, sysid: int, items: Sequence[MissionItem],
                 # below decides whether the vehicle holds the mission
                 log.info("sysid %d %s: %s; verifying by download", sysid, mt.label, exc)
                 ack_missing = True
-            held = download(link, sysid, mt, compid=compid, timeouts=timeouts, progress=down)
+            try:
+                held = download(link, sysid, mt, compid=compid, timeouts=timeouts, progress=down)
+            except MissionTransferError as exc:
+                acked = "no final ACK" if ack_missing else "the vehicle ACKed the upload"
+                new = MissionTransferError(f"read-back after the upload ({acked}) failed: {_bare(exc)}",
+                                           sysid=exc.sysid, mission_type=exc.mission_type, seq=exc.seq,
+                                           result=exc.result)
+                new.retryable = getattr(exc, "retryable", False)  # type: ignore[attr-defined]
+                raise new from None
             try:
                 compare_items(its, held, sysid=sysid, mission_type=mt, skip_home=skip_home)
             except MissionTransferError as exc:
@@ -513,7 +521,7 @@ def _annotated(history: list[MissionTransferError], link: MavConn, sysid: int, c
     except GcsPlannerError as exc2:
         state = f"what the vehicle holds now is unknown ({_bare(exc2) if isinstance(exc2, MissionTransferError) else exc2})"
     k = len(history)
-    tries = f" after {k} attempt{'s' if k > 1 else ''}"
+    tries = f" (gave up after {k} attempt{'s' if k > 1 else ''})"
     earlier = "".join(
         f"; attempt {i} failed at {f'item {e.seq}' if e.seq is not None else 'the start'}: {_bare(e)}"
         for i, e in enumerate(history[:-1], start=1))

@@ -121,7 +121,7 @@ def test_outage_longer_than_the_retries_fails_naming_vehicle_and_item():
     e = r.error
     assert (e.sysid, e.mission_type) == (1, "mission")
     assert e.seq is not None and 10 <= e.seq <= 11
-    assert str(e).startswith(f"vehicle sysid 1, mission, item {e.seq}: ") and "after 2 attempts" in str(e)
+    assert str(e).startswith(f"vehicle sysid 1, mission, item {e.seq}: ") and "(gave up after 2 attempts)" in str(e)
     assert f"attempt 1 failed at item {e.seq}: " in str(e)
     assert "what the vehicle holds now is unknown" in str(e)
 

@@ -48,6 +48,8 @@ class ScriptedVehicle:
         self.reject: tuple[int, int] | None = None
         self.mute_after: int | None = None
         self.answer_capabilities = True
+        self.answer_downloads = True
+        self.mangle_seq: int | None = None  # store this item with z + 5 m (a vehicle that alters it)
         self._up: dict | None = None
         self._stop = threading.Event()
         self._t = threading.Thread(target=self._run, daemon=True)
@@ -113,6 +115,9 @@ class ScriptedVehicle:
                                              autocontinue=msg.autocontinue, param1=msg.param1, param2=msg.param2,
                                              param3=msg.param3, param4=msg.param4, x=msg.x, y=msg.y, z=msg.z,
                                              mission_type=msg.mission_type)
+            if self.mangle_seq == msg.seq:
+                up["got"][msg.seq] = MissionItem(**{**{k: getattr(up["got"][msg.seq], k) for k in MissionItem.__slots__},
+                                                    "z": msg.z + 5.0})
             if self.mute_after is not None and msg.seq == self.mute_after:
                 up["muted"] = True
                 return
@@ -126,6 +131,8 @@ class ScriptedVehicle:
                 self._send(self.conn.mav.mission_ack_encode(255, 190, m.MAV_MISSION_ACCEPTED, msg.mission_type))
             else:
                 self._request(up["order"][up["k"]], up["mt"])
+        elif t in ("MISSION_REQUEST_LIST", "MISSION_REQUEST_INT") and not self.answer_downloads:
+            return
         elif t == "MISSION_REQUEST_LIST":
             self._send(self.conn.mav.mission_count_encode(255, 190, len(self.store[msg.mission_type]),
                                                           msg.mission_type))
@@ -205,7 +212,7 @@ def test_error_ack_names_vehicle_item_and_meaning_and_what_is_held(pair):
     assert e.result == "MAV_MISSION_INVALID_PARAM1 (param1 has an invalid value)"
     msg = str(e)
     assert msg.startswith("vehicle sysid 3, mission, item 6: ")
-    assert "MAV_MISSION_INVALID_PARAM1" in msg and "after 1 attempt" in msg  # content errors are not retried
+    assert "MAV_MISSION_INVALID_PARAM1" in msg and "(gave up after 1 attempt)" in msg  # content errors are not retried
     assert "the vehicle now holds 3 mission items (sent 9)" in msg
 
 
@@ -268,3 +275,29 @@ def test_tcp_peer_that_closes_is_a_link_error_not_a_print_loop(capsys):
     finally:
         srv.close()
     assert capsys.readouterr().out.count("EOF on TCP socket") == 0
+
+
+@pytest.mark.parametrize("pair", [21027], indirect=True)
+def test_a_vehicle_holding_something_else_is_never_reported_as_success(pair):
+    link, veh = pair
+    veh.mangle_seq = 5
+    with pytest.raises(MissionTransferError) as ei:
+        upload_verified(link, 3, _items(9), timeouts=FAST, attempts=3)
+    e = ei.value
+    assert (e.sysid, e.seq) == (3, 5) and "vehicle holds a different item" in str(e)
+    assert "z 15)" in str(e) and "z 20)" in str(e)  # sent vs held, in the message
+    assert "(gave up after 1 attempt)" in str(e)  # a mismatch is not a loss: not retried
+    assert "the vehicle now holds 9 mission items (sent 9)" in str(e)
+
+
+@pytest.mark.parametrize("pair", [21028], indirect=True)
+def test_an_unverifiable_upload_fails_and_says_the_read_back_failed(pair):
+    link, veh = pair
+    veh.answer_downloads = False
+    with pytest.raises(MissionTransferError) as ei:
+        upload_verified(link, 3, _items(4), timeouts=Timeouts(count_s=0.2, item_s=0.1, retries=2), attempts=2)
+    msg = str(ei.value)
+    assert msg.startswith("vehicle sysid 3, mission: read-back after the upload (the vehicle ACKed the upload) "
+                          "failed: download: no MISSION_COUNT")
+    assert "(gave up after 2 attempts)" in msg and "what the vehicle holds now is unknown" in msg
+    assert len(veh.store[0]) == 4  # it does hold it, but we could not check: not a success
