@@ -352,6 +352,8 @@ def autopilot_capabilities(link: MavConn, sysid: int, *, compid: int | None = No
     """
     cache = link.cache.setdefault("capabilities", {})
     if sysid in cache:
+        if cache[sysid] is None:  # asked before, never answered: do not wait again
+            raise LinkTimeout(f"vehicle sysid {sysid}: no AUTOPILOT_VERSION (asked earlier on this link)")
         return cache[sysid]
     comp = _target_compid(link, sysid, compid, timeouts)
     cmd512 = link.mav.command_long_encode(sysid, comp, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
@@ -375,6 +377,7 @@ def autopilot_capabilities(link: MavConn, sysid: int, *, compid: int | None = No
                         and msg.result not in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS)):
                     cmd = cmd520
                     break
+    cache[sysid] = None
     raise LinkTimeout(f"vehicle sysid {sysid}: no AUTOPILOT_VERSION after {timeouts.retries + 1} requests "
                       f"({timeouts.count_s:.2f} s each)")
 
@@ -671,7 +674,7 @@ def request_home(link: MavConn, sysid: int, *, compid: int | None = None,
     cmd = link.mav.command_long_encode(sysid, comp, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
                                        mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0)
     with link.mailbox(sysid) as box:
-        for _attempt in range(min(timeouts.retries, 2) + 1):
+        for _attempt in range(min(timeouts.retries, 1) + 1):
             link.send(cmd)
             deadline = time.monotonic() + timeouts.count_s
             while (left := deadline - time.monotonic()) > 0:

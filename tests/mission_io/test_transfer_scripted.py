@@ -47,7 +47,7 @@ class ScriptedVehicle:
         self.spurious_after: int | None = None
         self.reject: tuple[int, int] | None = None
         self.mute_after: int | None = None
-        self.answer_capabilities = True
+        self.answer_capabilities = "512"  # "512" (REQUEST_MESSAGE), "520" (old command only) or "none"
         self.answer_downloads = True
         self.mangle_seq: int | None = None  # store this item with z + 5 m (a vehicle that alters it)
         self._up: dict | None = None
@@ -87,12 +87,16 @@ class ScriptedVehicle:
     def _handle(self, msg, now: float) -> None:
         t = msg.get_type()
         if t == "COMMAND_LONG" and msg.command == m.MAV_CMD_REQUEST_MESSAGE and int(msg.param1) == 148:
-            if self.answer_capabilities:
+            if self.answer_capabilities == "512":
                 self._send(self.conn.mav.command_ack_encode(msg.command, m.MAV_RESULT_ACCEPTED))
                 self._send(self.conn.mav.autopilot_version_encode(self.capabilities, 0, 0, 0, 0, [0] * 8,
                                                                   [0] * 8, [0] * 8, 0, 0, 0))
-            else:
+            elif self.answer_capabilities == "520":  # an older autopilot: only the old command
                 self._send(self.conn.mav.command_ack_encode(msg.command, m.MAV_RESULT_UNSUPPORTED))
+        elif (t == "COMMAND_LONG" and msg.command == m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES
+              and self.answer_capabilities == "520"):
+            self._send(self.conn.mav.autopilot_version_encode(self.capabilities, 0, 0, 0, 0, [0] * 8,
+                                                              [0] * 8, [0] * 8, 0, 0, 0))
         elif t == "MISSION_COUNT":
             order = list(self.order) if self.order is not None else list(range(msg.count))
             self._up = {"mt": msg.mission_type, "n": msg.count, "order": order, "k": 0, "got": {}, "t": now,
@@ -301,3 +305,19 @@ def test_an_unverifiable_upload_fails_and_says_the_read_back_failed(pair):
                           "failed: download: no MISSION_COUNT")
     assert "(gave up after 2 attempts)" in msg and "what the vehicle holds now is unknown" in msg
     assert len(veh.store[0]) == 4  # it does hold it, but we could not check: not a success
+
+
+@pytest.mark.parametrize("pair", [21029], indirect=True)
+def test_capabilities_fall_back_to_520_and_silence_refuses_the_fence(pair):
+    link, veh = pair
+    veh.answer_capabilities = "520"
+    assert autopilot_capabilities(link, 3, timeouts=FAST) & FENCE_CAP
+    link.cache.clear()
+    veh.answer_capabilities = "none"
+    t0 = time.monotonic()
+    with pytest.raises(MissionTransferError, match="cannot confirm fence support"):
+        require_capability(link, 3, MissionType.FENCE, timeouts=FAST)
+    with pytest.raises(MissionTransferError, match="cannot confirm rally support"):
+        require_capability(link, 3, MissionType.RALLY, timeouts=FAST)  # remembered: no second wait
+    assert time.monotonic() - t0 < 4 * FAST.count_s + 1.0
+    assert veh.store[1] == []
