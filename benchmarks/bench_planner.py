@@ -61,14 +61,19 @@ def first_run(cold: bool) -> tuple[float, float, float]:
 
 
 def scaled(base: Scenario, *, n_uav: int | None = None, n_nfz: int | None = None, n_wp: int | None = None) -> Scenario:
-    """The default scenario with more UAVs (V formation, 260 m spacing, larger box), more no-fly
-    zones (random small cylinders in the middle, seeded, clear of the slots) or more nodes."""
+    """The default scenario with more UAVs (V formation, 260 m spacing, larger box, the zones that
+    would cover a slot dropped), more no-fly zones (random small cylinders in the middle, seeded,
+    clear of the slots) or more nodes."""
     tree = copy.deepcopy(base.to_dict())
     tree["name"] = f"scaled-{n_uav}-{n_nfz}-{n_wp}"
     if n_uav is not None:
         tree["formation"]["n_uav"] = n_uav
         tree["formation"]["spacing_m"] = 260.0
         tree["bounds"] = {"x_min_m": -8000.0, "x_max_m": 18000.0, "y_min_m": -8000.0, "y_max_m": 18000.0}
+        probe = Scenario.from_dict({**tree, "nfz": []}, "<bench>")
+        slots = np.vstack([probe.starts_m(), probe.goals_m()])[:, :2]
+        tree["nfz"] = [z for z in tree["nfz"]  # drop the zones the wide formation's slots fall into
+                       if np.min(np.hypot(slots[:, 0] - z["x_m"], slots[:, 1] - z["y_m"])) > z["radius_m"] + 100.0]
     if n_wp is not None:
         tree["n_waypoints"] = n_wp
     if n_nfz is not None:

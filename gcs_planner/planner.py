@@ -10,8 +10,8 @@ no-fly-zone crossings (``benchmarks/feasibility.py`` prints both):
 1. **Detour construction** (initialisation): for each UAV in turn, a dynamic programme over a grid
    of lateral offsets in its local frame finds the shortest sequence of nodes whose segments
    miss every no-fly zone (exact 2-D segment-circle test, radius + a margin), respect the yaw
-   limit, stay in the box and keep ``1.2 * safety_distance_m`` from the UAVs planned before it
-   along the timed segments (prioritised planning).  Heights follow the terrain floor under each
+   limit, stay in the box and keep ``safety_distance_m`` (preferably ``1.2 *``) horizontally from
+   the UAVs planned before it along the timed segments (prioritised planning).  Heights follow the terrain floor under each
    segment plus a margin.  The constructed row and noisy copies of it seed 20 % of the initial
    population; the rest is uniformly random as usual.  The construction evaluates no fitness.
 2. **Polish**: a local search around the optimizer's best row (the MP-GWO repair of the best,
@@ -37,9 +37,9 @@ SEED_FRACTION = 0.2  # share of the initial population seeded from the detour co
 SEED_NOISE = 0.02  # std of the seed copies' noise, as a fraction of each variable's range
 DP_OFFSETS = 81  # lateral offsets in the construction grid
 DP_REACH = 0.35  # grid spans +- this fraction of the track length (capped by the yaw reach)
-DP_SEPARATION = 1.2  # construction keeps this multiple of the safety distance (horizontally)
-DP_PENALTY = 1.0e6  # construction cost of a zone crossing or leaving the box [m]
-DP_PENALTY_CONFLICT = 1.0e4  # construction cost of a horizontal near miss [m] (heights may separate)
+DP_SEPARATION = 1.2  # construction prefers this multiple of the safety distance (horizontally)
+DP_PENALTY = 1.0e6  # construction cost of a zone crossing, a conflict or leaving the box [m]
+DP_PENALTY_SOFT = 1.0e4  # construction cost of a near miss inside DP_SEPARATION [m]
 POLISH_ITERS = 10
 POLISH_BATCH = 49
 POLISH_SIGMA = (0.01, 0.0005)  # first and last step scale, fraction of each variable's range
@@ -67,8 +67,8 @@ def construct_detour(problem: Problem) -> np.ndarray:
         y, _ = lateral_dp_kernel(
             ygrid, step, D, dy_max, np.ascontiguousarray(enc.starts_m[m, :2]),
             np.ascontiguousarray(enc.along_unit[m]), np.ascontiguousarray(enc.lateral_unit[m]),
-            model.nfz, margin, others, DP_SEPARATION * model.safety_distance_m,
-            np.asarray(model.box_m, dtype=float), DP_PENALTY, DP_PENALTY_CONFLICT)
+            model.nfz, margin, others, model.safety_distance_m, DP_SEPARATION * model.safety_distance_m,
+            np.asarray(model.box_m, dtype=float), DP_PENALTY, DP_PENALTY_SOFT)
         lat[m, 1:-1] = y
         xy = (enc.starts_m[m, None, :2] + np.arange(N)[:, None] * step * enc.along_unit[m]
               + lat[m, :, None] * enc.lateral_unit[m])
@@ -80,7 +80,16 @@ def construct_detour(problem: Problem) -> np.ndarray:
     z = np.empty((M, N))
     z[:, 0] = enc.starts_m[:, 2]
     z[:, -1] = enc.goals_m[:, 2]
-    z[:, 1:-1] = np.minimum(np.maximum(floor[:, :-1], floor[:, 1:]) + margin, model.alt_max_m)
+    z[:, 1:-1] = np.maximum(floor[:, :-1], floor[:, 1:]) + margin
+    # the first and last segments hinge on the fixed start / goal height: raise node 1 (node D) so
+    # the straight climb from the start (descent to the goal) clears the floor under it
+    fl0 = model.grid.height_m(P[:, 0, 1:, 0], P[:, 0, 1:, 1]) + model.clearance_m + margin  # (M, 8)
+    need = z[:, 0, None] + (fl0 - z[:, 0, None]) / f[None, 1:]
+    z[:, 1] = np.maximum(z[:, 1], need.max(axis=1))
+    flD = model.grid.height_m(P[:, -1, :-1, 0], P[:, -1, :-1, 1]) + model.clearance_m + margin
+    need = z[:, -1, None] + (flD - z[:, -1, None]) / (1.0 - f[None, :-1])
+    z[:, -2] = np.maximum(z[:, -2], need.max(axis=1))
+    z[:, 1:-1] = np.minimum(z[:, 1:-1], model.alt_max_m)
     return enc.clip(enc.encode_local(lat[None], z[None]))[0]
 
 

@@ -27,6 +27,7 @@ SAMPLE_FRACTIONS = np.array([0.0, 0.25, 0.5, 0.75, 1.0])  # eq. 8: five points p
 BAND_FRACTIONS = np.arange(1, 8) / 8.0  # inner points per segment where the height band is checked
 THREAT_MIN_DIST_FRAC = 0.05  # distance to a zone axis floored at this fraction of the radius
 THREAT_SCALE = 10.0  # the "10" of the flattened eq. 8, read as 10 r_i / d
+CROSSING_PENALTY = 1.0e4  # per segment and zone it enters (closest point inside): the constraint (d)
 HEIGHT_PENALTY = 1.0e3  # "inf" of eq. 14 made finite: cost per node out of the band [cells]
 BAND_MARGIN_CELLS = 0.5  # the costs keep this extra clearance [cells] for the chord between samples
 GRID_MAX_NODES = 513  # terrain resampled on at most this many nodes per axis for the cost
@@ -160,8 +161,9 @@ def raw_terms_numpy(model: CostModel, X: np.ndarray) -> np.ndarray:
         ey = ay - t * sy
         dc = np.sqrt(ex * ex + ey * ey)
         zc = A[..., 2, None] + t * seg[..., 2, None]
-        gc = np.where((dc < r) & (zc < top), THREAT_SCALE * r / np.maximum(dc, THREAT_MIN_DIST_FRAC * r), 0.0).sum(axis=3)
-        out[:, 1] = (ls / cell / 5.0 * (g + gc)).sum(axis=(1, 2))
+        hit = (dc < r) & (zc < top)
+        gc = np.where(hit, THREAT_SCALE * r / np.maximum(dc, THREAT_MIN_DIST_FRAC * r), 0.0).sum(axis=3)
+        out[:, 1] = (ls / cell / 5.0 * (g + gc)).sum(axis=(1, 2)) + CROSSING_PENALTY * hit.sum(axis=(1, 2, 3))
 
     # coordination (eq. 16-17): Q per pair and segment closer than δ at the same time, along the
     # continuous timed segments (closed-form minimum of the relative motion)

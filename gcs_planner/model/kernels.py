@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-from gcs_planner.model.costs import HEIGHT_PENALTY, THREAT_MIN_DIST_FRAC, THREAT_SCALE, CostModel
+from gcs_planner.model.costs import CROSSING_PENALTY, HEIGHT_PENALTY, THREAT_MIN_DIST_FRAC, THREAT_SCALE, CostModel
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=True)
@@ -122,6 +122,7 @@ def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, 
                         hgt += HEIGHT_PENALTY * (1.0 + viol / cell)
                 s2 = sx * sx + sy * sy
                 g = 0.0
+                hits = 0
                 for i in range(Z):
                     cx = nfz[i, 0]
                     cy = nfz[i, 1]
@@ -145,6 +146,7 @@ def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, 
                         continue
                     if az + t * sz < top:
                         g += THREAT_SCALE * r / max(math.sqrt(dc2), dmin)
+                        hits += 1
                     for q in range(5):
                         f = fr[q]
                         px = ax + f * sx - cx
@@ -152,7 +154,7 @@ def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, 
                         d2 = px * px + py * py
                         if d2 < r2 and az + f * sz < top:
                             g += THREAT_SCALE * r / max(math.sqrt(d2), dmin)
-                threat += ls / cell / 5.0 * g
+                threat += ls / cell / 5.0 * g + CROSSING_PENALTY * hits
         coord = 0.0
         for m in range(M):
             for j in range(m + 1, M):
@@ -198,15 +200,16 @@ def raw_terms_numba(model: CostModel, X: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others, delta, box, pen, pen_conflict):  # pragma: no cover
+def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others, delta, delta_soft, box, pen,
+                      pen_soft):  # pragma: no cover
     """Dynamic programme over the lateral offsets of one UAV (the detour construction).
 
     ygrid (K,) candidate lateral offsets [m]; nodes n = 0..D+1 at along-track n * step [m], node 0
     and D+1 at offset 0; a transition may change the offset by at most ``dy_max`` [m] (yaw limit).
     Transition cost: horizontal segment length + ``pen`` for every no-fly zone (radius + margin)
     the segment passes through (exact 2-D closest distance) + ``pen`` for every already planned UAV
-    (``others`` (J, D+2, 2) ENU) horizontally closer than ``delta`` along the timed segment
-    (``pen_conflict`` each: heights can still separate them) + ``pen`` if the end
+    (``others`` (J, D+2, 2) ENU) horizontally closer than ``delta`` along the timed segment, or
+    ``pen_soft`` if only closer than ``delta_soft`` + ``pen`` if the end
     node leaves the box.  Returns the offsets (D,) of the cheapest path and its cost.
     """
     K = ygrid.shape[0]
@@ -264,8 +267,11 @@ def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others,
                     u = min(max(u, 0.0), 1.0)
                     qx = r0x + u * drx
                     qy = r0y + u * dry
-                    if qx * qx + qy * qy < delta * delta:
-                        c += pen_conflict
+                    q2 = qx * qx + qy * qy
+                    if q2 < delta * delta:
+                        c += pen
+                    elif q2 < delta_soft * delta_soft:
+                        c += pen_soft
                 if bx < box[0] or bx > box[1] or by < box[2] or by > box[3]:
                     c += pen
                 if ca + c < cost[n + 1, kb]:
