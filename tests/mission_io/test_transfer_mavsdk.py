@@ -152,3 +152,19 @@ def test_upload_verified_through_10pct_lossy_relay_to_mavsdk_server():
         finally:
             veh.close()
             relay.close()
+
+
+def test_udpout_gcs_to_a_listening_mavsdk_vehicle():
+    """The other direction (the issue's ``--connect udpout:127.0.0.1:PORT``): the vehicle listens and
+    learns our address from our heartbeat."""
+    port = 21004
+    veh = _Vehicle(f"udpin://127.0.0.1:{port}")
+    try:
+        with MavConn(f"udpout:127.0.0.1:{port}") as link:
+            info = link.wait_autopilot(VEHICLE_SYSID, timeout_s=5.0)
+            items = _mission(31)
+            rep = upload_verified(link, info.sysid, items, MissionType.MISSION, attempts=1)
+            assert rep.n_items == 31
+        assert veh.event.wait(2.0) and len(veh.received[-1][1]) == 31
+    finally:
+        veh.close()
