@@ -100,3 +100,16 @@ def test_mock_cli_prints_urls(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "sitl_mock", "--flavour", "inav",
                           "--duration", "0.1"], capture_output=True, text=True, timeout=30)
     assert bad.returncode != 0 and "flavour" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_ardupilot_request_data_stream(mock_fleet_factory):
+    with PymavlinkClient("udpin://127.0.0.1:20580") as c:
+        fleet = mock_fleet_factory(n_vehicles=1, flavour="ardupilot", base_port=20580)
+        c.heartbeat()
+        assert fleet.vehicle(1).telemetry.intervals == {}
+        c.mav.request_data_stream_send(1, 1, 0, 10, 1)  # all streams at 10 Hz
+        got = {c.wait(("GLOBAL_POSITION_INT", "ATTITUDE", "SYS_STATUS")).get_type()
+               for _ in range(12)}
+        assert got == {"GLOBAL_POSITION_INT", "ATTITUDE", "SYS_STATUS"}
+        c.mav.request_data_stream_send(1, 1, 0, 0, 0)  # stop
+        fleet.wait_until(lambda: fleet.vehicle(1).telemetry.intervals == {}, 1.0)

@@ -117,28 +117,39 @@ def test_mavsdk_full_flow(mock_fleet_factory, flavour, port):
     asyncio.run(run())
 
 
-def test_mavsdk_sees_two_vehicles_on_shared_gcs_link(mock_fleet_factory):
+@pytest.mark.parametrize("shared", [True, False])
+def test_mavsdk_sees_two_vehicles(mock_fleet_factory, shared):
+    """One Mavsdk instance, two vehicles: over the shared GCS link or over two connections."""
+    base = 20240 if shared else 20260
+
     async def run():
         cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
         async with Mavsdk(cfg) as m:
-            await w(m.add_any_connection("udpin://127.0.0.1:20250"))
-            fleet = mock_fleet_factory(n_vehicles=2, flavour="px4", base_port=20240,
-                                       gcs_port=20250)
+            ports = [base + 10] if shared else [base, base + 1]
+            for p in ports:
+                await w(m.add_any_connection(f"udpin://127.0.0.1:{p}"))
+            fleet = mock_fleet_factory(n_vehicles=2, flavour="px4", base_port=base,
+                                       gcs_port=base + 10 if shared else None)
 
             async def ids():
-                systems = await m.get_systems()
                 out = set()
-                for s in systems:
+                for s in await m.get_systems():
                     if await s.is_connected() and await s.has_autopilot():
                         out.add(await s.get_system_id())
                 return out
 
-            got = await until(lambda: _ready(ids), 6.0)
-            assert got == {1, 2}
-            # commands reach the right vehicle over the one link
+            assert await until(lambda: _ready(ids), 6.0) == {1, 2}
+            # commands reach the right vehicle
             systems = {await s.get_system_id(): s for s in await m.get_systems()}
             await w(ActionAsync(systems[2]).arm())
             assert fleet.vehicle(2).armed and not fleet.vehicle(1).armed
+            tel1 = TelemetryAsync(systems[1])
+
+            async def lat1():
+                lat = (await tel1.position()).latitude_deg
+                return lat if math.isfinite(lat) else None
+
+            assert abs(await until(lat1, 3.0) - fleet.vehicle(1).home[0]) < 1e-6
 
     asyncio.run(run())
 
