@@ -202,6 +202,8 @@ def _download(connect: str, sysid: int | None, output: Path, no_fence: bool, tim
     (link,) = _open_links([connect])
     try:
         info = link.wait_autopilot(sysid, timeout_s=timeout_s)
+        if sysid is None:
+            time.sleep(1.2)  # heartbeats come at 1 Hz: give every vehicle on the link one chance
         if sysid is None and len(link.autopilots()) > 1:
             raise ConfigError(f"{connect} carries several vehicles {sorted(link.autopilots())}: pick one with --sysid",
                               field="sysid")

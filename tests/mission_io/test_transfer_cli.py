@@ -36,6 +36,9 @@ def test_upload_dir_over_one_shared_link_then_download_plan(tmp_path):
         dest.parent.mkdir()
         r = runner.invoke(app, ["download", "--connect", fleet.gcs_url(), "--sysid", "2", "-o", str(dest)])
         assert r.exit_code == 0, r.output + r.stderr
+        r = runner.invoke(app, ["download", "--connect", fleet.gcs_url(), "-o", str(tmp_path / "x.plan")])
+        assert r.exit_code == 3 and "carries several vehicles [1, 2]: pick one with --sysid" in r.stderr
+        assert not (tmp_path / "x.plan").exists()
     back = read_plan_file(dest, sysid=2)  # a .plan carries no sysid
     vm = missions[1]
     assert back.flavour == vm.flavour
