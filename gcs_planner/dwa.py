@@ -16,7 +16,8 @@ that, for a multirotor flown by velocity setpoints, in the plan's ENU frame (z u
    rollout is closed-form per step: one ``(n_samples, n_steps + 1, 3)`` array, no Python loop.
 3. :func:`raw_terms` + :func:`evaluate` -- obstacles predicted at constant velocity with a radius growing with time
    (``radius_m + r_obstacle + margin_m + growth_mps * t``); time to collision per sample;
-   admissible (V_s) only if TTC > stopping time ``|v| / brake_accel + reaction_time`` and no
+   admissible (V_s) only if TTC > stopping time ``|v_closing| / brake_accel + reaction_time``
+   (closing speed on the obstacle of the first conflict: the own speed for a static one) and no
    predicted point enters a no-fly-zone cylinder; cost terms normalised across the admissible
    samples (min-max with a physical floor on the range so noise is not amplified) and weighted.
    Steps 2-3 run in one fused numba kernel (:mod:`gcs_planner.dwa_kernel`) by default; the
@@ -455,22 +456,26 @@ def _scene(pos: np.ndarray, t_s: float, ref: Reference, obstacles: Obstacles, nf
 
 
 def _terms_numpy(xyz: tuple[np.ndarray, np.ndarray, np.ndarray], sc: _Scene, dt: float) -> tuple[np.ndarray, ...]:
-    """(ttc, clearance, worst zone gap, track, sync), each (S,), from component-major rollouts."""
+    """(ttc, hit obstacle, clearance, worst zone gap, track, sync), each (S,), from component-major rollouts."""
     x, y, z = xyz
     s_n, t_n = x.shape
     tk = dt * np.arange(t_n)
     ttc = np.full(s_n, np.inf)
+    hit_j = np.full(s_n, -1, dtype=np.int64)
     clear = np.zeros(s_n)
     if sc.obs_p0.shape[0]:
-        hit = np.zeros((s_n, t_n), dtype=bool)
+        first = np.full(s_n, t_n)  # first conflicting step per sample (t_n = none)
         for j in range(sc.obs_p0.shape[0]):  # K' relevant obstacles; each pass is vectorized over S x T
             op = sc.obs_p0[j][None, :] + sc.obs_v[j][None, :] * tk[:, None]  # (T+1, 3)
             dx, dy, dz = x - op[:, 0], y - op[:, 1], z - op[:, 2]
             d2 = dx * dx + dy * dy + dz * dz  # (S, T+1)
-            hit |= d2 < sc.r_eff[j] * sc.r_eff[j]
+            hit = d2 < sc.r_eff[j] * sc.r_eff[j]
+            k_j = np.where(hit.any(axis=1), np.argmax(hit, axis=1), t_n)
+            earlier = k_j < first  # ties keep the lower obstacle index, as the kernel does
+            hit_j = np.where(earlier, j, hit_j)
+            first = np.minimum(first, k_j)
             np.maximum(clear, sc.soft[j] - np.sqrt(d2.min(axis=1)), out=clear)
-        first = np.argmax(hit, axis=1)
-        ttc = np.where(hit[np.arange(s_n), first], first * dt, np.inf)
+        ttc = np.where(first < t_n, first * dt, np.inf)
     worst = np.full(s_n, np.inf)  # smallest wall gap over the rollout (negative = inside)
     for zx, zy, zr, zh in sc.zones:
         gap = np.where(z < zh, np.hypot(x - zx, y - zy) - zr, np.inf)
@@ -479,7 +484,7 @@ def _terms_numpy(xyz: tuple[np.ndarray, np.ndarray, np.ndarray], sc: _Scene, dt:
     r = sc.ref_pts
     sync = np.sqrt((xs - r[:, 0]) ** 2 + (ys - r[:, 1]) ** 2 + (zs - r[:, 2]) ** 2).mean(axis=1)
     track = _segment_distance(xs, ys, zs, sc.seg_a, sc.seg_b).mean(axis=1)
-    return ttc, clear, worst, track, sync
+    return ttc, hit_j, clear, worst, track, sync
 
 
 def raw_terms(
@@ -487,7 +492,8 @@ def raw_terms(
     nfz: np.ndarray, cfg: DwaConfig, *, backend: str = "numba",
 ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray], bool]:
     """Roll out every command and measure it: (clipped cmds (S, 3), trajectories (S, T+1, 3),
-    raw terms {ttc_s, clearance, zone_gap, track, sync} each (S,), vehicle inside a zone now).
+    raw terms {ttc_s, closing_mps, clearance, zone_gap, track, sync, z_end} each (S,), vehicle inside
+    a zone now).
 
     ``backend``: "numba" (fused kernel, :mod:`gcs_planner.dwa_kernel`) or "numpy" (the vectorized
     reference); same values to rounding.
@@ -501,18 +507,22 @@ def raw_terms(
         v0 = clip_velocity(np.asarray(vel_mps, dtype=float), lim)
         cmds = clip_velocity(np.asarray(cmds_mps, dtype=float), lim)
         traj = np.empty((cmds.shape[0], cfg.n_steps + 1, 3))
-        ttc, clear, worst, track, sync = raw_terms_kernel(
+        ttc, hit_j, clear, worst, track, sync = raw_terms_kernel(
             pos, v0, cmds, lim.accel_max_mps2, lim.accel_z_max_mps2, max(lim.tau_s, cfg.dt_s), cfg.dt_s,
             cfg.n_steps, sc.obs_p0, sc.obs_v, sc.r_eff ** 2, sc.soft, sc.zones, sc.ks.astype(np.int64),
             sc.ref_pts, sc.seg_a, sc.seg_b, traj)
     elif backend == "numpy":
         cmds, xyz, _ = _rollout_xyz(pos, vel_mps, cmds_mps, cfg)
-        ttc, clear, worst, track, sync = _terms_numpy(xyz, sc, cfg.dt_s)
+        ttc, hit_j, clear, worst, track, sync = _terms_numpy(xyz, sc, cfg.dt_s)
         traj = np.stack(xyz, axis=-1)
     else:
         raise ValueError(f"raw_terms: unknown backend {backend!r}")
-    terms = {"ttc_s": ttc, "clearance": clear, "zone_gap": worst, "track": track, "sync": sync,
-             "z_end": traj[:, -1, 2] - sc.z_end}
+    # closing speed on the obstacle of the first conflict (own speed for a static one) [m/s]
+    v_hit = np.where(hit_j[:, None] >= 0, sc.obs_v[np.maximum(hit_j, 0)] if sc.obs_v.shape[0] else 0.0, 0.0)
+    rel = np.where(hit_j[:, None] >= 0, cmds - v_hit, 0.0)
+    closing = np.sqrt(np.einsum("si,si->s", rel, rel))
+    terms = {"ttc_s": ttc, "closing_mps": closing, "clearance": clear, "zone_gap": worst, "track": track,
+             "sync": sync, "z_end": traj[:, -1, 2] - sc.z_end}
     return cmds, traj, terms, sc.inside_zone
 
 
@@ -524,9 +534,12 @@ def evaluate(
     s_n = cmds_mps.shape[0]
     horizon = cfg.n_steps * cfg.dt_s
     ttc, clear_cost, worst, track, sync = raw["ttc_s"], raw["clearance"], raw["zone_gap"], raw["track"], raw["sync"]
-    speed = np.hypot(cmds_mps[:, 0], cmds_mps[:, 1])
-    stop_s = np.maximum(speed - cfg.speed_min_mps, 0.0) / cfg.brake_accel_mps2 + cfg.reaction_time_s
-    ok = ttc > stop_s  # V_s: can still stop (plus reaction) before the predicted conflict
+    # V_s: the conflict must be further away than the time to shed the closing speed (plus the
+    # reaction time).  For a static obstacle the closing speed is the own speed (the paper's
+    # v <= sqrt(2 dist a_brake)); for an obstacle coming head-on it includes the obstacle's speed,
+    # because stopping does not get the vehicle out of its way.
+    stop_s = np.maximum(raw["closing_mps"] - cfg.speed_min_mps, 0.0) / cfg.brake_accel_mps2 + cfg.reaction_time_s
+    ok = ttc > stop_s
     ttc_cost = np.where(np.isfinite(ttc), (horizon - np.minimum(ttc, horizon)) / horizon + 0.1, 0.0)
     if not inside_zone:  # entering a zone is inadmissible; from inside, getting out is a cost
         ok &= worst >= 0.0

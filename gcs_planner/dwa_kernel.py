@@ -23,9 +23,9 @@ from numba import njit
 def raw_terms_kernel(p0, v0, cmds, a_h, a_z, tau, dt, n, obs_p0, obs_v, r_eff2, soft, zones, ks, ref_pts,
                      seg_a, seg_b, traj):
     """Per sample s (S = cmds.shape[0]): fills traj[s] (n+1, 3) and returns
-    (ttc (S,) [s] or inf, clearance (S,) worst soft intrusion [m] >= 0, worst_gap (S,) smallest
-    zone-wall gap [m] or inf, track (S,) mean cross-track at steps ks [m], sync (S,) mean distance to
-    ref_pts at steps ks [m]).
+    (ttc (S,) [s] or inf, hit (S,) int index of the obstacle of that first conflict or -1,
+    clearance (S,) worst soft intrusion [m] >= 0, worst_gap (S,) smallest zone-wall gap [m] or inf,
+    track (S,) mean cross-track at steps ks [m], sync (S,) mean distance to ref_pts at steps ks [m]).
 
     obs_p0, obs_v (K, 3): obstacle positions / velocities; r_eff2 (K, n+1): squared conflict radius
     per step; soft (K,): clearance radius.  zones (Z, 4): x, y, radius + vehicle radius, top.
@@ -37,6 +37,7 @@ def raw_terms_kernel(p0, v0, cmds, a_h, a_z, tau, dt, n, obs_p0, obs_v, r_eff2, 
     g_n = seg_a.shape[0]
     t_n = ks.shape[0]
     ttc = np.full(s_n, np.inf)
+    hit = np.full(s_n, -1, dtype=np.int64)
     clear = np.zeros(s_n)
     worst = np.full(s_n, np.inf)
     track = np.zeros(s_n)
@@ -65,6 +66,7 @@ def raw_terms_kernel(p0, v0, cmds, a_h, a_z, tau, dt, n, obs_p0, obs_v, r_eff2, 
         for j in range(k_n):
             min_d2[j] = np.inf
         hit_k = -1
+        hit_j = -1
         kk = 0
         for k in range(n + 1):
             if k > 0:
@@ -95,6 +97,7 @@ def raw_terms_kernel(p0, v0, cmds, a_h, a_z, tau, dt, n, obs_p0, obs_v, r_eff2, 
                     min_d2[j] = d2
                 if hit_k < 0 and d2 < r_eff2[j, k]:
                     hit_k = k
+                    hit_j = j
             for j in range(z_n):
                 if z < zones[j, 3]:
                     gap = math.hypot(x - zones[j, 0], y - zones[j, 1]) - zones[j, 2]
@@ -120,6 +123,7 @@ def raw_terms_kernel(p0, v0, cmds, a_h, a_z, tau, dt, n, obs_p0, obs_v, r_eff2, 
                 kk += 1
         if hit_k >= 0:
             ttc[s] = hit_k * dt
+            hit[s] = hit_j
         c = 0.0
         for j in range(k_n):
             c = max(c, soft[j] - math.sqrt(min_d2[j]))
@@ -127,4 +131,4 @@ def raw_terms_kernel(p0, v0, cmds, a_h, a_z, tau, dt, n, obs_p0, obs_v, r_eff2, 
         if t_n > 0:
             sync[s] /= t_n
             track[s] /= t_n
-    return ttc, clear, worst, track, sync
+    return ttc, hit, clear, worst, track, sync
