@@ -122,6 +122,8 @@ class MissionServer:
             self._count_seen += 1
             if self._count_seen == 1:
                 return
+        else:
+            self._count_seen = 0
         up = self._upload
         if up is not None and up.mission_type == mtype and up.count == count and up.peer == peer:
             self._send_request(up, now)  # a resent COUNT: keep the progress, ask again

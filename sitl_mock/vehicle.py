@@ -988,7 +988,8 @@ class MockVehicle:
                 nxt = {1: ApMode.RTL, 2: ApMode.LAND, 3: ApMode.SMART_RTL, 4: ApMode.BRAKE,
                        5: ApMode.SMART_RTL}.get(act)
             self.emit(self.telemetry.sys_status())
-            self.emit(self.telemetry.fence_status())
+            if self.flavour is Flavour.ARDUPILOT:
+                self.emit(self.telemetry.fence_status())
             if nxt is not None:
                 self._set_mode(nxt, "geofence")
         elif not breach and self.fence_breached:

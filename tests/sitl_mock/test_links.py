@@ -34,12 +34,28 @@ def test_shared_gcs_link_carries_all_sysids(mock_fleet_factory):
         assert got == {1, 2, 3}
 
 
-def test_peer_positions_and_adsb_traffic(mock_fleet_factory):
+TRAFFIC_TOML = """
+[[obstacle]]
+icao = 0xABC001
+callsign = "INTRUDR1"
+radius_m = 3.0
+start_m = [0.0, 50.0, 30.0]     # ENU about the first vehicle's home
+velocity_mps = [5.0, 0.0, 1.0]
+"""
+
+
+@pytest.mark.parametrize("from_file", [False, True])
+def test_peer_positions_and_adsb_traffic(mock_fleet_factory, tmp_path, from_file):
     tree = {"obstacle": [{"icao": 0xABC001, "callsign": "INTRUDR1", "radius_m": 3.0,
                           "start_m": [0.0, 50.0, 30.0], "velocity_mps": [5.0, 0.0, 1.0]}]}
-    with PymavlinkClient("udpin://127.0.0.1:20530") as c:
-        fleet = mock_fleet_factory(n_vehicles=2, flavour="px4", base_port=20530,
-                                   adsb_rate_hz=5.0, traffic=Traffic.from_dict(tree))
+    traffic = Traffic.from_dict(tree)
+    if from_file:
+        traffic = tmp_path / "traffic.toml"
+        traffic.write_text(TRAFFIC_TOML)
+    port = 20590 if from_file else 20530
+    with PymavlinkClient(f"udpin://127.0.0.1:{port}") as c:
+        fleet = mock_fleet_factory(n_vehicles=2, flavour="px4", base_port=port,
+                                   adsb_rate_hz=5.0, traffic=traffic)
         v1 = fleet.vehicle(1)
         # the other vehicle's own GLOBAL_POSITION_INT, relayed with its sysid
         gp2 = c.wait("GLOBAL_POSITION_INT", sysid=2)
@@ -90,13 +106,17 @@ def test_ardupilot_params_c_cast_and_autopilot_version(mock_fleet_factory):
 
 
 def test_mock_cli_prints_urls(tmp_path):
+    path = tmp_path / "traffic.toml"
+    path.write_text(TRAFFIC_TOML)
     out = subprocess.run(
         [sys.executable, "-m", "sitl_mock", "--vehicles", "2", "--flavour", "ardupilot",
-         "--base-port", "20560", "--gcs-port", "20570", "--duration", "0.5"],
+         "--base-port", "20560", "--gcs-port", "20570", "--traffic", str(path),
+         "--duration", "0.5"],
         capture_output=True, text=True, timeout=30)
     assert out.returncode == 0, out.stderr
     assert "udpin://127.0.0.1:20560" in out.stdout and "udpin://127.0.0.1:20561" in out.stdout
     assert "udpin://127.0.0.1:20570" in out.stdout
+    assert "traffic: 1 obstacles" in out.stdout
     bad = subprocess.run([sys.executable, "-m", "sitl_mock", "--flavour", "inav",
                           "--duration", "0.1"], capture_output=True, text=True, timeout=30)
     assert bad.returncode != 0 and "flavour" in bad.stderr and "Traceback" not in bad.stderr

@@ -81,3 +81,26 @@ def test_px4_setpoint_masks_and_frames(mock_fleet_factory):
         fleet.wait_until(lambda: len(v.received_of("SET_POSITION_TARGET_GLOBAL_INT")) > 0, 1)
         c.drain()
         assert v.last_setpoint.t_s >= before.t_s and v.last_setpoint.frame == 6
+
+
+def test_command_int_reposition_and_mode(mock_fleet_factory):
+    with PymavlinkClient("udpin://127.0.0.1:20610") as c:
+        fleet = mock_fleet_factory(n_vehicles=1, flavour="px4", base_port=20610, speedup=8.0)
+        v = fleet.vehicle(1)
+        c.heartbeat()
+        assert c.command(400, 1) == 0
+        c.mav.command_int_send(1, 1, 0, 22, 0, 0, 0, 0, 0, math.nan, 0, 0, v.home[2] + 3.0)
+        assert c.wait("COMMAND_ACK", lambda m: m.command == 22).result == 0
+        fleet.wait_until(lambda: v.mode is Px4Mode.HOLD and v.airborne, 6, what="takeoff")
+        lat = v.home[0] + 15.0 / 111_320.0
+        # DO_REPOSITION in COMMAND_INT, relative altitude frame: goes there in HOLD
+        c.mav.command_int_send(1, 1, 6, 192, 0, 0, -1, 1, 0, math.nan, round(lat * 1e7),
+                               round(v.home[1] * 1e7), 5.0)
+        assert c.wait("COMMAND_ACK", lambda m: m.command == 192).result == 0
+        fleet.wait_until(lambda: np.allclose(v.position_ned_m, [15.0, 0.0, -5.0], atol=0.5), 5,
+                         what="reposition")
+        assert v.mode is Px4Mode.HOLD
+        # DO_SET_MODE in COMMAND_INT
+        c.mav.command_int_send(1, 1, 0, 176, 0, 0, 1 | 128, 4, 5, 0, 0, 0, 0)  # AUTO.RTL
+        assert c.wait("COMMAND_ACK", lambda m: m.command == 176).result == 0
+        c.wait("HEARTBEAT", lambda m: m.custom_mode == Px4Mode.RTL.custom_mode, 2.0)
