@@ -197,6 +197,7 @@ class VehicleRun:
     n_sent: int = 0
     n_rejected: int = 0  # non-finite commands replaced by a stop
     n_clipped: int = 0
+    arm_refusals: list[str] = field(default_factory=list)  # refusal messages before arming succeeded
     reentry: asyncio.Task | None = None
     ending: asyncio.Task | None = None
     warnings: list[str] = field(default_factory=list)
@@ -218,6 +219,7 @@ class VehicleReport:
     min_sep_fleet_m: float  # [m]
     setpoints_sent: int
     setpoints_rejected: int  # non-finite commands replaced by a stop
+    arm_refusals: tuple[str, ...]  # refused arm attempts (with the autopilot's reason) before it armed
     failsafes: tuple[tuple[float, str], ...]  # (plan time [s], reason)
     warnings: tuple[str, ...]
     error: str
@@ -442,6 +444,7 @@ class LiveLoop:
             try:
                 await v.link.arm(v.sysid, self.cfg.command_timeout_s)
             except FlightError as exc:  # refused: retry while the EKF settles
+                v.arm_refusals.append(str(exc))
                 if time.monotonic() + self.cfg.arm_retry_s >= deadline:
                     raise FlightError(f"vehicle sysid {v.sysid}: arming refused for {self.cfg.arm_timeout_s:.0f} s; "
                                       f"last: {exc}") from None
@@ -688,7 +691,8 @@ class LiveLoop:
             vehicles=tuple(VehicleReport(
                 sysid=v.sysid, state=v.sm.state, reached_goal=v.sm.visited(VehicleState.ARRIVED),
                 dist_goal_m=v.dist_goal_m, min_sep_traffic_m=v.min_sep_traffic_m, min_sep_fleet_m=v.min_sep_fleet_m,
-                setpoints_sent=v.n_sent, setpoints_rejected=v.n_rejected, failsafes=tuple(v.failsafes),
+                setpoints_sent=v.n_sent, setpoints_rejected=v.n_rejected, arm_refusals=tuple(v.arm_refusals),
+                failsafes=tuple(v.failsafes),
                 warnings=tuple(v.warnings), error=v.sm.error) for v in self.runs),
             duration_s=self.t_plan_s, interrupted=interrupted)
 

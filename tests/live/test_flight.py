@@ -43,6 +43,8 @@ def test_three_vehicles_reach_goals_around_a_crossing_obstacle(flavour, backend,
     y0 = -speed * t_mid
     with MockFleet(n_vehicles=3, flavour=flavour, base_port=port, gcs_port=port + 5, homes=homes_for(plan),
                    arm_delay_s=0.5) as fleet:
+        for v in fleet.vehicles:  # every vehicle refuses to arm until each has been refused once: retried
+            v.faults.refuse_arm = True
         ensure_avoidance_param(fleet, flavour, 1.0)
         link = open_link(fleet.gcs_url(), backend)  # one link carrying the three sysids
         cfg = LiveConfig(onboard_avoidance=OnboardAvoidance.KEEP)
@@ -52,6 +54,9 @@ def test_three_vehicles_reach_goals_around_a_crossing_obstacle(flavour, backend,
         async def hook(loop):
             t = asyncio.create_task(_start_traffic_at_sync(loop, fleet, 25.0, y0, speed))
             while True:
+                if all(v.arm_refusals for v in loop.runs):
+                    for mv in fleet.vehicles:
+                        mv.faults.refuse_arm = False
                 avoid_seen.update(v.sysid for v in loop.runs if v.control_mode in ("avoid", "brake"))
                 if loop.t_plan_s > 1.2 and all(v.sm.state is VehicleState.FOLLOWING for v in loop.runs):
                     rates.append([fleet.vehicle(s).setpoint_rate_hz(1.0) for s in plan.vehicle_sysids])
@@ -81,6 +86,21 @@ def test_three_vehicles_reach_goals_around_a_crossing_obstacle(flavour, backend,
     # the avoidance parameter was read at connect and warned about
     assert all(any("reacts to ADSB_VEHICLE" in w for w in v.warnings) for v in report.vehicles)
     assert all(v.setpoints_rejected == 0 for v in report.vehicles)
+    refusal = "Arming denied" if flavour == "px4" else "PreArm: refused"  # the autopilot's STATUSTEXT
+    assert all(v.arm_refusals and refusal in v.arm_refusals[0] for v in report.vehicles), \
+        [v.arm_refusals for v in report.vehicles]
+
+
+def test_arming_refused_until_the_deadline_is_a_flight_error_naming_vehicle_and_reason():
+    from gcs_planner.errors import FlightError
+
+    plan = lanes_plan(1)  # ArduCopter whose EKF never settles: "Arm: Need Position Estimate" until the deadline
+    with MockFleet(n_vehicles=1, flavour="ardupilot", base_port=22050, homes=homes_for(plan), arm_delay_s=600) as fleet:
+        ensure_avoidance_param(fleet, "ardupilot", 0.0)
+        with pytest.raises(FlightError, match=r"vehicle sysid 1: arming refused for 2 s.*Need Position Estimate") as ei:
+            run_loop(plan, {1: open_link(fleet.url(1), "pymavlink")}, LiveConfig(arm_timeout_s=2.0, arm_retry_s=0.5))
+        assert ei.value.exit_code == 7
+        assert not fleet.vehicle(1).armed and fleet.vehicle(1).mode is ApMode.GUIDED
 
 
 @pytest.mark.parametrize("flavour, backend, port, outage_s", [("px4", "mavsdk", 22030, 3.8),

@@ -182,3 +182,77 @@ def test_failsafe_needs_a_reason_and_done_is_terminal():
         sm.to(VehicleState.FOLLOWING, 1.0, reason=FailsafeReason.STALE_OWN)
     sm.to(VehicleState.ABORTED, 2.0, error="boom")
     assert sm.error == "boom" and not sm.can(VehicleState.DONE)
+
+
+# ----------------------------------------------------------------------------- config, link assignment, status
+def test_live_config_rejects_slow_or_nonsense_settings():
+    from gcs_planner.errors import ConfigError
+    from gcs_planner.live.loop import LiveConfig
+
+    with pytest.raises(ConfigError, match="rate_hz"):
+        LiveConfig(rate_hz=5.0)
+    with pytest.raises(ConfigError, match="stale_s"):
+        LiveConfig(stale_s=math.nan)
+    assert LiveConfig().rate_hz >= 10.0
+
+
+class _FakeLink:
+    def __init__(self, url, sysids):
+        self.url, self._s = url, tuple(sysids)
+
+    def vehicles(self):
+        return self._s
+
+
+def test_assign_links_one_for_all_or_one_per_vehicle():
+    import asyncio
+
+    from gcs_planner.errors import LinkTimeout
+    from gcs_planner.live.loop import assign_links
+
+    a, b = _FakeLink("udpin://a:1", [1]), _FakeLink("udpin://b:2", [2, 3])
+    got = asyncio.run(assign_links([a, b], (1, 2, 3), 0.5))
+    assert got == {1: a, 2: b, 3: b}
+    only = _FakeLink("udpin://c:3", [])
+    assert asyncio.run(assign_links([only], (1, 2), 0.1)) == {1: only, 2: only}  # awaited per vehicle later
+    with pytest.raises(LinkTimeout, match=r"\[3\]"):
+        asyncio.run(assign_links([a, _FakeLink("udpin://d:4", [2])], (1, 2, 3), 0.2))
+
+
+def test_status_rows_plain_line_and_rich_table():
+    import io
+
+    from rich.console import Console
+
+    from gcs_planner.live.loop import LiveLoop
+    from gcs_planner.live.status import StatusDisplay, plain_line, render_table, status_rows
+    from tests.live.helpers import lanes_plan
+
+    plan = lanes_plan(2)
+    loop = LiveLoop(plan, {1: _FakeLink("u", [1]), 2: _FakeLink("u", [2])}, controller=object())  # type: ignore[arg-type]
+    r0 = loop.runs[0]
+    for s in (VehicleState.CONNECTED, VehicleState.HEALTHY, VehicleState.ARMED, VehicleState.AIRBORNE,
+              VehicleState.OFFBOARD, VehicleState.FOLLOWING):
+        r0.sm.to(s, 0.0)
+    r0.sm.to(VehicleState.FAILSAFE, 1.0, reason=FailsafeReason.STALE_OBSTACLE)
+    r0.pos_m, r0.vel_mps, r0.dist_goal_m = np.array([1.0, 2.0, 3.0]), np.array([3.0, 4.0, 0.0]), 42.0
+    r0.nearest_m, r0.nearest_id, r0.mode = 7.5, "ABC001", FlightMode.OFFBOARD
+    now = time.monotonic()
+    r0.sent_s.extend([now - 0.05 * k for k in range(30)])  # 30 in the last 1.5 s -> 15 Hz over 2 s
+    rows = status_rows(loop, now)
+    assert rows[0].state == "failsafe (obstacle telemetry stale)" and rows[0].speed_mps == pytest.approx(5.0)
+    assert rows[0].rate_hz == pytest.approx(15.0) and rows[0].nearest == "ABC001 @ 7.5 m"
+    assert rows[1].pos_m is None and rows[1].nearest == "-"
+    line = plain_line(3.0, rows[0])
+    assert "sysid=1" in line and "goal=  42.0m" in line and "sp=15.0Hz" in line
+    buf = io.StringIO()
+    Console(file=buf, width=160).print(render_table(3.0, rows))
+    assert "ABC001 @ 7.5 m" in buf.getvalue() and "offboard" in buf.getvalue()
+    out = io.StringIO()
+    with StatusDisplay(stream=out, rich_live=False) as disp:
+        disp(loop)
+    assert out.getvalue().count("\n") == 2
+    quiet = io.StringIO()
+    with StatusDisplay(stream=quiet, quiet=True) as disp:
+        disp(loop)
+    assert quiet.getvalue() == ""
