@@ -23,6 +23,27 @@ class _NullBar:
         return None
 
 
+def _git_commit() -> str | None:
+    """The checked-out commit of the source tree, if it is a git work tree (for the record)."""
+    import subprocess
+
+    try:
+        res = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5,
+                             cwd=Path(__file__).resolve().parent)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return res.stdout.strip() or None
+
+
+def _load_avg() -> list[float] | None:
+    import os
+
+    try:
+        return [round(v, 2) for v in os.getloadavg()]
+    except OSError:
+        return None
+
+
 def _split(text: str | None) -> tuple[str, ...] | None:
     if text is None:
         return None
@@ -92,7 +113,7 @@ def bench_command(
             typer.echo(f"runs       {summary.total} asked, {summary.skipped} already in {summary.csv_path}, "
                        f"{summary.done} run now in {summary.wall_s:.1f} s")
             record = {"utc": datetime.now(timezone.utc).isoformat(timespec="seconds"), "argv": sys.argv[1:],
-                      "workers": workers, "scheduler": scheduler, "asked": summary.total,
+                      "commit": _git_commit(), "load_avg_after": _load_avg(), "workers": workers, "scheduler": scheduler, "asked": summary.total,
                       "skipped": summary.skipped, "done": summary.done, "wall_s": round(summary.wall_s, 3)}
             out.mkdir(parents=True, exist_ok=True)
             with open(out / "sessions.jsonl", "a", encoding="utf-8") as fh:
