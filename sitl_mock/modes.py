@@ -88,8 +88,6 @@ class ApMode(IntEnum):
 
 
 # semantic behaviour of each mode (what the flight logic does)
-HOLD_LIKE = {Px4Mode.HOLD, Px4Mode.POSCTL, Px4Mode.ALTCTL, Px4Mode.MANUAL, Px4Mode.STABILIZED,
-             ApMode.LOITER, ApMode.BRAKE, ApMode.POSHOLD, ApMode.ALT_HOLD, ApMode.STABILIZE}
 MISSION_MODES = {Px4Mode.MISSION, ApMode.AUTO}
 RTL_MODES = {Px4Mode.RTL, ApMode.RTL, ApMode.SMART_RTL}
 LAND_MODES = {Px4Mode.LAND, ApMode.LAND}

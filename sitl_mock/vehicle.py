@@ -26,8 +26,8 @@ from gcs_planner.vehicle_model import MultirotorLimits
 from mission_io.items import MissionItem
 from sitl_mock.faults import Faults
 from sitl_mock.mission_server import MissionServer
-from sitl_mock.modes import (HOLD_LIKE, LAND_MODES, MISSION_MODES, RTL_MODES, ApMode, Flavour,
-                             Px4Mode)
+from sitl_mock.modes import (LAND_MODES, MISSION_MODES, RTL_MODES, SETPOINT_MODES, ApMode,
+                             Flavour, Px4Mode)
 from sitl_mock.params import ParamStore
 from sitl_mock import telemetry as tm
 
@@ -704,7 +704,7 @@ class MockVehicle:
             return self._rtl_cmd()
         if mode in MISSION_MODES:
             return self._mission_cmd(now, dt_s)
-        if mode is Px4Mode.OFFBOARD or mode is ApMode.GUIDED:
+        if mode in SETPOINT_MODES:
             return self._setpoint_cmd(now)
         # hold-like modes: stay put in the air, idle on the ground
         if self.on_ground:
@@ -913,8 +913,7 @@ class MockVehicle:
         if self._yaw_target is not None:
             err = (self._yaw_target - self.yaw_rad + math.pi) % (2 * math.pi) - math.pi
             yr = max(-YAW_RATE_MAX, min(YAW_RATE_MAX, err / max(dt_s, 1e-6), 2.0 * err))
-        elif self._yaw_rate_cmd is not None and self.mode in (Px4Mode.OFFBOARD,
-                                                                               ApMode.GUIDED):
+        elif self._yaw_rate_cmd is not None and self.mode in SETPOINT_MODES:
             yr = max(-YAW_RATE_MAX, min(YAW_RATE_MAX, self._yaw_rate_cmd))
         if self.on_ground:
             yr = 0.0
