@@ -68,7 +68,7 @@ def sample_terrain(terrain, x_min_m: float, x_max_m: float, y_min_m: float, y_ma
     gx, gy = np.meshgrid(xs, ys)
     vals = np.asarray(terrain.height_m(gx, gy), dtype=float).reshape(ny, nx)
     return HeightGrid(x0_m=float(x_min_m), y0_m=float(y_min_m), dx_m=float(xs[1] - xs[0]),
-                      dy_m=float(ys[1] - ys[0]), values_m=np.ascontiguousarray(vals))
+                      dy_m=float(ys[1] - ys[0]), values_m=np.ascontiguousarray(vals, dtype=np.float64))
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

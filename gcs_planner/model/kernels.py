@@ -114,10 +114,19 @@ def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, 
                 sz = wp[m, s + 1, 2] - az
                 ls = math.sqrt(sx * sx + sy * sy + sz * sz)
                 length += ls
+                bx = ax + sx
+                by = ay + sy
+                ends_in = (bx0 <= ax <= bx1 and bx0 <= bx <= bx1 and by0 <= ay <= by1 and by0 <= by <= by1
+                           and az <= zmax and az + sz <= zmax)
                 for q in range(1, 8):
                     f = q / 8.0
-                    h, viol = _violation(grid, gx0, gy0, gdx, gdy, bx0, bx1, by0, by1, zmax, clr,
-                                         ax + f * sx, ay + f * sy, az + f * sz)
+                    px = ax + f * sx
+                    py = ay + f * sy
+                    pz = az + f * sz
+                    if ends_in:  # the box and z_max are convex: only the terrain can be violated
+                        viol = max(0.0, _bilinear(grid, gx0, gy0, gdx, gdy, px, py) + clr - pz)
+                    else:
+                        h, viol = _violation(grid, gx0, gy0, gdx, gdy, bx0, bx1, by0, by1, zmax, clr, px, py, pz)
                     if viol > 0:
                         hgt += HEIGHT_PENALTY * (1.0 + viol / cell)
                 s2 = sx * sx + sy * sy
