@@ -116,10 +116,12 @@ class MockFleet:
             raise ConfigError(str(exc), field="flavour") from None
         if not 1 <= n_vehicles <= 250:
             raise ConfigError(f"n_vehicles must be 1..250, got {n_vehicles}", field="vehicles")
-        if not 1 <= sysid_base and sysid_base + n_vehicles - 1 <= 254:
+        if not (1 <= sysid_base and sysid_base + n_vehicles - 1 <= 254):
             raise ConfigError("sysids must stay within 1..254", field="sysid_base")
-        if not 1024 <= base_port and base_port + n_vehicles - 1 <= 65535:
+        if not (1024 <= base_port and base_port + n_vehicles - 1 <= 65535):
             raise ConfigError(f"base_port {base_port} out of range", field="base_port")
+        if gcs_port is not None and not 1024 <= gcs_port <= 65535:
+            raise ConfigError(f"gcs_port {gcs_port} out of range", field="gcs_port")
         if speedup <= 0:
             raise ConfigError("speedup must be > 0", field="speedup")
         if homes is not None and len(homes) != n_vehicles:

@@ -133,3 +133,17 @@ def test_ardupilot_request_data_stream(mock_fleet_factory):
         assert got == {"GLOBAL_POSITION_INT", "ATTITUDE", "SYS_STATUS"}
         c.mav.request_data_stream_send(1, 1, 0, 0, 0)  # stop
         fleet.wait_until(lambda: fleet.vehicle(1).telemetry.intervals == {}, 1.0)
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"flavour": "inav"}, "flavour"), ({"n_vehicles": 0}, "vehicles"),
+    ({"sysid_base": 250, "n_vehicles": 10}, "sysid_base"), ({"base_port": 80}, "base_port"),
+    ({"gcs_port": 70000}, "gcs_port"), ({"speedup": 0}, "speedup"),
+    ({"homes": [(47.0, 8.0, 400.0)], "n_vehicles": 2}, "homes"),
+])
+def test_bad_configuration_is_a_config_error(kwargs, field):
+    from gcs_planner.errors import ConfigError
+    from sitl_mock import MockFleet
+
+    with pytest.raises(ConfigError, match=field):
+        MockFleet(**kwargs)
