@@ -90,17 +90,21 @@ def scaled(base: Scenario, *, n_uav: int | None = None, n_nfz: int | None = None
     return Scenario.from_dict(tree, "<bench>")
 
 
-def timed_plans(sc: Scenario, runs: int, **kw) -> tuple[float, int, dict]:
-    """(median planner wall time [s], nfev, metrics of the last plan); kernels warmed first."""
+def timed_plans(sc: Scenario, runs: int, **kw) -> tuple[float, int, dict, float]:
+    """(median planner wall time [s], nfev, metrics of the last plan, median CPU time [s] of this
+    process: on a loaded machine the CPU time is what the wall time would be on an idle core);
+    kernels warmed first."""
     problem = build_problem(sc)
     plan_mission(sc, n_agents=10, n_iter=2, seed=0, problem=problem)
-    times = []
+    times, cpu = [], []
     plan = None
     for seed in range(runs):
         t0 = time.perf_counter()
+        c0 = time.process_time()
         plan = plan_mission(sc, seed=seed, problem=problem, **kw)
+        cpu.append(time.process_time() - c0)
         times.append(time.perf_counter() - t0)
-    return statistics.median(times), plan.nfev, plan.metrics
+    return statistics.median(times), plan.nfev, plan.metrics, statistics.median(cpu)
 
 
 def main() -> None:
@@ -113,8 +117,8 @@ def main() -> None:
 
     print(f"# default plan ({DEFAULT_SCENARIO}, NI-GWO 245 x 60, staged), {args.runs} runs; {_load()}")
     for label, kw in (("staged", {}), ("plain", {"polish": False})):
-        med, nfev, met = timed_plans(base, args.runs, **kw)
-        print(f"{label:7s} median {med:.3f} s  ({nfev} rows, {1e6 * med / nfev:.1f} us/row, "
+        med, nfev, met, cpu = timed_plans(base, args.runs, **kw)
+        print(f"{label:7s} median {med:.3f} s wall, {cpu:.3f} s CPU  ({nfev} rows, {1e6 * med / nfev:.1f} us/row, "
               f"crossings {met['nfz_crossings']}, conflicts {met['conflicts']})  {_load()}")
     if args.quick:
         return
@@ -126,21 +130,21 @@ def main() -> None:
               f"second plan {second:.2f}  {_load()}")
 
     print(f"\n# scaling (median of {args.scale_runs}, staged); {_load()}")
-    print(f"{'case':24s} {'dim':>6s} {'rows':>7s} {'plan s':>8s} {'us/row':>8s} {'us/row/(M S Z)':>15s} feasible")
+    print(f"{'case':24s} {'dim':>6s} {'rows':>7s} {'plan s':>8s} {'CPU s':>7s} {'us/row':>8s} {'ns/row/(M S Z)':>15s} feasible")
     cases = [("UAVs", dict(n_uav=m)) for m in (3, 5, 10, 20, 30)]
     cases += [("no-fly zones", dict(n_nfz=z)) for z in (11, 25, 50, 100)]
     cases += [("inner nodes", dict(n_wp=d)) for d in (5, 10, 20, 40)]
     for what, kw in cases:
         sc = scaled(base, **kw)
-        med, nfev, met = timed_plans(sc, args.scale_runs)
+        med, nfev, met, cpu = timed_plans(sc, args.scale_runs)
         M, D, Z = sc.formation.n_uav, sc.n_waypoints, len(sc.nfz)
         work = M * (D + 1) * max(Z, 1)
         label = f"{what} {list(kw.values())[0]}"
-        print(f"{label:24s} {M * D * 2:6d} {nfev:7d} {med:8.3f} {1e6 * med / nfev:8.1f} "
-              f"{1e9 * med / nfev / work:15.2f} {met['feasible']}", flush=True)
+        print(f"{label:24s} {M * D * 2:6d} {nfev:7d} {med:8.3f} {cpu:7.3f} {1e6 * cpu / nfev:8.1f} "
+              f"{1e9 * cpu / nfev / work:15.2f} {met['feasible']}", flush=True)
     for pop in (50, 100, 245, 500, 1000):
-        med, nfev, met = timed_plans(base, args.scale_runs, n_agents=pop)
-        print(f"{'population ' + str(pop):24s} {100:6d} {nfev:7d} {med:8.3f} {1e6 * med / nfev:8.1f} "
+        med, nfev, met, cpu = timed_plans(base, args.scale_runs, n_agents=pop)
+        print(f"{'population ' + str(pop):24s} {100:6d} {nfev:7d} {med:8.3f} {cpu:7.3f} {1e6 * cpu / nfev:8.1f} "
               f"{'':15s} {met['feasible']}", flush=True)
     print(f"# done; {_load()}")
 
