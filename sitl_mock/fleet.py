@@ -354,7 +354,13 @@ class MockFleet:
                         _, _, fn = heapq.heappop(self._delayed)
                         fn()
                     if now >= next_tick:
-                        self._tick(now, min(now - last, 0.2))
+                        try:
+                            self._tick(now, min(now - last, 0.2))
+                        except Exception as exc:  # keep flying the others; record the bug once
+                            if not any(type(e) is type(exc) for e in self.errors):
+                                log.exception("mock fleet tick failed")
+                            if len(self.errors) < 100:
+                                self.errors.append(exc)
                         last = now
                         next_tick += period
                         if next_tick < now:
@@ -414,7 +420,8 @@ class MockFleet:
             v.flush_heartbeat()
         except Exception as exc:  # a bug in the mock must not kill the fleet: record it
             log.exception("sysid %d: handling %s failed", v.sysid, msg.get_type())
-            self.errors.append(exc)
+            if len(self.errors) < 100:
+                self.errors.append(exc)
 
     def _tick(self, now: float, dt_wall: float) -> None:
         self.ticks += 1
