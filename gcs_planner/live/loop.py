@@ -85,6 +85,7 @@ class LiveConfig:
     traffic_drop_s: float = 10.0  # a traffic track silent this long is forgotten [s]
     stale_relevance_m: float = 60.0  # a stale track farther than this (after its drift) is ignored [m]
     cmd_max_age_s: float = 0.5  # a controller decision older than this is replaced by a stop [s]
+    own_gap_memory_s: float = 5.0  # leaving offboard this soon after an own-link gap is re-entered [s]
     fleet_radius_m: float = 0.0  # radius of another fleet vehicle as an obstacle [m]; 0 -> safety - 2
     traffic_radius_m: float = 0.0  # radius given to an ADS-B track [m]; 0 -> safety distance
     speed_max_mps: float = 0.0  # horizontal setpoint limit [m/s]; 0 -> plan speed_max (or 12)
@@ -103,7 +104,7 @@ class LiveConfig:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.rate_hz) and 10.0 <= self.rate_hz <= 100.0):
             raise ConfigError(f"setpoint rate {self.rate_hz} Hz must be within 10 .. 100", field="rate_hz")
-        for name in ("decide_hz", "arrive_tol_m", "stale_s", "link_lost_s", "traffic_drop_s", "cmd_max_age_s", "vz_max_mps",
+        for name in ("decide_hz", "own_gap_memory_s", "arrive_tol_m", "stale_s", "link_lost_s", "traffic_drop_s", "cmd_max_age_s", "vz_max_mps",
                      "heartbeat_timeout_s", "health_timeout_s", "param_timeout_s", "command_timeout_s",
                      "arm_timeout_s", "arm_retry_s", "takeoff_timeout_s", "mode_timeout_s", "status_period_s"):
             v = getattr(self, name)
@@ -198,6 +199,7 @@ class VehicleRun:
     n_rejected: int = 0  # non-finite commands replaced by a stop
     n_clipped: int = 0
     arm_refusals: list[str] = field(default_factory=list)  # refusal messages before arming succeeded
+    t_own_gap_s: float = -math.inf  # last time the vehicle's own telemetry had a gap (monotonic) [s]
     reentry: asyncio.Task | None = None
     ending: asyncio.Task | None = None
     warnings: list[str] = field(default_factory=list)
@@ -530,15 +532,27 @@ class LiveLoop:
                     v.min_sep_traffic_m = min(v.min_sep_traffic_m, float(d[fresh & is_tr].min()))
                 if np.any(fresh & ~is_tr):
                     v.min_sep_fleet_m = min(v.min_sep_fleet_m, float(d[fresh & ~is_tr].min()))
+        hb_age, pos_age = tel.heartbeat_age_s(now), tel.position_age_s(now)
+        if hb_age > 1.5 or pos_age > 0.5 * self.cfg.stale_s:  # a gap in the vehicle's own link
+            v.t_own_gap_s = now
+        left = tel.mode is not FlightMode.OFFBOARD and st is not VehicleState.OFFBOARD
         reason: FailsafeReason | None = None
-        if tel.heartbeat_age_s(now) > self.cfg.link_lost_s:
+        if hb_age > self.cfg.link_lost_s:
             reason = FailsafeReason.LINK_LOST
-        elif tel.position_age_s(now) > self.cfg.stale_s:
+        elif pos_age > self.cfg.stale_s:
+            reason = FailsafeReason.STALE_OWN
+        elif left and now - v.t_own_gap_s > self.cfg.own_gap_memory_s:
+            # out of offboard with its own link fine: a pilot or an autopilot failsafe took over; do not fight it
+            log.warning("vehicle sysid %d: %s (%s): out of the loop", v.sysid, FailsafeReason.LEFT_OFFBOARD.value,
+                        tel.mode.value)
+            v.failsafes.append((round(self.t_plan_s, 2), FailsafeReason.LEFT_OFFBOARD.value))
+            v.streaming = False
+            v.sm.to(VehicleState.ABORTED, now, error=f"{FailsafeReason.LEFT_OFFBOARD.value} ({tel.mode.value})")
+            return
+        elif left and st is VehicleState.FOLLOWING:  # left offboard right after a gap of its own link
             reason = FailsafeReason.STALE_OWN
         elif self._stale_obstacle(v, obstacles):
             reason = FailsafeReason.STALE_OBSTACLE
-        elif st is VehicleState.FOLLOWING and tel.mode is not FlightMode.OFFBOARD:
-            reason = FailsafeReason.LEFT_OFFBOARD  # pilot or autopilot took over: do not fight it
         if st is VehicleState.FOLLOWING and reason is None and v.dist_goal_m <= self.cfg.arrive_tol_m:
             v.sm.to(VehicleState.ARRIVED, now)
             log.info("vehicle sysid %d arrived (%.2f m from the goal at t = %.1f s)", v.sysid, v.dist_goal_m,
@@ -546,8 +560,6 @@ class LiveLoop:
             v.ending = asyncio.create_task(self._end(v, self.cfg.on_arrival), name=f"arrival sysid {v.sysid}")
             return
         if reason is not None:
-            if st is VehicleState.FAILSAFE and v.sm.reason is FailsafeReason.LEFT_OFFBOARD:
-                return  # stays out of the loop
             if v.sm.reason is not reason:
                 if reason is FailsafeReason.LINK_LOST:
                     log.warning("vehicle sysid %d: link lost (no heartbeat for %.1f s); the autopilot's failsafe acts",

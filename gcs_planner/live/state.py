@@ -10,8 +10,11 @@
 
 ``FAILSAFE`` carries a :class:`FailsafeReason`; while in it the loop sends zero-velocity setpoints
 (the vehicle stops and holds) if the link is alive, and the autopilot's own failsafe acts if not.
-When the reason clears the vehicle goes back to FOLLOWING (or to OFFBOARD first when the
-autopilot left offboard / guided meanwhile).  Pure: no clock (callers pass ``now_s``).
+When the reason clears the vehicle goes back to FOLLOWING (the loop first switches it back to
+offboard when the autopilot left it during a gap of the vehicle's own link).  Leaving offboard
+while its own link is fine (a pilot or an autopilot failsafe took over) is recorded as
+``LEFT_OFFBOARD`` and takes the vehicle out of the loop (ABORTED): the loop does not fight it.
+Pure: no clock (callers pass ``now_s``).
 """
 
 from __future__ import annotations

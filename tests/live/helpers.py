@@ -139,17 +139,7 @@ def run_loop(plan, links, cfg, controller=None, stop_after_s: float | None = Non
 
 
 def ensure_avoidance_param(fleet, flavour: str, value: float) -> None:
-    """Give every mock vehicle its onboard-avoidance parameter (AVD_ENABLE / NAV_TRAFF_AVOID).
-
-    The mock's parameter tables do not list them yet; until they do, add them here (the mock's
-    ``Param`` record, INT32 on PX4 / INT8 on ArduPilot, as the real autopilots declare them).
-    """
-    from sitl_mock.params import Param
-
-    name, ptype = ("NAV_TRAFF_AVOID", 6) if flavour == "px4" else ("AVD_ENABLE", 2)
+    """Set every mock vehicle's onboard-avoidance parameter (AVD_ENABLE / NAV_TRAFF_AVOID)."""
+    name = "NAV_TRAFF_AVOID" if flavour == "px4" else "AVD_ENABLE"
     for v in fleet.vehicles:
-        if v.params.lookup(name) is None:
-            v.params._params[name] = Param(name, float(value), ptype)
-            v.params._order.append(name)
-        else:
-            v.set_param(name, value)
+        v.set_param(name, value)

@@ -1,6 +1,6 @@
 """The live DWA loop against sitl_mock over 127.0.0.1: real MAVLink packets, both flavours, both backends.
 
-Each flight is short (a 50 m copter-scale plan at 6 m/s, ~8 s after take-off) and carries several
+Each flight is short (a 42-44 m copter-scale plan at 7 m/s, ~6 s after take-off) and carries several
 assertions.  Ports 22000-22999 (this area's range); every wait is bounded (LiveConfig timeouts).
 """
 
@@ -36,9 +36,9 @@ async def _start_traffic_at_sync(loop, fleet, x_m: float, y0_m: float, speed_mps
 
 @pytest.mark.parametrize("flavour, backend, port", [("px4", "pymavlink", 22010), ("ardupilot", "mavsdk", 22020)])
 def test_three_vehicles_reach_goals_around_a_crossing_obstacle(flavour, backend, port):
-    plan = lanes_plan(3, length_m=50.0, speed_mps=6.0, spacing_m=15.0, alt_m=4.0, safety_m=5.0)
-    # the obstacle flies north along x = 25 and crosses the middle lane exactly when vehicle 2 is there
-    t_mid = 25.0 / 6.0
+    plan = lanes_plan(3, length_m=44.0, speed_mps=7.0, spacing_m=15.0, alt_m=4.0, safety_m=5.0)
+    # the obstacle flies north along x = 22 and crosses the middle lane exactly when vehicle 2 is there
+    t_mid = 22.0 / 7.0
     speed = 5.0
     y0 = -speed * t_mid
     with MockFleet(n_vehicles=3, flavour=flavour, base_port=port, gcs_port=port + 5, homes=homes_for(plan),
@@ -52,7 +52,7 @@ def test_three_vehicles_reach_goals_around_a_crossing_obstacle(flavour, backend,
         rates = []  # setpoint rate at the mock (1 s window) while every vehicle follows
 
         async def hook(loop):
-            t = asyncio.create_task(_start_traffic_at_sync(loop, fleet, 25.0, y0, speed))
+            t = asyncio.create_task(_start_traffic_at_sync(loop, fleet, 22.0, y0, speed))
             while True:
                 if all(v.arm_refusals for v in loop.runs):
                     for mv in fleet.vehicles:
@@ -72,7 +72,7 @@ def test_three_vehicles_reach_goals_around_a_crossing_obstacle(flavour, backend,
     assert all(m in HOLD[flavour] for m in modes), modes  # --on-arrival hold
     # the obstacle really was on a collision course with vehicle 2's plan, and the DWA reacted
     t = np.linspace(0, plan.arrival_time_s, 200)
-    ob = np.stack([np.full_like(t, 25.0), y0 + speed * t], axis=1)
+    ob = np.stack([np.full_like(t, 22.0), y0 + speed * t], axis=1)
     assert np.min(np.linalg.norm(plan.position_at(t)[1][:, :2] - ob, axis=1)) < 1.0
     assert 2 in avoid_seen
     # ground truth at the mock: separations above the safety distance
@@ -81,7 +81,7 @@ def test_three_vehicles_reach_goals_around_a_crossing_obstacle(flavour, backend,
     assert all(v.min_sep_traffic_m > plan.safety_distance_m for v in report.vehicles)
     assert min(v.min_sep_traffic_m for v in report.vehicles) < 15.0  # an encounter happened
     # setpoint rate measured at the mock while following
-    assert len(rates) > 30
+    assert len(rates) > 20
     assert float(np.min(np.array(rates))) >= 10.0, rates
     # the avoidance parameter was read at connect and warned about
     assert all(any("reacts to ADSB_VEHICLE" in w for w in v.warnings) for v in report.vehicles)
@@ -106,7 +106,7 @@ def test_arming_refused_until_the_deadline_is_a_flight_error_naming_vehicle_and_
 @pytest.mark.parametrize("flavour, backend, port, outage_s", [("px4", "mavsdk", 22030, 3.8),
                                                               ("ardupilot", "pymavlink", 22040, 2.0)])
 def test_telemetry_outage_holds_the_fleet_then_resumes(flavour, backend, port, outage_s):
-    plan = lanes_plan(2, length_m=45.0, speed_mps=6.0, spacing_m=12.0, alt_m=4.0)
+    plan = lanes_plan(2, length_m=42.0, speed_mps=7.0, spacing_m=12.0, alt_m=4.0)
     with MockFleet(n_vehicles=2, flavour=flavour, base_port=port, homes=homes_for(plan), arm_delay_s=0.5) as fleet:
         ensure_avoidance_param(fleet, flavour, 1.0)
         links = {s: open_link(fleet.url(s), backend) for s in plan.vehicle_sysids}  # one link per vehicle
