@@ -17,7 +17,7 @@ dz(M,D)]``, i.e. ``X.reshape(n_agents, M, D, 2)``.
 
 Bounds: ``|V_y| <= V_x tan(psi_max)`` (yaw limit) and ``|dz| <= V_x t_s tan(phi_max)`` (pitch
 limit, with the horizontal speed bounded below by V_x so the box implies the limit on segments
-1..D).
+1..D), the latter optionally capped by the vertical extent of the allowed height band.
 
 Choice of t_s: the midpoint of the common timestamp range
 ``[max_m l_m / (V_max (D+1)), min_m l_m / (V_min (D+1))]``; for equal l_m this makes V_x the

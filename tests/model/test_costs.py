@@ -135,3 +135,19 @@ def test_vectorized_equals_per_row_and_numba_equals_numpy(seed):
     fast = raw_terms_numba(p.model, X)
     np.testing.assert_allclose(fast, full, rtol=1e-9, atol=1e-9)
     assert np.any(full[:, 1] > 0) and np.any(full[:, 5] > 0)  # zones and pairs are exercised
+
+
+def test_numba_equals_numpy_on_the_default_scenario():
+    """Real terrain, 11 zones, 5 UAVs: rows near a feasible plan and random rows."""
+    from gcs_planner.planner import construct_detour
+    from gcs_planner.scenario import DEFAULT_SCENARIO, load_scenario
+
+    p = build_problem(load_scenario(DEFAULT_SCENARIO), backend="numpy")
+    b = p.bounds
+    rng = np.random.default_rng(5)
+    x0 = construct_detour(p)
+    near = np.clip(x0 + rng.standard_normal((40, p.dim)) * 0.03 * (b[:, 1] - b[:, 0]), b[:, 0], b[:, 1])
+    X = np.vstack([x0[None], near, rng.uniform(b[:, 0], b[:, 1], (20, p.dim))])
+    ref = raw_terms_numpy(p.model, X)
+    np.testing.assert_allclose(raw_terms_numba(p.model, X), ref, rtol=1e-9, atol=1e-9)
+    assert ref[0, 1] == 0.0 and np.any(ref[1:, 1] > 0)  # the seed avoids the zones, noise does not
