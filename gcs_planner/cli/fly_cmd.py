@@ -56,6 +56,8 @@ def fly(
                        f"({v.dist_goal_m:.1f} m), min separation traffic {v.min_sep_traffic_m:.1f} m / fleet "
                        f"{v.min_sep_fleet_m:.1f} m, {v.setpoints_sent} setpoints, failsafes {len(v.failsafes)}"
                        + (f", error: {v.error}" if v.error else ""))
+            for w in v.warnings:
+                typer.echo(f"sysid {v.sysid}: warning: {w}", err=True)
         if report.interrupted:
             typer.echo("interrupted: vehicles told to " + cfg.on_stop.value, err=True)
             raise typer.Exit(130)

@@ -20,6 +20,7 @@ import json
 import logging
 import math
 import time
+import weakref
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
@@ -39,6 +40,7 @@ from gcs_planner.link.url import ConnectionUrl
 log = logging.getLogger(__name__)
 _mavsdk_log = logging.getLogger(__name__ + ".mavsdk")
 _routed = False
+_EXECUTORS: "weakref.WeakKeyDictionary[asyncio.AbstractEventLoop, Any]" = weakref.WeakKeyDictionary()
 
 
 def _route_mavsdk_logging() -> None:
@@ -116,7 +118,6 @@ class MavsdkLink(Link):
         self._sys: dict[int, _Sys] = {}
         self._traffic: dict[int, TrafficTrack] = {}
         self._tasks: list[asyncio.Task] = []
-        self._executor: Any = None
         self.n_setpoints_sent = 0
 
     # ----------------------------------------------------------------- lifecycle
@@ -126,10 +127,13 @@ class MavsdkLink(Link):
         from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 
         _route_mavsdk_logging()
-        # MAVSDK's blocking calls go to the loop's default executor: give it room for many vehicles
+        # MAVSDK's blocking calls go to the loop's default executor (min(32, cpus + 4) threads): give it
+        # room so that slow calls (a parameter read timing out, an arm waiting for its ACK) of many
+        # vehicles never queue the setpoint calls behind them.  Once per event loop.
         loop = asyncio.get_running_loop()
-        self._executor = ThreadPoolExecutor(max_workers=32, thread_name_prefix="mavsdk")
-        loop.set_default_executor(self._executor)
+        if loop not in _EXECUTORS:
+            _EXECUTORS[loop] = ThreadPoolExecutor(max_workers=64, thread_name_prefix="mavsdk")
+            loop.set_default_executor(_EXECUTORS[loop])
         self._m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
         try:
             await bounded(self._m.add_any_connection(self.url), timeout_s, f"{self.url}: opening")
