@@ -92,7 +92,8 @@ def convergence_figure(rows: list[dict], sidecar: dict[tuple, dict], experiment:
     axes[0][0].set_ylabel("mean best fitness")
     axes[0][-1].legend(fontsize=7)
     exp = EXPERIMENTS.get(experiment)
-    fig.suptitle(f"{exp.paper_ref if exp else experiment} ({mode})", fontsize=10)
+    ref = exp.paper_ref.split(", ")[-1] if exp else experiment
+    fig.suptitle(f"{ref}: mean best fitness over runs ({mode})", fontsize=10, y=1.02)
     return _save(fig, path)
 
 
@@ -106,16 +107,19 @@ def params_figure(rows: list[dict], mode: str, path: str | Path, experiment: str
     grid = np.full((len(pops), len(iters)), np.nan)
     for k, st in stats.items():
         grid[pops.index(k[4]), iters.index(k[5])] = st.fitness_mean
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.6))
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10.5, 3.8), gridspec_kw={"wspace": 0.45})
     im = a1.imshow(grid, origin="lower", aspect="auto", cmap="viridis_r")
     a1.set_xticks(range(len(iters)), [str(i) for i in iters])
     a1.set_yticks(range(len(pops)), [str(p) for p in pops])
     a1.set_xlabel("N_iter")
     a1.set_ylabel("N_pop")
+    lo, hi = np.nanmin(grid), np.nanmax(grid)
     for i in range(len(pops)):
         for j in range(len(iters)):
             if np.isfinite(grid[i, j]):
-                a1.text(j, i, f"{grid[i, j]:.0f}", ha="center", va="center", fontsize=7, color="w")
+                dark = hi > lo and (grid[i, j] - lo) / (hi - lo) > 0.5  # viridis_r: high values are dark
+                a1.text(j, i, f"{grid[i, j]:.0f}", ha="center", va="center", fontsize=7,
+                        color="w" if dark else "k")
     fig.colorbar(im, ax=a1, label="mean fitness")
     for j, it in enumerate(iters):
         a2.plot(pops, grid[:, j], marker="o", label=f"N_iter = {it}")
@@ -124,7 +128,7 @@ def params_figure(rows: list[dict], mode: str, path: str | Path, experiment: str
     a2.set_yscale("log")
     a2.grid(alpha=0.3, which="both")
     a2.legend(fontsize=7)
-    fig.suptitle(f"Figure 11: NI-GWO parameter study ({mode})", fontsize=10)
+    fig.suptitle(f"Figure 11: NI-GWO parameter study ({mode})", fontsize=10, y=1.02)
     return _save(fig, path)
 
 
@@ -168,11 +172,11 @@ def paths_figure(rows: list[dict], sidecar: dict[tuple, dict], experiment: str, 
         best = min(runs, key=lambda r: r["fitness"])
         sc = load_scenario(best["scenario"])
         label = paper.ALGO_LABELS.get(name, name) if by == "algorithm" else _label(experiment, name)
-        title = (f"{label}: f={best['fitness']:.0f}, {best['nfz_crossings']} crossing(s), "
+        title = (f"{label}\nf={best['fitness']:.0f}, {best['nfz_crossings']} crossing(s), "
                  f"{best['conflicts']} conflict(s)")
         _draw_top(ax, sc, np.asarray(sidecar[row_key(best)]["waypoints_m"]), title)
     axes[0][0].set_ylabel("y [cells]", fontsize=8)
-    fig.suptitle(f"{experiment}: best run per panel ({mode})", fontsize=10)
+    fig.suptitle(f"{experiment}: best run per panel ({mode}); grey: no-fly zones", fontsize=10, y=1.02)
     return _save(fig, path)
 
 
