@@ -10,7 +10,6 @@ import pytest
 from gcs_planner.errors import ConfigError
 from gcs_planner.model import build_encoding, build_problem
 
-from _model_scenarios import make_scenario
 
 
 def _random_rows(problem, n, seed=0):
