@@ -11,7 +11,6 @@ from gcs_planner.errors import ConfigError
 from gcs_planner.model import build_encoding, build_problem
 
 
-
 def _random_rows(problem, n, seed=0):
     b = problem.bounds
     return np.random.default_rng(seed).uniform(b[:, 0], b[:, 1], size=(n, problem.dim))
