@@ -11,9 +11,11 @@ no-fly-zone crossings (``benchmarks/feasibility.py`` prints both):
    of lateral offsets in its local frame finds the shortest sequence of nodes whose segments
    miss every no-fly zone (exact 2-D segment-circle test, radius + a margin), respect the yaw
    limit, stay in the box and keep ``safety_distance_m`` (preferably ``1.2 *``) horizontally from
-   the UAVs planned before it along the timed segments (prioritised planning).  Heights follow the terrain floor under each
-   segment plus a margin.  The constructed row and noisy copies of it seed 20 % of the initial
-   population; the rest is uniformly random as usual.  The construction evaluates no fitness.
+   the UAVs planned before it along the timed segments (prioritised planning).  Heights follow
+   the terrain floor under each segment plus a margin (the first / last node high enough for the
+   climb from the start / descent to the goal).  The constructed row and noisy copies of it seed
+   20 % of the initial population; the rest is uniformly random as usual.  The construction
+   evaluates no fitness.
 2. **Polish**: a local search around the optimizer's best row (the MP-GWO repair of the best,
    then sparse Gaussian steps with a shrinking scale, best-so-far kept), ``POLISH_ITERS`` batches
    of ``POLISH_BATCH`` rows.  Every row it evaluates is counted in the plan's ``nfev``.
