@@ -107,7 +107,10 @@ def mavsdk_systems():
             m.pass_received_raw_bytes(hb)
         systems = {s.get_system_id(): s for s in m.get_systems() if s.has_autopilot()}
         time.sleep(0.02)
-    yield {"px4": MissionRaw(systems[1]), "ardupilot": MissionRaw(systems[2])}
+    plugins = {"px4": MissionRaw(systems[1]), "ardupilot": MissionRaw(systems[2])}
+    yield plugins
+    for p in plugins.values():  # plugins before the instance (see test_transfer_mavsdk)
+        p.destroy()
     m.destroy()
 
 

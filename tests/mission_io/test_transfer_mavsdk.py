@@ -58,6 +58,9 @@ class _Vehicle:
         self.event.set()
 
     def close(self) -> None:
+        # plugin first, then the instance: a plugin outliving its Mavsdk is freed later by the
+        # garbage collector against a destroyed core (a native crash at teardown).
+        self.server.destroy()
         self.mavsdk.destroy()
 
 
