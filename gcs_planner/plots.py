@@ -148,7 +148,26 @@ def plot_convergence(histories: dict[str, np.ndarray], path: str | Path, *, titl
 
 
 def plot_plan_convergence(plan: Plan, path: str | Path) -> Path:
-    """The convergence figure of one plan (best and population mean per iteration)."""
+    """The convergence figure of one plan: best and population mean per iteration (log scale),
+    and the best alone on a linear scale (where the late, small improvements show)."""
     label = plan.algorithm or "run"
-    return plot_convergence({label: plan.convergence_best}, path, mean_histories={label: plan.convergence_mean},
-                            title=f"{plan.scenario_name}: {label} convergence ({plan.n_agents} x {plan.n_iter})")
+    best = np.asarray(plan.convergence_best, dtype=float)
+    mean = np.asarray(plan.convergence_mean, dtype=float)
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4.2))
+    it = np.arange(1, best.size + 1)
+    ax0.plot(it, best, color=_COLORS(0), lw=1.8, label=f"{label} best")
+    if mean.size == best.size:
+        ax0.plot(it, mean, "--", color=_COLORS(0), lw=1, label=f"{label} population mean")
+    vals = np.concatenate([best, mean])
+    if vals.size and np.all(vals[np.isfinite(vals)] > 0):
+        ax0.set_yscale("log")
+    ax1.plot(it, best, color=_COLORS(1), lw=1.8, label=f"{label} best")
+    if np.isfinite(plan.fitness):
+        ax1.axhline(plan.fitness, color="k", lw=0.8, ls=":", label=f"final (after stages) {plan.fitness:.2f}")
+    for ax in (ax0, ax1):
+        ax.set_xlabel("iteration")
+        ax.set_ylabel("fitness (eq. 18)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"{plan.scenario_name}: {label} convergence ({plan.n_agents} x {plan.n_iter}, {plan.nfev} rows)")
+    return _save(fig, path)
