@@ -220,3 +220,17 @@ def test_core_does_not_import_io_libraries():
             "print(bad); sys.exit(1 if bad else 0)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+@pytest.mark.parametrize("bad", [dict(dt_s=0.0), dict(horizon_s=-1.0), dict(n_headings=0), dict(w_sync=-1.0),
+                                 dict(speed_min_mps=20.0), dict(accel_max_mps2=float("nan"))])
+def test_config_validation(bad):
+    with pytest.raises(ValueError):
+        DwaConfig(**bad)
+
+
+def test_reference_interpolates_and_clamps():
+    np.testing.assert_allclose(REF.at(12.5), [100.0, 0.0, 30.0])
+    np.testing.assert_allclose(REF.at(np.array([-5.0, 0.0, 99.0])), [[0, 0, 30], [0, 0, 30], [200, 0, 30]])
+    with pytest.raises(ValueError):
+        Reference(path_m=np.zeros((2, 3)), times_s=np.array([1.0, 1.0]))
