@@ -13,9 +13,11 @@ no-fly-zone crossings (``benchmarks/feasibility.py`` prints both):
    limit, stay in the box and keep ``safety_distance_m`` (preferably ``1.2 *``) horizontally from
    the UAVs planned before it along the timed segments (prioritised planning).  Heights follow
    the terrain floor under each segment plus a margin (the first / last node high enough for the
-   climb from the start / descent to the goal).  The constructed row and noisy copies of it seed
-   20 % of the initial population; the rest is uniformly random as usual.  The construction
-   evaluates no fitness.
+   climb from the start / descent to the goal).  Two planning orders (UAV index; a sweep across
+   the formation) give two constructed rows; those with the fewest unavoidable violations and
+   noisy copies of them seed 20 % of the initial population; the rest is uniformly random as
+   usual.  The construction evaluates no
+   fitness.
 2. **Polish**: a local search around the optimizer's best row (the MP-GWO repair of the best,
    then sparse Gaussian steps with a shrinking scale, best-so-far kept), ``POLISH_ITERS`` batches
    of ``POLISH_BATCH`` rows.  Every row it evaluates is counted in the plan's ``nfev``.
@@ -37,6 +39,7 @@ from gcs_planner.plan import Plan
 
 SEED_FRACTION = 0.2  # share of the initial population seeded from the detour construction
 SEED_NOISE = 0.02  # std of the seed copies' noise, as a fraction of each variable's range
+CONSTRUCTION_ORDERS = ("index", "sweep")  # one constructed seed per planning order
 DP_OFFSETS = 81  # lateral offsets in the construction grid
 DP_REACH = 0.35  # grid spans +- this fraction of the track length (capped by the yaw reach)
 DP_SEPARATION = 1.2  # construction prefers this multiple of the safety distance (horizontally)
@@ -50,8 +53,18 @@ POLISH_DENSITY = 0.05  # probability that a polish step moves a coordinate
 ProgressFn = Callable[[int, int, float], None]  # (iteration done, total iterations, best fitness)
 
 
-def construct_detour(problem: Problem) -> np.ndarray:
-    """The detour construction of stage 1: one row (dim,) (see the module docstring)."""
+def construct_detour(problem: Problem, order: str = "index") -> np.ndarray:
+    """The detour construction of stage 1: one row (dim,) (see the module docstring).
+
+    ``order`` of the prioritised planning: "index" (UAV 0, 1, ...: for a V the leader first, then
+    the wings alternately) or "sweep" (across the formation from one side to the other, by the
+    lateral offset of the start slots in the mean track frame)."""
+    return _construct(problem, order)[0]
+
+
+def _construct(problem: Problem, order: str) -> tuple[np.ndarray, int]:
+    """(row (dim,), number of zone crossings / conflicts / box exits the programme could not
+    avoid)."""
     from gcs_planner.model.kernels import lateral_dp_kernel
 
     enc = problem.enc
@@ -60,21 +73,32 @@ def construct_detour(problem: Problem) -> np.ndarray:
     cell = model.cell_size_m
     lat = np.zeros((M, N))
     others = np.zeros((0, N, 2))
+    xy_all = np.zeros((M, N, 2))
     margin = 2.0 * cell
-    for m in range(M):  # prioritised: each UAV avoids the ones planned before it
+    if order == "index":
+        sequence = np.arange(M)
+    elif order == "sweep":
+        sequence = np.argsort(enc.starts_m[:, :2] @ enc.lateral_unit.mean(axis=0), kind="stable")
+    else:
+        raise ValueError(f"order must be 'index' or 'sweep', got {order!r}")
+    hard = 0
+    for m in sequence:  # prioritised: each UAV avoids the ones planned before it
         step = float(enc.step_x_m[m])
         dy_max = step * math.tan(math.radians(model.yaw_max_deg))
         reach = min(DP_REACH * float(enc.track_length_m[m]), (D + 1) // 2 * dy_max)
         ygrid = np.linspace(-reach, reach, DP_OFFSETS)
-        y, _ = lateral_dp_kernel(
+        y, cost = lateral_dp_kernel(
             ygrid, step, D, dy_max, np.ascontiguousarray(enc.starts_m[m, :2]),
             np.ascontiguousarray(enc.along_unit[m]), np.ascontiguousarray(enc.lateral_unit[m]),
             model.nfz, margin, others, model.safety_distance_m, DP_SEPARATION * model.safety_distance_m,
             np.asarray(model.box_m, dtype=float), DP_PENALTY, DP_PENALTY_SOFT)
         lat[m, 1:-1] = y
+        hard += int(cost // DP_PENALTY)
         xy = (enc.starts_m[m, None, :2] + np.arange(N)[:, None] * step * enc.along_unit[m]
               + lat[m, :, None] * enc.lateral_unit[m])
         others = np.concatenate([others, xy[None]], axis=0)
+        xy_all[m] = xy
+    others = xy_all
     # heights: the highest clearance floor under the two adjacent segments, plus a margin
     f = np.linspace(0.0, 1.0, 9)
     P = others[:, :-1, None, :] + f[None, None, :, None] * np.diff(others, axis=1)[:, :, None, :]
@@ -92,7 +116,7 @@ def construct_detour(problem: Problem) -> np.ndarray:
     need = z[:, -1, None] + (flD - z[:, -1, None]) / (1.0 - f[None, :-1])
     z[:, -2] = np.maximum(z[:, -2], need.max(axis=1))
     z[:, 1:-1] = np.minimum(z[:, 1:-1], model.alt_max_m)
-    return enc.clip(enc.encode_local(lat[None], z[None]))[0]
+    return enc.clip(enc.encode_local(lat[None], z[None]))[0], hard
 
 
 def _polish(problem: Problem, x: np.ndarray, fx: float, rng: np.random.Generator) -> tuple[np.ndarray, float, int]:
@@ -162,11 +186,15 @@ def plan_mission(
     init = None
     stages: dict[str, Any] = {"polish": bool(polish)}
     if polish:
-        x0 = construct_detour(problem)
+        built = [_construct(problem, order) for order in CONSTRUCTION_ORDERS]
+        fewest = min(h for _, h in built)  # keep the constructions with the fewest violations
+        seeds = np.stack([x for x, h in built if h == fewest])
+        stages["constructions"] = [int(h) for _, h in built]
         b = problem.bounds
-        k = max(1, int(round(SEED_FRACTION * n_agents)))
-        noise = rng_init.standard_normal((k - 1, x0.size)) * (SEED_NOISE * (b[:, 1] - b[:, 0]))
-        init = np.clip(np.vstack([x0[None], x0[None] + noise]), b[:, 0], b[:, 1])
+        k = max(len(seeds), int(round(SEED_FRACTION * n_agents)))
+        base = seeds[np.arange(k - len(seeds)) % len(seeds)]
+        noise = rng_init.standard_normal(base.shape) * (SEED_NOISE * (b[:, 1] - b[:, 0]))
+        init = np.clip(np.vstack([seeds, base + noise]), b[:, 0], b[:, 1])
         stages["seeded_rows"] = k
         stages["construction_s"] = time.perf_counter() - t0
 
