@@ -231,6 +231,34 @@ def fitness_order_table(rows: list[dict], experiment: str, mode: str = "plain") 
     return "\n".join(lines) + "\n"
 
 
+def significance_table(rows: list[dict], experiment: str, mode: str = "plain", ref: str = "ni-gwo") -> str:
+    """Per scenario: ``ref``'s median fitness over each other algorithm's, and the two-sided
+    Mann-Whitney U p-value of the two fitness samples (is the difference more than run-to-run noise?)."""
+    from scipy.stats import mannwhitneyu
+
+    sub = [r for r in rows if r["experiment"] == experiment and r["mode"] == mode]
+    algos = [a for a in algorithms_in(sub) if a != ref]
+    if not sub or not algos:
+        return f"_no `{mode}` runs of `{experiment}` to compare_\n"
+    name = paper.ALGO_LABELS.get(ref, ref)
+    lines = [f"| group | " + " | ".join(f"{name} / {paper.ALGO_LABELS.get(a, a)}" for a in algos) + " |",
+             "|---|" + "---:|" * len(algos)]
+    for sc in _scenarios_in(sub, experiment):
+        mine = [r["fitness"] for r in sub if r["scenario"] == sc and r["algorithm"] == ref]
+        cells = []
+        for a in algos:
+            other = [r["fitness"] for r in sub if r["scenario"] == sc and r["algorithm"] == a]
+            if len(mine) < 2 or len(other) < 2:
+                cells.append("–")
+                continue
+            ratio = float(np.median(mine) / np.median(other))
+            pval = float(mannwhitneyu(mine, other, alternative="two-sided").pvalue)
+            cells.append(f"{ratio:.2f} (p={pval:.2g})")
+        lines.append(f"| {_label(experiment, sc)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + (f"\n\nCells: median fitness of {name} divided by the other's (below 1: {name} "
+                               "better), and the two-sided Mann-Whitney U p-value over the runs.\n")
+
+
 def params_table(rows: list[dict], mode: str = "plain", experiment: str = "params") -> str:
     """Figure 11 as a table: mean fitness of NI-GWO by N_pop (rows) x N_iter (columns)."""
     stats = group([r for r in rows if r["experiment"] == experiment and r["mode"] == mode])
@@ -278,6 +306,7 @@ def render_report(rows: list[dict]) -> str:
                 parts.append("\nRanking of the algorithms, ours against the paper's:\n")
                 parts.append(ranking_table(rows, name, mode))
                 parts.append("\n" + fitness_order_table(rows, name, mode))
+                parts.append("\n" + significance_table(rows, name, mode))
     return "\n".join(parts)
 
 
@@ -292,6 +321,7 @@ def generated_blocks(rows: list[dict]) -> dict[str, str]:
             blocks[f"{name}.{mode}"] = paper_layout_table(rows, name, mode)
             blocks[f"{name}-ranking.{mode}"] = ranking_table(rows, name, mode) + "\n" + fitness_order_table(
                 rows, name, mode)
+            blocks[f"{name}-significance.{mode}"] = significance_table(rows, name, mode)
         blocks[f"params.{mode}"] = params_table(rows, mode)
         blocks[f"formations.{mode}"] = paper_layout_table(rows, "formations", mode)
     for name in paper.TABLES:

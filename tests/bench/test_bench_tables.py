@@ -101,3 +101,12 @@ def test_mean_convergence_cuts_to_the_shortest():
     side = {row_key(rows[0]): {"best": [4.0, 2.0, 1.0]}, row_key(rows[1]): {"best": [2.0, 2.0]}}
     assert np.array_equal(mean_convergence(rows, side), [3.0, 2.0])
     assert mean_convergence(rows, {}) is None
+
+
+def test_significance_of_the_fitness_differences():
+    from gcs_planner.bench.tables import significance_table
+
+    md = significance_table(_rows(), "uav-count")
+    row = next(ln for ln in md.splitlines() if ln.startswith("| 3 UAVs |"))
+    # synthetic fitness: NI-GWO 100..103, GWO 300..303 -> median ratio 101.5 / 301.5, fully separated
+    assert "| 0.34 (p=0.029) |" in row and row.count("(p=0.029)") == 4
