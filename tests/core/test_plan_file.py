@@ -72,3 +72,15 @@ def test_not_json_is_a_clear_error(tmp_path):
     bad.write_text("{nope")
     with pytest.raises(PlanFileError, match="invalid JSON at line 1"):
         read_plan(bad)
+
+
+def test_written_file_has_the_usual_mode(tmp_path):
+    import os
+    import stat
+
+    old = os.umask(0o022)
+    try:
+        path = write_plan(_plan(), tmp_path / "m.json")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o644
