@@ -69,3 +69,14 @@ def test_simulation_deterministic(plan3):
     a, b = simulate(plan3, tr, t_max_s=12.0), simulate(plan3, tr, t_max_s=12.0)
     np.testing.assert_array_equal(a.pos_m, b.pos_m)
     assert a.metrics == b.metrics
+
+
+def test_observation_noise_is_seeded(plan3):
+    t_c = 10.0
+    tr = _crosser(t_c, plan3.position_at(t_c)[0], [0.0, 8.0, 0.0])
+    a = simulate(plan3, tr, t_max_s=12.0, obs_noise_m=0.3, seed=4)
+    b = simulate(plan3, tr, t_max_s=12.0, obs_noise_m=0.3, seed=4)
+    c = simulate(plan3, tr, t_max_s=12.0, obs_noise_m=0.3, seed=5)
+    np.testing.assert_array_equal(a.pos_m, b.pos_m)
+    assert not np.array_equal(a.pos_m, c.pos_m)
+    assert a.metrics["collisions_obstacle"] == 0 and c.metrics["collisions_obstacle"] == 0
