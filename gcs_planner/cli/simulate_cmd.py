@@ -64,7 +64,7 @@ def simulate_command(
                                   help="fly all --encounters obstacles in one run (the paper's Figure 13 setting)"),
     out: Path = typer.Option(Path("out"), "--out", help="output folder for sim.json and sim.png"),
     static: bool = typer.Option(False, "--static", help="give DWA the obstacles with zero velocity (comparison)"),
-    t_max: Optional[float] = typer.Option(None, "--t-max", help="stop time [s] (default 2 x planned arrival + 10)"),
+    t_max: Optional[float] = typer.Option(None, "--t-max", help="stop time in seconds (default 2 x planned arrival + 10)"),
     plot: bool = typer.Option(True, "--plot/--no-plot", help="write sim.png"),
     strict: bool = typer.Option(False, "--strict", help="exit 8 on any collision or no-fly-zone entry"),
 ) -> None:
