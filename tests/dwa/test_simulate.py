@@ -80,3 +80,18 @@ def test_observation_noise_is_seeded(plan3):
     np.testing.assert_array_equal(a.pos_m, b.pos_m)
     assert not np.array_equal(a.pos_m, c.pos_m)
     assert a.metrics["collisions_obstacle"] == 0 and c.metrics["collisions_obstacle"] == 0
+
+
+def test_copter_scenario_head_on_regression():
+    """copter-3uav-v (NI-GWO plan, seed 1, stored), seeded encounter 34 of seed 0: an obstacle head-on
+    at 9.7 m/s.  A DWA that admitted samples by the own stopping time only braked in its path."""
+    from pathlib import Path
+
+    from gcs_planner.plan_file import read_plan
+
+    plan = read_plan(Path(__file__).parent / "data" / "copter-3uav-v-seed1.result.json")
+    assert plan.scenario_name == "copter-3uav-v"
+    tr = crossing_encounters(plan, 100, seed=0)[34]
+    m = simulate(plan, tr, t_max_s=45.0).metrics  # the encounter is at t ~ 34 s
+    assert m["collisions_obstacle"] == 0 and m["collisions_vehicle"] == 0
+    assert m["min_obstacle_clearance_m"] > 0.5 and m["modes"]["avoid"] > 0
