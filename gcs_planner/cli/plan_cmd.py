@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
 import typer
 
 from gcs_planner.cli.common import progress_enabled, user_errors
@@ -40,7 +41,7 @@ def _summary(plan, files: list[Path], wall_s: float, cell: float) -> list[str]:
 def plan_command(
     scenario: str = typer.Argument(None, help="Embedded scenario name or a .toml path (default: the embedded default)."),
     algorithm: str = typer.Option("ni-gwo", "--algorithm", "-a", help="ni-gwo | gwo | mp-gwo | pso | abc"),
-    seed: Optional[int] = typer.Option(None, "--seed", help="Random seed (same seed, same plan)."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Random seed (same seed, same plan); default: a fresh one, recorded in result.json."),
     pop: Optional[int] = typer.Option(None, "--pop", help="Population size (default: the paper's, Table A2)."),
     iters: Optional[int] = typer.Option(None, "--iters", help="Iterations (default: the paper's, Table A2)."),
     out: Path = typer.Option(Path("out"), "--out", "-o", help="Output folder."),
@@ -71,6 +72,8 @@ def plan_command(
                 if show:
                     prog.update(task, completed=i, total=n, best=best)
 
+            if seed is None:  # draw one so the result records it and the run can be repeated
+                seed = int(np.random.SeedSequence().entropy % 2**31)
             plan = plan_mission(sc, algorithm=algorithm, n_agents=pop, n_iter=iters, seed=seed,
                                 polish=not no_polish, progress=progress)
         out.mkdir(parents=True, exist_ok=True)

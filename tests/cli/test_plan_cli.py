@@ -60,3 +60,18 @@ def test_export_writes_fleet(tmp_path):
     assert res.exit_code == 0, res.output
     assert (tmp_path / "m" / "fleet.json").is_file()
     assert any(p.suffix == ".plan" for p in (tmp_path / "m").iterdir())
+
+
+def test_without_seed_a_fresh_seed_is_recorded_and_reproduces(tmp_path):
+    from gcs_planner.plan_file import read_plan
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    res = CliRunner().invoke(app, ["plan", "copter-3uav-v", "--iters", "3", "--pop", "10", "--no-plots", "--out", str(a)])
+    assert res.exit_code == 0, res.output
+    first = read_plan(a / "result.json")
+    assert isinstance(first.seed, int)
+    res = CliRunner().invoke(app, ["plan", "copter-3uav-v", "--iters", "3", "--pop", "10", "--no-plots",
+                                   "--seed", str(first.seed), "--out", str(b)])
+    assert res.exit_code == 0, res.output
+    again = read_plan(b / "result.json")
+    np.testing.assert_array_equal(again.waypoints_m, first.waypoints_m)
