@@ -213,5 +213,5 @@ def open_link(url: str, backend: str = "pymavlink", *, gcs_sysid: int = 255) -> 
     if backend == "mavsdk":
         from gcs_planner.link.mavsdk_link import MavsdkLink
 
-        return MavsdkLink(parsed)
+        return MavsdkLink(parsed, gcs_sysid=gcs_sysid)
     raise ConfigError(f"unknown backend {backend!r} (mavsdk, pymavlink)", field="backend")

@@ -111,8 +111,9 @@ class _Sys:
 class MavsdkLink(Link):
     """A :class:`Link` over one MAVSDK connection (any number of autopilots on it)."""
 
-    def __init__(self, url: ConnectionUrl):
+    def __init__(self, url: ConnectionUrl, *, gcs_sysid: int = 255):
         self.url = url.mavsdk()
+        self._gcs_sysid = gcs_sysid  # ArduPilot's GCS failsafe listens to SYSID_MYGCS (255), not MAVSDK's 245
         self._url = url
         self._m: Any = None
         self._sys: dict[int, _Sys] = {}
@@ -134,7 +135,9 @@ class MavsdkLink(Link):
         if loop not in _EXECUTORS:
             _EXECUTORS[loop] = ThreadPoolExecutor(max_workers=64, thread_name_prefix="mavsdk")
             loop.set_default_executor(_EXECUTORS[loop])
-        self._m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        config.system_id = self._gcs_sysid
+        self._m = Mavsdk(config)
         try:
             await bounded(self._m.add_any_connection(self.url), timeout_s, f"{self.url}: opening")
         except LinkTimeout:
@@ -401,25 +404,30 @@ class MavsdkLink(Link):
 
     async def _direct_command(self, s: _Sys, command: int, params: tuple[float, ...], timeout_s: float,
                               what: str) -> None:
-        """COMMAND_LONG through MavlinkDirect (MAVSDK retransmits); FlightError unless ACCEPTED."""
+        """One COMMAND_LONG through MavlinkDirect.send_message (fire and forget: MavlinkDirect's
+        ``send_command`` can block its thread past any timeout, which would hang the loop's shutdown)."""
         from mavsdk.asyncio.plugins.mavlink_direct import MavlinkMessage
 
         p = tuple(params) + (0.0,) * (7 - len(params))
         fields = {"target_system": s.sysid, "target_component": 1, "command": command, "confirmation": 0}
         fields.update({f"param{i + 1}": float(v) for i, v in enumerate(p)})
-        msg = MavlinkMessage(message_name="COMMAND_LONG", system_id=0, component_id=0, target_system_id=s.sysid,
-                             target_component_id=1, fields_json=json.dumps(fields))
-        n = s.n_texts
-        ack = await bounded(s.direct.send_command(msg), timeout_s, f"vehicle sysid {s.sysid}: {what}")
-        try:
-            result = int(json.loads(ack.fields_json).get("result", -1))
-        except (ValueError, AttributeError):
-            result = -1
-        if result != 0:
-            raise FlightError(f"vehicle sysid {s.sysid}: {what} refused: MAV_RESULT {result}{self._reason(s, n)}")
+        msg = MavlinkMessage(message_name="COMMAND_LONG", system_id=self._gcs_sysid, component_id=190,
+                             target_system_id=s.sysid, target_component_id=1, fields_json=json.dumps(fields))
+        await bounded(s.direct.send_message(msg), timeout_s, f"vehicle sysid {s.sysid}: {what}")
 
-    async def _direct_set_mode(self, s: _Sys, custom_mode: int, timeout_s: float, what: str) -> None:
-        await self._direct_command(s, 176, (1.0 + (128.0 if s.armed else 0.0), float(custom_mode)), timeout_s, what)
+    async def _direct_set_mode(self, s: _Sys, custom_mode: int, mode: FlightMode, timeout_s: float, what: str) -> None:
+        """DO_SET_MODE, resent every 0.5 s until the telemetry shows ``mode`` (bounded)."""
+        deadline = time.monotonic() + timeout_s
+        n = s.n_texts
+        while s.mode is not mode:
+            await self._direct_command(s, 176, (1.0 + (128.0 if s.armed else 0.0), float(custom_mode)), timeout_s, what)
+            for _ in range(25):
+                if s.mode is mode:
+                    return
+                if time.monotonic() >= deadline:
+                    raise FlightError(f"vehicle sysid {s.sysid}: {what}: not shown within {timeout_s:.1f} s"
+                                      f"{self._reason(s, n)}")
+                await asyncio.sleep(0.02)
 
     async def set_mode(self, sysid: int, mode: FlightMode, timeout_s: float) -> None:
         from mavsdk.asyncio.plugins.offboard import OffboardError, VelocityNedYaw
@@ -429,7 +437,7 @@ class MavsdkLink(Link):
         what = f"switch to {mode.value}"
         if mode is FlightMode.OFFBOARD:
             if s.flavour is Flavour.ARDUPILOT and not s.armed:  # GUIDED before arming: no stream yet
-                await self._direct_set_mode(s, 4, timeout_s, what)
+                await self._direct_set_mode(s, 4, FlightMode.OFFBOARD, timeout_s, what)
             else:
                 try:
                     await bounded(s.off.start(), timeout_s, f"vehicle sysid {sysid}: {what}")
