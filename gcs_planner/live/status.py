@@ -40,15 +40,17 @@ def status_rows(loop: "LiveLoop", now_s: float | None = None) -> list[StatusRow]
         state = v.sm.state.value + (f" ({v.sm.reason.value})" if v.sm.reason is not None else "")
         speed = float(np.linalg.norm(v.vel_mps[:2])) if v.vel_mps is not None else math.nan
         nearest = f"{v.nearest_id} @ {v.nearest_m:.1f} m" if math.isfinite(v.nearest_m) else "-"
-        rows.append(StatusRow(sysid=v.sysid, state=state, mode=v.mode.value,
+        tel = v.link.telemetry(v.sysid) if hasattr(v.link, "telemetry") else None
+        mode = tel.mode.value if tel is not None else v.mode.value
+        rows.append(StatusRow(sysid=v.sysid, state=state, mode=mode,
                               pos_m=tuple(float(x) for x in v.pos_m) if v.pos_m is not None else None,  # type: ignore[arg-type]
                               speed_mps=speed, dist_goal_m=v.dist_goal_m, nearest=nearest, rate_hz=v.rate_hz(now),
                               control=v.control_mode))
     return rows
 
 
-def _fmt_pos(p: tuple[float, float, float] | None) -> str:
-    return "-" if p is None else f"{p[0]:7.1f} {p[1]:7.1f} {p[2]:5.1f}"
+def _fmt_pos(p: tuple[float, float, float] | None, sep: str = " ") -> str:
+    return "-" if p is None else f"{p[0]:.1f}{sep}{p[1]:.1f}{sep}{p[2]:.1f}"
 
 
 def plain_line(t_plan_s: float, row: StatusRow) -> str:
@@ -58,14 +60,17 @@ def plain_line(t_plan_s: float, row: StatusRow) -> str:
 
 
 def render_table(t_plan_s: float, rows: list[StatusRow]):
+    from rich import box
     from rich.table import Table
 
-    table = Table(title=f"gcs-planner fly  t = {t_plan_s:.1f} s", expand=False)
-    for col in ("sysid", "state", "mode", "E N U [m]", "speed [m/s]", "to goal [m]", "nearest obstacle",
-                "setpoints [Hz]", "DWA"):
-        table.add_column(col, justify="right" if col not in ("state", "mode", "nearest obstacle", "DWA") else "left")
+    table = Table(title=f"gcs-planner fly  t = {t_plan_s:.1f} s", expand=False, box=box.SIMPLE_HEAD,
+                  padding=(0, 1))
+    for col, left in (("id", False), ("state", True), ("mode", True), ("E,N,U m", False), ("m/s", False),
+                      ("goal m", False), ("nearest", True), ("sp Hz", False), ("dwa", True)):
+        table.add_column(col, justify="left" if left else "right", no_wrap=col != "state", overflow="ellipsis",
+                         min_width=9 if col == "state" else None)
     for r in rows:
-        table.add_row(str(r.sysid), r.state, r.mode, _fmt_pos(r.pos_m), f"{r.speed_mps:.1f}",
+        table.add_row(str(r.sysid), r.state, r.mode, _fmt_pos(r.pos_m, ","), f"{r.speed_mps:.1f}",
                       f"{r.dist_goal_m:.1f}" if math.isfinite(r.dist_goal_m) else "-", r.nearest,
                       f"{r.rate_hz:.1f}", r.control)
     return table
