@@ -251,8 +251,9 @@ class MavsdkLink(Link):
                 log.info("sysid %d: %s", sysid, st.text)
 
         async def heartbeats():
-            async for _ in s.direct.subscribe_message("HEARTBEAT"):
-                s.t_hb = now()
+            async for m in s.direct.subscribe_message("HEARTBEAT"):
+                if int(getattr(m, "system_id", sysid)) == sysid and int(getattr(m, "component_id", 1)) == 1:
+                    s.t_hb = now()
 
         async def transponder():
             from gcs_planner.link.base import adsb_velocity_ned
