@@ -68,7 +68,7 @@ def main() -> None:
     with MockFleet(n_vehicles=n, flavour=args.flavour, base_port=args.port, gcs_port=args.port + 50,
                    homes=homes_for(plan), arm_delay_s=0.5) as fleet:
         ensure_avoidance_param(fleet, args.flavour, 0.0)
-        ids["mock"] = fleet._thread.native_id  # type: ignore[union-attr]
+        ids["mock"] = next(t.native_id for t in threading.enumerate() if t.name == "sitl_mock")
 
         async def run():
             link = open_link(fleet.gcs_url(), args.backend)
@@ -81,16 +81,17 @@ def main() -> None:
                 ids["dwa worker"] = loop._pool.submit(threading.get_native_id).result()
                 c0, w0 = thread_cpu_s(), time.monotonic()
                 sent0 = [v.n_sent for v in loop.runs]
+                c1, w1, sent1 = c0, w0, sent0
                 while all(v.sm.state is VehicleState.FOLLOWING for v in loop.runs):
                     windows.append([fleet.vehicle(s).setpoint_rate_hz(1.0) for s in plan.vehicle_sysids])
+                    c1, w1, sent1 = thread_cpu_s(), time.monotonic(), [v.n_sent for v in loop.runs]
                     await asyncio.sleep(0.25)
-                c1, w1 = thread_cpu_s(), time.monotonic()
                 wall = w1 - w0
                 named = set(ids.values())
                 for name, tid in ids.items():
                     cpu[name] = (c1.get(tid, 0.0) - c0.get(tid, 0.0)) / wall
                 cpu["other"] = sum(c1[t] - c0.get(t, 0.0) for t in c1 if t not in named) / wall
-                cpu["loop_rate"] = float(np.mean([(v.n_sent - s0) / wall for v, s0 in zip(loop.runs, sent0)]))
+                cpu["loop_rate"] = float(np.mean([(s1 - s0) / wall for s1, s0 in zip(sent1, sent0)]))
                 cpu["wall"] = wall
 
             m = asyncio.create_task(measure())
