@@ -15,7 +15,7 @@ from gcs_planner.cli.app import app
 from gcs_planner.plan_file import write_plan
 from sitl_mock.fleet import MockFleet
 from sitl_mock.modes import Px4Mode
-from tests.live.helpers import ensure_avoidance_param, homes_for, lanes_plan
+from .helpers import ensure_avoidance_param, homes_for, lanes_plan
 
 
 def test_ctrl_c_lands_every_vehicle_and_exits_130(tmp_path):

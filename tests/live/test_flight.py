@@ -20,7 +20,7 @@ from gcs_planner.live.loop import ArrivalAction, LiveConfig, OnboardAvoidance
 from gcs_planner.live.state import FailsafeReason, VehicleState
 from sitl_mock.fleet import MockFleet
 from sitl_mock.modes import ApMode, Px4Mode
-from tests.live.helpers import Sampler, crossing_traffic, ensure_avoidance_param, homes_for, lanes_plan, run_loop
+from .helpers import Sampler, crossing_traffic, ensure_avoidance_param, homes_for, lanes_plan, run_loop
 
 HOLD = {"px4": {Px4Mode.HOLD}, "ardupilot": {ApMode.LOITER, ApMode.BRAKE}}  # MAVSDK holds an ArduCopter in BRAKE
 OFFBOARD = {"px4": Px4Mode.OFFBOARD, "ardupilot": ApMode.GUIDED}

@@ -13,7 +13,7 @@ from gcs_planner.geo import enu_to_geodetic
 from gcs_planner.link.base import Flavour, FlightMode, LandedState, VehicleTelemetry
 from gcs_planner.live.loop import LiveConfig, LiveLoop
 from gcs_planner.live.state import FailsafeReason, VehicleState
-from tests.live.helpers import lanes_plan
+from .helpers import lanes_plan
 
 
 class FakeLink:

@@ -226,7 +226,7 @@ def test_status_rows_plain_line_and_rich_table():
 
     from gcs_planner.live.loop import LiveLoop
     from gcs_planner.live.status import StatusDisplay, plain_line, render_table, status_rows
-    from tests.live.helpers import lanes_plan
+    from .helpers import lanes_plan
 
     plan = lanes_plan(2)
     loop = LiveLoop(plan, {1: _FakeLink("u", [1]), 2: _FakeLink("u", [2])}, controller=object())  # type: ignore[arg-type]
