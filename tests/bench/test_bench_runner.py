@@ -29,6 +29,13 @@ def test_rows_hold_every_field_and_the_sidecar_every_history(tmp_path, standin):
         assert r["budget"] == 32 and r["feasible"] == (r["nfz_crossings"] == 0 and r["conflicts"] == 0)
 
 
+def test_progress_counts_every_run_once(tmp_path, standin):
+    seen = []
+    s = run_bench(_specs(2), tmp_path, plan_fn=standin, progress=lambda d, n, row: seen.append((d, n, row["seed"])))
+    assert [(d, n) for d, n, _ in seen] == [(i, 12) for i in range(1, 13)] and s.done == 12
+    assert sorted(x for _, _, x in seen) == sorted(sp.seed for sp in _specs(2))
+
+
 def test_second_run_does_nothing(tmp_path, standin):
     run_bench(_specs(), tmp_path, plan_fn=standin)
     before = (tmp_path / CSV_NAME).read_bytes()
