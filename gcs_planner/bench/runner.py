@@ -308,6 +308,11 @@ def _iter_dask(specs: list[RunSpec], plan_fn: PlanFn | None, scheduler: str,
     except (OSError, TimeoutError) as exc:
         raise ConfigError(f"cannot reach the Dask scheduler {scheduler}: {exc}", field="scheduler") from None
     try:
+        try:
+            client.wait_for_workers(1, timeout=timeout_s)
+        except (OSError, TimeoutError):
+            raise ConfigError(f"the Dask scheduler {scheduler} has no workers (waited {timeout_s:g} s)",
+                              field="scheduler") from None
         futs = [client.submit(run_one, s, plan_fn, pure=False, key=f"gcs-bench-{i}-{s.seed}")
                 for i, s in enumerate(specs)]
         try:

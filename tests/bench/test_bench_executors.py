@@ -34,3 +34,15 @@ def test_pool_and_dask_equal_inline(tmp_path):
     assert comparable(rows) == comparable(ref)
     a, b = load_sidecar(tmp_path / "inline"), load_sidecar(tmp_path / "dask")
     assert all(a[row_key(r)]["best"] == b[row_key(r)]["best"] for r in ref)
+
+
+def test_a_scheduler_without_workers_is_a_config_error(tmp_path):
+    from gcs_planner.errors import ConfigError
+    from gcs_planner.bench.runner import iter_results
+
+    with distributed.LocalCluster(n_workers=0, processes=True, host="127.0.0.1", scheduler_port=0,
+                                  dashboard_address=None) as cluster:
+        with pytest.raises(ConfigError, match="has no workers"):
+            list(iter_results(_specs()[:1], scheduler=cluster.scheduler_address, connect_timeout_s=1.0))
+    with pytest.raises(ConfigError, match="cannot reach the Dask scheduler"):
+        list(iter_results(_specs()[:1], scheduler="tcp://127.0.0.1:24999", connect_timeout_s=1.0))
