@@ -93,7 +93,7 @@ class DwaConfig:
     w_track: float = 0.5  # cross-track distance to the planned path (length / progress)
     w_sync: float = 3.0  # time-sync error to the reference (coordination)
     w_speed: float = 0.3  # gap to the preferred (path-following) speed (flight characteristics)
-    w_clearance: float = 1.0  # obstacle clearance below safety_distance_m (threat)
+    w_clearance: float = 1.0  # summed obstacle intrusion below safety_distance_m (threat)
     w_ttc: float = 1.5  # time-to-collision penalty (threat)
     w_nfz: float = 3.0  # no-fly-zone proximity / penetration (threat)
     w_alt: float = 0.5  # altitude error at the horizon (flight characteristics)
@@ -474,7 +474,7 @@ def _terms_numpy(xyz: tuple[np.ndarray, np.ndarray, np.ndarray], sc: _Scene, dt:
             earlier = k_j < first  # ties keep the lower obstacle index, as the kernel does
             hit_j = np.where(earlier, j, hit_j)
             first = np.minimum(first, k_j)
-            np.maximum(clear, sc.soft[j] - np.sqrt(d2.min(axis=1)), out=clear)
+            clear += np.maximum(0.0, sc.soft[j] - np.sqrt(d2.min(axis=1)))  # summed: a fleet mate counts too
         ttc = np.where(first < t_n, first * dt, np.inf)
     worst = np.full(s_n, np.inf)  # smallest wall gap over the rollout (negative = inside)
     for zx, zy, zr, zh in sc.zones:

@@ -24,7 +24,7 @@ def raw_terms_kernel(p0, v0, cmds, a_h, a_z, tau, dt, n, obs_p0, obs_v, r_eff2, 
                      seg_a, seg_b, traj):
     """Per sample s (S = cmds.shape[0]): fills traj[s] (n+1, 3) and returns
     (ttc (S,) [s] or inf, hit (S,) int index of the obstacle of that first conflict or -1,
-    clearance (S,) worst soft intrusion [m] >= 0, worst_gap (S,) smallest zone-wall gap [m] or inf,
+    clearance (S,) sum over obstacles of the soft intrusion [m] >= 0, worst_gap (S,) smallest zone-wall gap [m] or inf,
     track (S,) mean cross-track at steps ks [m], sync (S,) mean distance to ref_pts at steps ks [m]).
 
     obs_p0, obs_v (K, 3): obstacle positions / velocities; r_eff2 (K, n+1): squared conflict radius
@@ -126,7 +126,7 @@ def raw_terms_kernel(p0, v0, cmds, a_h, a_z, tau, dt, n, obs_p0, obs_v, r_eff2, 
             hit[s] = hit_j
         c = 0.0
         for j in range(k_n):
-            c = max(c, soft[j] - math.sqrt(min_d2[j]))
+            c += max(0.0, soft[j] - math.sqrt(min_d2[j]))
         clear[s] = c
         if t_n > 0:
             sync[s] /= t_n
