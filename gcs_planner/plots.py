@@ -7,8 +7,6 @@ parts of the project add their figures here as further functions.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -24,23 +22,23 @@ from gcs_planner.plan import Plan  # noqa: E402
 _COLORS = plt.get_cmap("tab10")
 
 
-def _save(fig: Any, path: str | Path, dpi: int = 110) -> Path:
-    """Save ``fig`` atomically (temp file + rename) as PNG and close it."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
-    os.close(fd)
+def save_figure(fig: Any, path: str | Path, *, dpi: int = 110, **savefig_kw: Any) -> Path:
+    """Render ``fig`` as PNG and write it atomically (:func:`gcs_planner.plan_file.atomic_write_bytes`),
+    then close it.  Every figure module of gcs-planner saves through here."""
+    import io
+
+    from gcs_planner.plan_file import atomic_write_bytes
+
+    savefig_kw.setdefault("bbox_inches", "tight")
     try:
-        fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        buf = io.BytesIO()
+        fig.savefig(buf, dpi=dpi, format="png", **savefig_kw)
+        return atomic_write_bytes(path, buf.getvalue())
     finally:
         plt.close(fig)
-    return path
+
+
+_save = save_figure
 
 
 def _terrain_grid(terrain: Any, extent: tuple[float, float, float, float], n: int = 80):

@@ -29,9 +29,6 @@ def _enu(items: Sequence[MissionItem], origin: GeoOrigin) -> np.ndarray:
 
 def draw_missions(missions: Sequence[VehicleMission], path: str | Path, *, title: str = "") -> Path:
     """Write a PNG top view of ``missions`` to ``path`` (atomically); returns the path."""
-    import os
-    import tempfile
-
     import matplotlib
 
     matplotlib.use("Agg")
@@ -67,15 +64,6 @@ def draw_missions(missions: Sequence[VehicleMission], path: str | Path, *, title
     ax.grid(True, alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="best", fontsize=8)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    from gcs_planner.plots import save_figure
+
+    return save_figure(fig, path, dpi=110)

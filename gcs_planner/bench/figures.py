@@ -10,8 +10,6 @@ sidecar (convergence histories and waypoints per run):
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -32,19 +30,9 @@ COLORS = {"abc": "tab:purple", "pso": "tab:orange", "gwo": "tab:blue", "mp-gwo":
 
 
 def _save(fig: Any, path: str | Path, dpi: int = 90) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    from gcs_planner.plots import save_figure
+
+    return save_figure(fig, path, dpi=dpi)
 
 
 def _label(experiment: str, scenario: str) -> str:
