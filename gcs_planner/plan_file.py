@@ -226,8 +226,9 @@ def plan_from_dict(tree: Any, path: str | Path = "<dict>") -> Plan:
         raise PlanFileError(f"malformed value: {exc}", path=path) from None
 
 
-def read_plan(path: str | Path) -> Plan:
-    """Read a result JSON written by :func:`write_plan`."""
+def read_json_file(path: str | Path) -> Any:
+    """Parse a JSON file; a missing, unreadable or invalid file is a :class:`PlanFileError`
+    naming the file (and the line and column of a syntax error)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -235,8 +236,14 @@ def read_plan(path: str | Path) -> Plan:
         raise PlanFileError("no such file", path=path) from None
     except OSError as exc:
         raise PlanFileError(f"cannot read: {exc.strerror}", path=path) from None
+    except UnicodeDecodeError:
+        raise PlanFileError("not UTF-8 text", path=path) from None
     try:
-        tree = json.loads(text)
+        return json.loads(text)
     except json.JSONDecodeError as exc:
         raise PlanFileError(f"invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}", path=path) from None
-    return plan_from_dict(tree, path)
+
+
+def read_plan(path: str | Path) -> Plan:
+    """Read a result JSON written by :func:`write_plan`."""
+    return plan_from_dict(read_json_file(path), Path(path))

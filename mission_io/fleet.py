@@ -191,16 +191,9 @@ def read_fleet(path: str | Path) -> FleetManifest:
     path = Path(path)
     if path.is_dir():
         path = path / "fleet.json"
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise PlanFileError("no such file", path=path) from None
-    except OSError as exc:
-        raise PlanFileError(f"cannot read: {exc.strerror}", path=path) from None
-    try:
-        tree = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise PlanFileError(f"invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}", path=path) from None
+    from gcs_planner.plan_file import read_json_file
+
+    tree = read_json_file(path)
     return manifest_from_dict(tree, path)
 
 
