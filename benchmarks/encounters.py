@@ -101,9 +101,9 @@ def main() -> None:
     for r in rows:
         print(r)
     if args.json:
-        from gcs_planner.plan_file import _clean, atomic_write_text
+        from gcs_planner.plan_file import atomic_write_text, json_ready
 
-        atomic_write_text(args.json, json.dumps(_clean(out), indent=1) + "\n")
+        atomic_write_text(args.json, json.dumps(json_ready(out), indent=1) + "\n")
 
 
 if __name__ == "__main__":

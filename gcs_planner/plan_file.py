@@ -66,14 +66,14 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def _clean(obj: Any) -> Any:
-    """numpy -> plain Python, NaN/inf -> None (JSON has no NaN)."""
+def json_ready(obj: Any) -> Any:
+    """A tree made JSON-ready: numpy -> plain Python, NaN/inf -> None (JSON has no NaN)."""
     if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
+        return {str(k): json_ready(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
+        return [json_ready(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
+        return json_ready(obj.tolist())
     if isinstance(obj, (np.floating, float)):
         f = float(obj)
         return f if math.isfinite(f) else None
@@ -126,7 +126,7 @@ def plan_to_dict(plan: Plan, geodetic: Callable[[np.ndarray], np.ndarray] | None
         vehicles.append(
             {"index": i, "sysid": sysid, "waypoints_m": wp, "waypoints_geo": geodetic(wp)}
         )
-    return _clean({"format": FORMAT, "version": VERSION, "plan": head, "vehicles": vehicles})
+    return json_ready({"format": FORMAT, "version": VERSION, "plan": head, "vehicles": vehicles})
 
 
 def write_plan(plan: Plan, path: str | Path) -> Path:

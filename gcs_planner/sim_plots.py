@@ -6,8 +6,6 @@ planning core never imports it.  The PNG is written atomically (temp file + rena
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
@@ -90,16 +88,6 @@ def draw_simulation(
     ax2.set_title(f"collisions: obstacle {m.get('collisions_obstacle', 0)}, vehicle {m.get('collisions_vehicle', 0)}; "
                   f"NFZ entries {m.get('nfz_entries', 0)}", fontsize=10)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=dpi, format="png")
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    finally:
-        plt.close(fig)
-    return path
+    from gcs_planner.plots import save_figure
+
+    return save_figure(fig, path, dpi=dpi, bbox_inches=None)

@@ -17,7 +17,7 @@ from typing import Any, Iterable, Sequence
 
 from gcs_planner.errors import ConfigError
 from gcs_planner.plan import Plan
-from gcs_planner.plan_file import _clean, atomic_write_text
+from gcs_planner.plan_file import atomic_write_text, json_ready
 from mission_io.convert import ConvertOptions, OverZonePolicy, VehicleExport, convert_plan
 from mission_io.fleet import FleetManifest, FleetVehicle, manifest_to_text, manifest_from_dict
 from mission_io.items import Autopilot
@@ -128,7 +128,7 @@ def build_manifest(
 ) -> FleetManifest:
     source: dict[str, Any] = {"path": str(source_path) if source_path is not None else None}
     source.update({k: getattr(plan, k) for k in SOURCE_KEYS})
-    source = _clean(source)
+    source = json_ready(source)
     vehicles = []
     for ve, files in zip(exports, rendered):
         m = ve.mission

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs_planner.errors import ConfigError, MissionFormatError, PlanFileError
-from gcs_planner.plan_file import _clean, atomic_write_text
+from gcs_planner.plan_file import atomic_write_text, json_ready
 from mission_io.mission import HomePosition, VehicleMission, parse_flavour
 
 FORMAT = "gcs-planner/fleet"
@@ -103,7 +103,7 @@ def manifest_to_dict(m: FleetManifest) -> dict[str, Any]:
             "excluded_zones": list(v.excluded_zones), "breached_zones": list(v.breached_zones),
             "warnings": list(v.warnings),
         })
-    return _clean({
+    return json_ready({
         "format": FORMAT, "version": VERSION, "scenario_name": m.scenario_name, "origin": m.origin,
         "options": m.options, "times_s": list(m.times_s), "arrival_time_s": m.arrival_time_s,
         "source": m.source, "vehicles": vehicles,

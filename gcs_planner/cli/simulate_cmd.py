@@ -73,7 +73,7 @@ def simulate_command(
     Writes sim.json (metrics) and sim.png (planned dashed, flown solid, obstacle tracks)."""
     with user_errors():
         from gcs_planner.dwa import DwaConfig
-        from gcs_planner.plan_file import _clean, atomic_write_text, read_plan
+        from gcs_planner.plan_file import atomic_write_text, json_ready, read_plan
         from gcs_planner.simulate import crossing_encounters, simulate, summarize
         from gcs_planner.traffic import Traffic, load_traffic
 
@@ -116,7 +116,7 @@ def simulate_command(
             doc["tracks"] = _tracks(results[0])
             worst = 0
         out.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(out / "sim.json", json.dumps(_clean(doc), indent=1, allow_nan=False) + "\n")
+        atomic_write_text(out / "sim.json", json.dumps(json_ready(doc), indent=1, allow_nan=False) + "\n")
         if plot:
             from gcs_planner.sim_plots import draw_simulation
 
