@@ -53,7 +53,8 @@ from gcs_planner.vehicle_model import MultirotorLimits
 from mission_io.fleet import LegTiming
 from mission_io.items import Autopilot, Cmd, Frame, MissionItem, MissionType, deg_to_e7
 from mission_io.mission import (
-    MAV_TYPE_QUADROTOR, AltitudeFrame, EndAction, HomePosition, VehicleMission, build_items, parse_flavour, renumber,
+    MAV_TYPE_FIXED_WING, MAV_TYPE_QUADROTOR, AltitudeFrame, EndAction, HomePosition, VehicleMission, build_items,
+    parse_flavour, renumber,
 )
 from mission_io.plan_json import fence_item
 
@@ -92,8 +93,8 @@ class ConvertOptions:
     acceptance_radius_m: float | None = None  # waypoint param2 [m]; None -> 10 % of the shortest leg in [0.5, 5]
     rally_at_goal: bool = False  # one rally point at each vehicle's goal
     home_ground_m: float | tuple[float, ...] | None = None  # ground z under each start [m]; None: plan terrain
-    vehicle_type: int = MAV_TYPE_QUADROTOR  # MAV_TYPE
-    limits: MultirotorLimits | None = field(default_factory=MultirotorLimits)  # warn above these; None: no check
+    vehicle_type: int | None = None  # MAV_TYPE; None: from the plan's speeds (see vehicle_type_for)
+    limits: MultirotorLimits | None = field(default_factory=MultirotorLimits)  # multirotor: warn above; None: no check
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "flavour", parse_flavour(self.flavour))
@@ -234,6 +235,17 @@ def ground_heights(plan: Plan, options: ConvertOptions) -> tuple[np.ndarray, np.
     return start, goal, "terrain"
 
 
+def vehicle_type_for(plan: Plan, options: ConvertOptions) -> int:
+    """The MAV_TYPE written into the missions: ``options.vehicle_type`` if given, else fixed wing
+    when the plan's minimum airspeed is beyond what a multirotor flies (the paper's scenarios at
+    Mach 0.3-0.7), else quadrotor."""
+    if options.vehicle_type is not None:
+        return int(options.vehicle_type)
+    if plan.speed_min_mps > MultirotorLimits().speed_max_mps:
+        return MAV_TYPE_FIXED_WING
+    return MAV_TYPE_QUADROTOR
+
+
 def _limit_warnings(sysid: int, ground_speed: np.ndarray, climb: np.ndarray,
                     limits: MultirotorLimits | None) -> list[str]:
     """One line when some legs need more ground speed or climb rate than ``limits`` allow: such a
@@ -331,7 +343,9 @@ def convert_vehicle(
             commanded_speed_mps=0.0 if (hold[k] or in_force is None) else float(in_force),
             hold_s=float(dur[k]) if hold[k] else 0.0, waypoint_seq=wp_index[-1] + offset,
         ))
-    warnings.extend(_limit_warnings(sysid, ground_speed, d[:, 2] / dur, options.limits))
+    vtype = vehicle_type_for(plan, options)
+    if vtype != MAV_TYPE_FIXED_WING:  # the multirotor limits say nothing about an aeroplane
+        warnings.extend(_limit_warnings(sysid, ground_speed, d[:, 2] / dur, options.limits))
     gz = ground_z_m if goal_ground_z_m is None else goal_ground_z_m
     ground_goal = plan_geodetic(np.array([P[-1, 0], P[-1, 1], gz]), plan)
     if options.end_action is EndAction.LAND:
@@ -358,7 +372,7 @@ def convert_vehicle(
     mission = VehicleMission(
         sysid=sysid, flavour=flav, home=home, items=build_items(body, flav, home),
         fence_items=renumber(fence, MissionType.FENCE), rally_items=renumber(rally, MissionType.RALLY),
-        cruise_speed_mps=mean_speed, hover_speed_mps=mean_speed, vehicle_type=options.vehicle_type,
+        cruise_speed_mps=mean_speed, hover_speed_mps=mean_speed, vehicle_type=vtype,
         name=f"uav{sysid}",
     )
     return mission, tuple(legs), tuple(warnings)

@@ -169,3 +169,20 @@ def test_legs_beyond_the_vehicle_limits_are_warned_once_per_vehicle():
     (w,) = ve.warnings
     assert w.startswith("uav1: 3 of 4 legs exceed the vehicle limits") and "fall behind" in w
     assert not convert_plan(replace(p), ConvertOptions(limits=None))[0].warnings
+
+
+def test_vehicle_type_follows_the_plan_speeds_and_fixed_wing_skips_multirotor_limits():
+    from dataclasses import replace
+
+    from mission_io.mission import MAV_TYPE_FIXED_WING, MAV_TYPE_QUADROTOR
+
+    p = make_plan()  # speed range unset (0): a multirotor
+    assert convert_plan(p)[0].mission.vehicle_type == MAV_TYPE_QUADROTOR
+    # the paper's scale: Mach 0.3-0.7, legs of 100+ m/s
+    fast = replace(p, waypoints_m=p.waypoints_m * np.array([15.0, 15.0, 1.0]),
+                   speed_min_mps=102.1, speed_max_mps=238.2)
+    (ve, _) = convert_plan(fast)
+    assert ve.mission.vehicle_type == MAV_TYPE_FIXED_WING and not ve.warnings
+    # an explicit choice wins, and a multirotor at those speeds is warned about
+    (ve, _) = convert_plan(fast, ConvertOptions(vehicle_type=MAV_TYPE_QUADROTOR))
+    assert ve.mission.vehicle_type == MAV_TYPE_QUADROTOR and "exceed the vehicle limits" in ve.warnings[0]
