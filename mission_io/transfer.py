@@ -45,7 +45,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass, replace
-from typing import Callable, Sequence
+from typing import Callable, Iterator, Sequence
 
 from gcs_planner.errors import GcsPlannerError, LinkError, LinkTimeout, MissionTransferError
 from mission_io.items import MissionItem, MissionType
@@ -275,21 +275,29 @@ def download(link: MavConn, sysid: int, mission_type: MissionType | int = Missio
         return out
 
 
-def _await_count(link: MavConn, box: Mailbox, req_list: object, sysid: int, comp: int, mt: MissionType,
-                 t: Timeouts) -> int:
-    for _attempt in range(t.retries + 1):
-        link.send(req_list)
-        deadline = time.monotonic() + t.count_s
+def _replies(link: MavConn, box: Mailbox, request: object, window_s: float, retries: int) -> Iterator[object]:
+    """Send ``request`` and yield each message ``box`` receives within ``window_s``; after a silent
+    window send it again, ``retries`` times.  The caller returns (or raises) on the reply it wants
+    and handles the exhaustion of the generator (no answer) itself."""
+    for _attempt in range(retries + 1):
+        link.send(request)
+        deadline = time.monotonic() + window_s
         while (left := deadline - time.monotonic()) > 0:
             msg = box.get(timeout_s=left)
             if msg is None:
                 break
-            mtype = msg.get_type()
-            if mtype == "MISSION_COUNT" and _mt_of(msg) == mt:
-                return int(msg.count)
-            if mtype == "MISSION_ACK" and _mt_of(msg) == mt and msg.type != _ACCEPTED:
-                raise _fail(f"vehicle refused the download: {result_text(msg.type)}", sysid=sysid, mt=mt,
-                            result=msg.type, retryable=msg.type in _RETRYABLE_RESULTS)
+            yield msg
+
+
+def _await_count(link: MavConn, box: Mailbox, req_list: object, sysid: int, comp: int, mt: MissionType,
+                 t: Timeouts) -> int:
+    for msg in _replies(link, box, req_list, t.count_s, t.retries):
+        mtype = msg.get_type()
+        if mtype == "MISSION_COUNT" and _mt_of(msg) == mt:
+            return int(msg.count)
+        if mtype == "MISSION_ACK" and _mt_of(msg) == mt and msg.type != _ACCEPTED:
+            raise _fail(f"vehicle refused the download: {result_text(msg.type)}", sysid=sysid, mt=mt,
+                        result=msg.type, retryable=msg.type in _RETRYABLE_RESULTS)
     raise _fail(f"download: no MISSION_COUNT after {t.retries + 1} MISSION_REQUEST_LIST "
                 f"({t.count_s:.2f} s each)", sysid=sysid, mt=mt, retryable=True)
 
@@ -297,22 +305,16 @@ def _await_count(link: MavConn, box: Mailbox, req_list: object, sysid: int, comp
 def _await_item(link: MavConn, box: Mailbox, sysid: int, comp: int, mt: MissionType, seq: int, count: int,
                 t: Timeouts) -> MissionItem:
     req = link.mav.mission_request_int_encode(sysid, comp, seq, int(mt))
-    for _attempt in range(t.retries + 1):
-        link.send(req)
-        deadline = time.monotonic() + t.item_s
-        while (left := deadline - time.monotonic()) > 0:
-            msg = box.get(timeout_s=left)
-            if msg is None:
-                break
-            mtype = msg.get_type()
-            if mtype in ("MISSION_ITEM_INT", "MISSION_ITEM") and _mt_of(msg) == mt:
-                if msg.seq == seq:
-                    return _from_msg(msg, mt)
-                log.debug("sysid %d %s: got item %d while waiting for %d: dropped", sysid, mt.label, msg.seq, seq)
-            elif mtype == "MISSION_ACK" and _mt_of(msg) == mt and msg.type != _ACCEPTED:
-                raise _fail(f"vehicle aborted the download of {count} items: {result_text(msg.type)}",
-                            sysid=sysid, mt=mt, seq=seq, result=msg.type,
-                            retryable=msg.type in _RETRYABLE_RESULTS)
+    for msg in _replies(link, box, req, t.item_s, t.retries):
+        mtype = msg.get_type()
+        if mtype in ("MISSION_ITEM_INT", "MISSION_ITEM") and _mt_of(msg) == mt:
+            if msg.seq == seq:
+                return _from_msg(msg, mt)
+            log.debug("sysid %d %s: got item %d while waiting for %d: dropped", sysid, mt.label, msg.seq, seq)
+        elif mtype == "MISSION_ACK" and _mt_of(msg) == mt and msg.type != _ACCEPTED:
+            raise _fail(f"vehicle aborted the download of {count} items: {result_text(msg.type)}",
+                        sysid=sysid, mt=mt, seq=seq, result=msg.type,
+                        retryable=msg.type in _RETRYABLE_RESULTS)
     _cancel(link, sysid, comp, mt)
     raise _fail(f"download of {count} items: item {seq} not received after {t.retries + 1} requests",
                 sysid=sysid, mt=mt, seq=seq, retryable=True)
@@ -326,19 +328,14 @@ def clear(link: MavConn, sysid: int, mission_type: MissionType | int = MissionTy
     comp = _target_compid(link, sysid, compid, timeouts)
     msg_out = link.mav.mission_clear_all_encode(sysid, comp, int(mt))
     with link.mailbox(sysid) as box:
-        for _attempt in range(t_retries := timeouts.retries + 1):
-            link.send(msg_out)
-            deadline = time.monotonic() + timeouts.count_s
-            while (left := deadline - time.monotonic()) > 0:
-                msg = box.get(timeout_s=left)
-                if msg is None:
-                    break
-                if msg.get_type() == "MISSION_ACK" and _mt_of(msg) == mt:
-                    if msg.type == _ACCEPTED:
-                        return
-                    raise _fail(f"vehicle refused to clear: {result_text(msg.type)}", sysid=sysid, mt=mt,
-                                result=msg.type)
-    raise _fail(f"clear: no MISSION_ACK after {t_retries} MISSION_CLEAR_ALL", sysid=sysid, mt=mt, retryable=True)
+        for msg in _replies(link, box, msg_out, timeouts.count_s, timeouts.retries):
+            if msg.get_type() == "MISSION_ACK" and _mt_of(msg) == mt:
+                if msg.type == _ACCEPTED:
+                    return
+                raise _fail(f"vehicle refused to clear: {result_text(msg.type)}", sysid=sysid, mt=mt,
+                            result=msg.type)
+    raise _fail(f"clear: no MISSION_ACK after {timeouts.retries + 1} MISSION_CLEAR_ALL", sysid=sysid, mt=mt,
+                retryable=True)
 
 
 # ------------------------------------------------------------------------------------- capabilities
