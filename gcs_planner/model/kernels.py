@@ -49,6 +49,12 @@ def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, 
     out = np.zeros((n, 6))
     bx0, bx1, by0, by1 = box[0], box[1], box[2], box[3]
     fr = (0.0, 0.25, 0.5, 0.75, 1.0)
+    ny, nx = grid.shape
+    nxm1 = nx - 1.0
+    nym1 = ny - 1.0
+    inv_dx = 1.0 / gdx
+    inv_dy = 1.0 / gdy
+    delta2 = delta * delta
     # slightly below the limits so that rounding never hides an excess the atan would see
     tan_yaw = math.tan(math.radians(yaw_max)) * (1.0 - 1e-12)
     tan_pitch = math.tan(math.radians(pitch_max)) * (1.0 - 1e-12)
@@ -114,21 +120,28 @@ def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, 
                 sz = wp[m, s + 1, 2] - az
                 ls = math.sqrt(sx * sx + sy * sy + sz * sz)
                 length += ls
-                bx = ax + sx
-                by = ay + sy
-                ends_in = (bx0 <= ax <= bx1 and bx0 <= bx <= bx1 and by0 <= ay <= by1 and by0 <= by <= by1
-                           and az <= zmax and az + sz <= zmax)
-                for q in range(1, 8):
-                    f = q / 8.0
+                # Seven inner samples 1/8 .. 7/8 of the band check (penalty only), written as one
+                # branch-free loop of 8 lanes (the 8th, the end node, masked out) so LLVM
+                # vectorises it with gathers: 1.3x faster than a branchy loop of 7 with the
+                # same values (docs/performance.md).
+                acc = 0.0
+                for q in range(8):
+                    f = (q + 1) * 0.125
                     px = ax + f * sx
                     py = ay + f * sy
                     pz = az + f * sz
-                    if ends_in:  # the box and z_max are convex: only the terrain can be violated
-                        viol = max(0.0, _bilinear(grid, gx0, gy0, gdx, gdy, px, py) + clr - pz)
-                    else:
-                        h, viol = _violation(grid, gx0, gy0, gdx, gdy, bx0, bx1, by0, by1, zmax, clr, px, py, pz)
-                    if viol > 0:
-                        hgt += HEIGHT_PENALTY * (1.0 + viol / cell)
+                    fx = min(max((px - gx0) * inv_dx, 0.0), nxm1)
+                    fy = min(max((py - gy0) * inv_dy, 0.0), nym1)
+                    ii = min(int(fx), nx - 2)
+                    jj = min(int(fy), ny - 2)
+                    tx = fx - ii
+                    ty = fy - jj
+                    terr = (grid[jj, ii] * (1 - tx) * (1 - ty) + grid[jj, ii + 1] * tx * (1 - ty)
+                            + grid[jj + 1, ii] * (1 - tx) * ty + grid[jj + 1, ii + 1] * tx * ty)
+                    viol = (max(0.0, terr + clr - pz) + max(0.0, pz - zmax) + max(0.0, bx0 - px)
+                            + max(0.0, px - bx1) + max(0.0, by0 - py) + max(0.0, py - by1))
+                    acc += HEIGHT_PENALTY * (1.0 + viol / cell) if (viol > 0.0 and q < 7) else 0.0
+                hgt += acc
                 s2 = sx * sx + sy * sy
                 g = 0.0
                 hits = 0
@@ -180,9 +193,9 @@ def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, 
                     cx = r0x + u * drx
                     cy = r0y + u * dry
                     cz = r0z + u * drz
-                    dm = math.sqrt(cx * cx + cy * cy + cz * cz)
-                    if dm < delta:
-                        coord += Q * (1.0 + (delta - dm) / delta)
+                    dm2 = cx * cx + cy * cy + cz * cz
+                    if dm2 < delta2:
+                        coord += Q * (1.0 + (delta - math.sqrt(dm2)) / delta)
         out[a, 0] = length / cell
         out[a, 1] = threat
         out[a, 2] = yaw_c
@@ -235,35 +248,63 @@ def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others,
             best = abs(ygrid[k])
             k0 = k
     cost[0, k0] = 0.0
+    # node positions (D + 2, K): node 0 and D + 1 sit at offset 0 whatever k
+    px = np.empty((D + 2, K))
+    py = np.empty((D + 2, K))
+    for n in range(D + 2):
+        for k in range(K):
+            yk = ygrid[k] if 0 < n < D + 1 else 0.0
+            px[n, k] = s_xy[0] + n * step * au[0] + yk * lu[0]
+            py[n, k] = s_xy[1] + n * step * au[1] + yk * lu[1]
+    zone = np.empty(Z, dtype=np.int64)
     for n in range(D + 1):
         last = n + 1 == D + 1
+        # zones that can touch some segment of this stage: their circle meets the box of the
+        # stage's nodes (a segment lies in the box of its ends)
+        lo_x = min(px[n].min(), px[n + 1].min())
+        hi_x = max(px[n].max(), px[n + 1].max())
+        lo_y = min(py[n].min(), py[n + 1].min())
+        hi_y = max(py[n].max(), py[n + 1].max())
+        nz = 0
+        for i in range(Z):
+            rr = nfz[i, 2] + margin
+            if (nfz[i, 0] + rr >= lo_x and nfz[i, 0] - rr <= hi_x and nfz[i, 1] + rr >= lo_y
+                    and nfz[i, 1] - rr <= hi_y):
+                zone[nz] = i
+                nz += 1
         for ka in range(K):
             ca = cost[n, ka]
             if ca >= INF:
                 continue
             ya = ygrid[ka] if n > 0 else 0.0
-            ax = s_xy[0] + n * step * au[0] + ya * lu[0]
-            ay = s_xy[1] + n * step * au[1] + ya * lu[1]
+            ax = px[n, ka]
+            ay = py[n, ka]
             for kb in range(K):
                 if last and kb != k0:
                     continue
                 yb = ygrid[kb] if not last else 0.0
                 if abs(yb - ya) > dy_max:
                     continue
-                bx = s_xy[0] + (n + 1) * step * au[0] + yb * lu[0]
-                by = s_xy[1] + (n + 1) * step * au[1] + yb * lu[1]
+                bx = px[n + 1, kb]
+                by = py[n + 1, kb]
                 sx = bx - ax
                 sy = by - ay
-                c = math.sqrt(sx * sx + sy * sy)
                 s2 = sx * sx + sy * sy
-                for i in range(Z):
+                c = math.sqrt(s2)
+                for q in range(nz):
+                    i = zone[q]
+                    rr = nfz[i, 2] + margin
+                    # box reject first: the segment's box must meet the zone's
+                    if min(ax, bx) - rr > nfz[i, 0] or max(ax, bx) + rr < nfz[i, 0]:
+                        continue
+                    if min(ay, by) - rr > nfz[i, 1] or max(ay, by) + rr < nfz[i, 1]:
+                        continue
                     ex = nfz[i, 0] - ax
                     ey = nfz[i, 1] - ay
                     t = (ex * sx + ey * sy) / s2 if s2 > 0 else 0.0
                     t = min(max(t, 0.0), 1.0)
                     ex -= t * sx
                     ey -= t * sy
-                    rr = nfz[i, 2] + margin
                     if ex * ex + ey * ey < rr * rr:
                         c += pen
                 for j in range(J):
