@@ -17,6 +17,9 @@ from __future__ import annotations
 import numpy as np
 
 from gcs_planner.optimize.driver import Solver
+from gcs_planner.optimize.hunt import hunt
+
+_MEAN = np.full(3, 1.0 / 3.0)  # eq. 26: the plain mean of X_1, X_2, X_3
 
 
 def linear_convergence_factor(i: np.ndarray | int, n_iter: int, a_init: float = 2.0) -> np.ndarray:
@@ -73,7 +76,7 @@ class GWOSolver(Solver):
         else:
             a = float(linear_convergence_factor(self.nit - 1, self.maxiter,
                                                 float(self.options["a_init"])))
-            X = leader_candidates(self.population, self.leaders, a, self.rng).mean(axis=0)
+            X = hunt(self.population, self.leaders, _MEAN, a, self.rng)
         X, f = self.evaluate(X)
         self.population, self.population_fun = X, f
         if self.nit == 0:

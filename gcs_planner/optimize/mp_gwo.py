@@ -28,7 +28,8 @@ import numpy as np
 
 from gcs_planner.errors import ConfigError
 from gcs_planner.optimize.driver import Solver
-from gcs_planner.optimize.gwo import best_three, leader_candidates, linear_convergence_factor
+from gcs_planner.optimize.gwo import _MEAN, best_three, linear_convergence_factor
+from gcs_planner.optimize.hunt import hunt
 
 
 def component_groups(C: np.ndarray) -> np.ndarray:
@@ -79,7 +80,7 @@ class MPGWOSolver(Solver):
         groups = component_groups(C)
         lead = group_leaders(f, groups, k)  # (3, k)
         leaders = X[lead[:, groups]]  # (3, n, dim): each wolf's own group's leaders
-        moved = leader_candidates(X, leaders, a, self.rng).mean(axis=0)
+        moved = hunt(X, leaders, _MEAN, a, self.rng)
         if self.repair is not None:
             moved = np.asarray(self.repair(moved), dtype=np.float64)
             if moved.shape != X.shape:

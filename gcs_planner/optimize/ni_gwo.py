@@ -43,7 +43,8 @@ import numpy as np
 
 from gcs_planner.errors import ConfigError
 from gcs_planner.optimize.driver import Solver
-from gcs_planner.optimize.gwo import best_three, leader_candidates
+from gcs_planner.optimize.gwo import best_three
+from gcs_planner.optimize.hunt import hunt
 
 
 def convergence_factor(i: np.ndarray | int, n_iter: int, a_init: float = 2.0) -> np.ndarray:
@@ -131,6 +132,6 @@ class NIGWOSolver(Solver):
         others = np.ones(self.n_agents, dtype=bool)
         others[lead] = False
         w = leader_weights(f[lead])
-        moved = np.tensordot(w, leader_candidates(X[others], X[lead], a, self.rng), axes=1)
+        moved = hunt(X[others], X[lead], w, a, self.rng)
         X[others], f[others] = self.evaluate(moved)
         self.population, self.population_fun = X, f
