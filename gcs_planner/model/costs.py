@@ -65,8 +65,11 @@ def sample_terrain(terrain, x_min_m: float, x_max_m: float, y_min_m: float, y_ma
     ny = int(min(GRID_MAX_NODES, max(2, np.ceil((y_max_m - y_min_m) / spacing_m) + 1)))
     xs = np.linspace(x_min_m, x_max_m, nx)
     ys = np.linspace(y_min_m, y_max_m, ny)
-    gx, gy = np.meshgrid(xs, ys)
-    vals = np.asarray(terrain.height_m(gx, gy), dtype=float).reshape(ny, nx)
+    if hasattr(terrain, "height_grid_m"):  # analytic terrain: a separable product
+        vals = np.asarray(terrain.height_grid_m(xs, ys), dtype=float).reshape(ny, nx)
+    else:
+        gx, gy = np.meshgrid(xs, ys)
+        vals = np.asarray(terrain.height_m(gx, gy), dtype=float).reshape(ny, nx)
     return HeightGrid(x0_m=float(x_min_m), y0_m=float(y_min_m), dx_m=float(xs[1] - xs[0]),
                       dy_m=float(ys[1] - ys[0]), values_m=np.ascontiguousarray(vals, dtype=np.float64))
 

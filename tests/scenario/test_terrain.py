@@ -204,3 +204,15 @@ def test_embedded_terrain_is_paper_like():
     h = s.terrain.height_m(X, Y)
     assert 800.0 <= h.max() <= 1500.0 and h.min() >= 0.0
     assert h.max() + s.limits.clearance_m < s.limits.alt_max_m  # flyable above every hill
+
+
+def test_analytic_grid_product_equals_pointwise_heights():
+    t = AnalyticTerrain(base_m=12.0, hills=((100.0, 250.0, 300.0, 80.0, 40.0),
+                                            (900.0, -50.0, -60.0, 200.0, 300.0)))
+    xs = np.linspace(-200.0, 1200.0, 37)
+    ys = np.linspace(-400.0, 800.0, 23)
+    gx, gy = np.meshgrid(xs, ys)
+    grid = t.height_grid_m(xs, ys)
+    assert grid.shape == (23, 37)  # rows follow y, columns x
+    np.testing.assert_allclose(grid, t.height_m(gx, gy), rtol=0, atol=1e-9)
+    assert np.all(AnalyticTerrain(base_m=3.0).height_grid_m(xs, ys) == 3.0)
