@@ -119,6 +119,25 @@ def _construct(problem: Problem, order: str) -> tuple[np.ndarray, int]:
     return enc.clip(enc.encode_local(lat[None], z[None]))[0], hard
 
 
+def seeded_rows(problem: Problem, n_agents: int,
+                rng: np.random.Generator) -> tuple[np.ndarray, dict[str, Any]]:
+    """Stage 1 as data: the seeded rows ``(k, dim)`` of the initial population (the optimizer
+    draws the other ``n_agents - k`` uniformly) and what the construction found.
+
+    ``k = max(#constructions kept, round(SEED_FRACTION * n_agents))``: the constructions with
+    the fewest unavoidable violations, then noisy copies of them (std ``SEED_NOISE`` of each
+    variable's range), clipped into the bounds."""
+    built = [_construct(problem, order) for order in CONSTRUCTION_ORDERS]
+    fewest = min(h for _, h in built)  # keep the constructions with the fewest violations
+    seeds = np.stack([x for x, h in built if h == fewest])
+    b = problem.bounds
+    k = max(len(seeds), int(round(SEED_FRACTION * n_agents)))
+    base = seeds[np.arange(k - len(seeds)) % len(seeds)]
+    noise = rng.standard_normal(base.shape) * (SEED_NOISE * (b[:, 1] - b[:, 0]))
+    rows = np.clip(np.vstack([seeds, base + noise]), b[:, 0], b[:, 1])
+    return rows, {"constructions": [int(h) for _, h in built], "seeded_rows": k}
+
+
 def _polish(problem: Problem, x: np.ndarray, fx: float, rng: np.random.Generator) -> tuple[np.ndarray, float, int]:
     """Stage 2: local search around x; returns (best row, its fitness, rows evaluated).
 
@@ -186,17 +205,10 @@ def plan_mission(
     init = None
     stages: dict[str, Any] = {"polish": bool(polish)}
     if polish:
-        built = [_construct(problem, order) for order in CONSTRUCTION_ORDERS]
-        fewest = min(h for _, h in built)  # keep the constructions with the fewest violations
-        seeds = np.stack([x for x, h in built if h == fewest])
-        stages["constructions"] = [int(h) for _, h in built]
-        b = problem.bounds
-        k = max(len(seeds), int(round(SEED_FRACTION * n_agents)))
-        base = seeds[np.arange(k - len(seeds)) % len(seeds)]
-        noise = rng_init.standard_normal(base.shape) * (SEED_NOISE * (b[:, 1] - b[:, 0]))
-        init = np.clip(np.vstack([seeds, base + noise]), b[:, 0], b[:, 1])
-        stages["seeded_rows"] = k
-        stages["construction_s"] = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        init, info = seeded_rows(problem, n_agents, rng_init)
+        stages.update(info)
+        stages["construction_s"] = time.perf_counter() - t1
 
     def _cb(res: Any) -> bool | None:
         if progress is not None:
