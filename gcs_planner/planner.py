@@ -217,7 +217,7 @@ def plan_mission(
 
     res = minimize(problem.fun, problem.bounds, method=algorithm, n_agents=n_agents, maxiter=n_iter,
                    rng=rng_opt, callback=_cb, init=init, components=problem.components,
-                   repair=problem.repair)
+                   fitness_of=problem.fitness_of, repair=problem.repair)
     x, fx, nfev = np.asarray(res.x, dtype=float), float(res.fun), int(res.nfev)
     if polish:
         x, fx, extra = _polish(problem, x, fx, rng_pol)

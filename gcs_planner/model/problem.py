@@ -86,6 +86,11 @@ class Problem:
         """(n_agents,) fitness of eq. 18."""
         return weighted(self.model, self.components(X))
 
+    def fitness_of(self, components: np.ndarray) -> np.ndarray:
+        """(n_agents, 4) :meth:`components` -> (n_agents,) fitness of eq. 18 (``fun`` without
+        evaluating again)."""
+        return weighted(self.model, np.asarray(components, dtype=float))
+
     __call__ = fun
 
     def costs(self, X: np.ndarray) -> dict[str, np.ndarray]:

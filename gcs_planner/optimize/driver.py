@@ -46,11 +46,13 @@ class Evaluator:
     """
 
     def __init__(self, fun: Objective, low: np.ndarray, high: np.ndarray,
-                 components: Objective | None = None) -> None:
+                 components: Objective | None = None,
+                 fitness_of: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self.fun = fun
         self.low = low  # (dim,)
         self.high = high  # (dim,)
         self.components_fun = components
+        self.fitness_of = fitness_of if components is not None else None
         self.nfev = 0  # rows evaluated by `fun`
         self.ncalls = 0  # calls of `fun`
 
@@ -77,6 +79,25 @@ class Evaluator:
         self.nfev += n
         self.ncalls += 1
         return Xc, np.where(np.isnan(f), np.inf, f)
+
+    def with_components(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Clip and evaluate rows with their per-term costs: ``(Xc, f (n,), C (n, k))``.
+
+        With ``fitness_of`` the objective runs once per row (``f = fitness_of(C)``, counted in
+        ``nfev``); without it ``fun`` and then ``components`` run on the same rows."""
+        if self.fitness_of is None:
+            Xc, f = self(X)
+            return Xc, f, self.components(Xc)
+        Xc = self.clip(X)
+        n = Xc.shape[0]
+        C = self.components(Xc)
+        f = np.asarray(self.fitness_of(C), dtype=np.float64).reshape(-1)
+        if f.shape != (n,):
+            raise ConfigError(f"fitness_of returned shape {f.shape}; it must be ({n},)",
+                              field="fitness_of")
+        self.nfev += n
+        self.ncalls += 1
+        return Xc, np.where(np.isnan(f), np.inf, f), C
 
     def components(self, Xc: np.ndarray) -> np.ndarray:
         """Per-term costs ``(n, k)`` of already clipped rows; NaN -> inf."""
@@ -106,7 +127,8 @@ class Solver:
                  maxiter: int | None = None, rng: Any = None, init: Any = None,
                  components: Objective | None = None,
                  repair: Callable[[np.ndarray], np.ndarray] | None = None,
-                 options: dict[str, Any] | None = None) -> None:
+                 options: dict[str, Any] | None = None,
+                 fitness_of: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self._t0 = time.perf_counter()
         self.low, self.high = _check_bounds(bounds)
         self.dim = self.low.shape[0]
@@ -121,7 +143,7 @@ class Solver:
                 f"unknown option(s) {sorted(unknown)} for method {self.method!r}; "
                 f"known: {sorted(self.DEFAULT_OPTIONS)}", field="options")
         self.options: dict[str, Any] = {**self.DEFAULT_OPTIONS, **(options or {})}
-        self.evaluator = Evaluator(fun, self.low, self.high, components)
+        self.evaluator = Evaluator(fun, self.low, self.high, components, fitness_of)
         self.repair = repair
         self._init = None if init is None else np.asarray(init, dtype=np.float64)
         if self._init is not None and (self._init.ndim != 2 or self._init.shape[1] != self.dim):
@@ -163,12 +185,21 @@ class Solver:
     def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Clip and evaluate rows; keeps the best-so-far point.  Returns (Xc, f)."""
         Xc, f = self.evaluator(X)
+        self._track_best(Xc, f)
+        return Xc, f
+
+    def evaluate_with_components(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`evaluate` plus the per-term costs ``(n, k)`` (see ``Evaluator.with_components``)."""
+        Xc, f, C = self.evaluator.with_components(X)
+        self._track_best(Xc, f)
+        return Xc, f, C
+
+    def _track_best(self, Xc: np.ndarray, f: np.ndarray) -> None:
         if f.size:
             j = int(np.argmin(f))
             if f[j] < self.best_f or np.isnan(self.best_x[0]):
                 self.best_f = float(f[j])
                 self.best_x = Xc[j].copy()
-        return Xc, f
 
     @property
     def nfev(self) -> int:
@@ -249,7 +280,8 @@ def minimize(fun: Objective, bounds: Any, *, method: str = "ni-gwo",
              callback: Callable[[OptimizeResult], bool | None] | None = None,
              init: Any = None, components: Objective | None = None,
              repair: Callable[[np.ndarray], np.ndarray] | None = None,
-             options: dict[str, Any] | None = None) -> OptimizeResult:
+             options: dict[str, Any] | None = None,
+             fitness_of: Callable[[np.ndarray], np.ndarray] | None = None) -> OptimizeResult:
     """Minimise a population-vectorised objective inside a box.
 
     Parameters
@@ -269,6 +301,9 @@ def minimize(fun: Objective, bounds: Any, *, method: str = "ni-gwo",
     components : ``components(X) -> (n, k)`` per-term costs, used by MP-GWO only.
     repair : ``repair(X) -> X`` problem-specific repair, used by MP-GWO only (before evaluation).
     options : method-specific parameters; unknown keys raise :class:`ConfigError`.
+    fitness_of : optional ``fitness_of(C (n, k)) -> (n,)`` with ``fun(X) == fitness_of(components(X))``
+        (e.g. the weighted sum of eq. 18); with it MP-GWO evaluates ``components`` only, once
+        per row, instead of ``fun`` and ``components`` (half the objective work, same result).
 
     Returns
     -------
@@ -276,7 +311,7 @@ def minimize(fun: Objective, bounds: Any, *, method: str = "ni-gwo",
     """
     solver = solver_class(method)(fun, bounds, n_agents=n_agents, maxiter=maxiter, rng=rng,
                                   init=init, components=components, repair=repair,
-                                  options=options)
+                                  options=options, fitness_of=fitness_of)
     message = ""
     while solver.nit < solver.maxiter:
         solver.step()

@@ -62,11 +62,11 @@ class MPGWOSolver(Solver):
         self.population_components = np.empty((0, 1))  # (n, k) per-term costs of the pack
 
     def _evaluate_pack(self, X: np.ndarray) -> None:
-        X, f = self.evaluate(X)
         if self.evaluator.components_fun is None:
+            X, f = self.evaluate(X)
             C = f[:, None]
         else:
-            C = self.evaluator.components(X)
+            X, f, C = self.evaluate_with_components(X)
         self.population, self.population_fun, self.population_components = X, f, C
 
     def _iterate(self) -> None:

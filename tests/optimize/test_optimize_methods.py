@@ -85,6 +85,31 @@ def test_mp_gwo_uses_components_and_repair():
                  components=lambda X: np.zeros((3, 2)))
 
 
+def test_mp_gwo_with_fitness_of_evaluates_each_row_once_with_the_same_result():
+    fn = shifted_sphere(4, seed=2)
+    w = np.array([1.0, 1.0])
+
+    def components(X):
+        return np.stack([np.sum((X - fn.shift)[:, :2] ** 2, 1),
+                         np.sum((X - fn.shift)[:, 2:] ** 2, 1)], axis=1)
+
+    rec = Recorder(fn)
+    comp = Recorder(components)
+    a = minimize(rec, fn.bounds, method="mp-gwo", n_agents=20, maxiter=6, rng=0,
+                 components=comp)
+    assert rec.rows.shape[0] == 120 and comp.rows.shape[0] == 120  # two objective passes
+    rec2, comp2 = Recorder(fn), Recorder(components)
+    b = minimize(rec2, fn.bounds, method="mp-gwo", n_agents=20, maxiter=6, rng=0,
+                 components=comp2, fitness_of=lambda C: C @ w)
+    assert rec2.rows.shape[0] == 0 and comp2.rows.shape[0] == 120  # one
+    assert b.nfev == a.nfev == 120
+    np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.best_history, a.best_history, rtol=1e-12)
+    with pytest.raises(ConfigError, match="fitness_of"):
+        minimize(fn, fn.bounds, method="mp-gwo", n_agents=10, maxiter=2, components=components,
+                 fitness_of=lambda C: C[:2, 0])
+
+
 def test_mp_gwo_without_components_is_one_group_gwo():
     fn = shifted_sphere(5, seed=4)
     r = minimize(fn, fn.bounds, method="mp-gwo", n_agents=30, maxiter=30, rng=1)
