@@ -105,6 +105,7 @@ def main() -> None:
             "seeds": seeds, "pop_size": args.n_agents, "bench_dir": str(HERE / "mealpy")}
     fun, bounds = make_fitness(spec)
     fun(np.tile(bounds.mean(axis=1), (2, 1)))  # warm-up (numba JIT) outside the timing
+    minimize(fun, bounds, method=args.method, n_agents=8, maxiter=2, rng=0)  # and the optimizer's
 
     # ours first (and the seeded starts mealpy gets in case (b))
     ours: dict[str, list[dict]] = {"plain": []}
