@@ -8,6 +8,11 @@ Files under the output folder (``bench/`` by default):
   the CSV is not redone.  Rows are appended in batches with one ``write`` on an ``O_APPEND``
   descriptor followed by ``fsync``; a last line cut short by a crash (no final newline) is dropped
   and redone, any other malformed line stops the run with an error naming the line.
+* ``code.json`` — the fingerprint of the planning code that made the runs (:func:`code_fingerprint`):
+  a sha256 over the sources of ``gcs_planner.model``, ``gcs_planner.optimize``, the planner,
+  scenario, terrain, formation and geo modules and the embedded scenarios.  Resuming into a
+  folder made by other code stops with an error (the old rows would mix with new ones under the
+  same keys) unless ``allow_mixed_code``; the fingerprint is then recorded as mixed.
 * ``runs.jsonl`` — the sidecar: per run its key, the convergence histories (best and mean
   fitness per iteration) and the planned waypoints (for the convergence and path figures).  It is
   written before the CSV rows of the same batch; the CSV is the source of truth.
@@ -43,6 +48,10 @@ log = logging.getLogger(__name__)
 
 CSV_NAME = "runs.csv"
 SIDECAR_NAME = "runs.jsonl"
+CODE_NAME = "code.json"
+#: what a run's result depends on, relative to the gcs_planner package (folders: every .py / .toml)
+CODE_SOURCES = ("model", "optimize", "scenarios", "planner.py", "scenario.py", "terrain.py",
+                "formation.py", "geo.py")
 KEY_FIELDS = ("experiment", "scenario", "algorithm", "mode", "n_agents", "n_iter", "seed")
 CSV_FIELDS = KEY_FIELDS + (
     "run", "n_uav", "n_nfz", "cell_size_m", "budget", "nfev", "nit",
@@ -350,6 +359,55 @@ class BenchSummary:
     csv_path: Path = field(default_factory=Path)
 
 
+def code_fingerprint() -> str:
+    """16 hex digits of a sha256 over :data:`CODE_SOURCES` (paths and bytes, sorted)."""
+    import hashlib
+
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    files: list[Path] = []
+    for name in CODE_SOURCES:
+        p = root / name
+        files += sorted(q for q in p.rglob("*") if q.suffix in (".py", ".toml")) if p.is_dir() else [p]
+    for f in files:
+        h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
+
+
+def check_code(out_dir: str | Path, have_rows: bool, *, allow_mixed: bool = False) -> str:
+    """Compare this code's fingerprint with the one recorded in ``out_dir/code.json``.
+
+    Raises :class:`BenchDataError` when the folder holds runs of other (or unrecorded) code and
+    ``allow_mixed`` is False.  Writes ``code.json`` (atomically) when it is missing or changes;
+    returns this code's fingerprint."""
+    from gcs_planner.plan_file import atomic_write_text
+
+    out = Path(out_dir)
+    path = out / CODE_NAME
+    now = code_fingerprint()
+    recorded: str | None = None
+    if path.exists():
+        try:
+            recorded = str(json.loads(path.read_text(encoding="utf-8"))["code"])
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise BenchDataError(f"{path}: unreadable ({exc}); delete it only if the runs in "
+                                 f"{out / CSV_NAME} are from this code") from None
+    if have_rows and recorded != now and recorded != f"mixed:{now}":
+        if not allow_mixed:
+            was = f"code {recorded}" if recorded else "code not recorded (an older gcs-planner)"
+            raise BenchDataError(
+                f"{out / CSV_NAME} holds runs of other planning code ({was}; this is {now}); they "
+                f"would mix with new runs under the same keys: use a fresh --out, or --mixed-code "
+                f"to add to them anyway")
+        now_rec = f"mixed:{now}"
+    else:
+        now_rec = recorded if recorded and have_rows else now
+    if now_rec != recorded:
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(path, json.dumps({"code": now_rec, "sources": list(CODE_SOURCES)}) + "\n")
+    return now
+
+
 def pending(specs: Iterable[RunSpec], rows: list[dict]) -> list[RunSpec]:
     """The specs whose key is not among ``rows`` (duplicate specs kept once)."""
     have = {row_key(r) for r in rows}
@@ -362,8 +420,11 @@ def pending(specs: Iterable[RunSpec], rows: list[dict]) -> list[RunSpec]:
 
 def run_bench(specs: list[RunSpec], out_dir: str | Path, *, workers: int = 1, scheduler: str | None = None,
               plan_fn: PlanFn | None = None, progress: ProgressFn | None = None,
-              batch_size: int = 10, flush_s: float = 5.0) -> BenchSummary:
+              batch_size: int = 10, flush_s: float = 5.0, allow_mixed_code: bool = False) -> BenchSummary:
     """Run the specs not yet in ``out_dir/runs.csv`` and append their rows.
+
+    A folder whose runs were made by other planning code is refused (:func:`check_code`) unless
+    ``allow_mixed_code``.
 
     Finished runs are flushed every ``batch_size`` runs or ``flush_s`` seconds and on the way out
     (also after an error or Ctrl-C), so an interrupted bench resumes where it stopped.
@@ -375,6 +436,8 @@ def run_bench(specs: list[RunSpec], out_dir: str | Path, *, workers: int = 1, sc
     rows = load_rows(out / CSV_NAME, repair=True, report=rep)
     distinct = {s.key for s in specs}
     todo = pending(specs, rows)
+    if todo:
+        check_code(out, bool(rows), allow_mixed=allow_mixed_code)
     summary = BenchSummary(total=len(distinct), skipped=len(distinct) - len(todo),
                            dropped_partial_line=rep.dropped_partial_line, csv_path=out / CSV_NAME)
     t0 = time.perf_counter()

@@ -68,6 +68,8 @@ def bench_command(
     budget_scale: float = typer.Option(1.0, "--budget-scale", help="Scale N_pop and N_iter (quick looks, tests)."),
     figures: bool = typer.Option(True, "--figures/--no-figures", help="Draw the figures after the runs."),
     report_only: bool = typer.Option(False, "--report-only", help="Run nothing: tables and figures from the CSV."),
+    mixed_code: bool = typer.Option(False, "--mixed-code",
+                                    help="Add runs to an --out folder made by other planning code (refused otherwise)."),
     results_md: Optional[Path] = typer.Option(None, "--results-md",
                                               help="Also refresh the generated blocks of this markdown file."),
 ) -> None:
@@ -106,7 +108,8 @@ def bench_command(
                 target = "dask " + scheduler if scheduler else (f"{workers} worker(s)" if workers > 1 else "inline")
                 typer.echo(f"bench: {len({s.key for s in specs})} runs of {experiment} on {target} -> {out}",
                            err=True)
-                summary = run_bench(specs, out, workers=workers, scheduler=scheduler, progress=progress)
+                summary = run_bench(specs, out, workers=workers, scheduler=scheduler, progress=progress,
+                                    allow_mixed_code=mixed_code)
             if summary.dropped_partial_line is not None:
                 typer.echo(f"note: {summary.csv_path} line {summary.dropped_partial_line} was cut short; "
                            "dropped, that run was redone", err=True)

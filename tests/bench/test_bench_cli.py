@@ -43,3 +43,19 @@ def test_bench_errors_are_one_line(tmp_path):
     res = runner.invoke(app, ["bench", "-e", "uav-count", "--runs", "1", "--out", str(tmp_path)])
     assert res.exit_code == 4 and "runs.csv line 1: header" in res.output
     assert "Traceback" not in res.output
+
+
+def test_bench_refuses_a_folder_of_other_code(tmp_path):
+    def args(runs):
+        return ["bench", "-e", "uav-count", "--runs", str(runs), "--workers", "1", "-a", "gwo",
+                "--budget-scale", "0.05", "--no-figures", "--out", str(tmp_path)]
+
+    res = runner.invoke(app, args(1))
+    assert res.exit_code == 0, res.output
+    (tmp_path / "code.json").write_text('{"code": "feedfacefeedface"}\n')
+    res = runner.invoke(app, args(2))
+    assert res.exit_code == 4 and "holds runs of other planning code (code feedfacefeedface" in res.output
+    assert "Traceback" not in res.output
+    res = runner.invoke(app, args(2) + ["--mixed-code"])
+    assert res.exit_code == 0, res.output
+    assert "3 asked, 3 already" not in res.output and "6 asked, 3 already" in res.output

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from gcs_planner.bench.experiments import Overrides, expand
@@ -106,3 +108,32 @@ def test_a_corrupt_line_is_reported_with_its_number(tmp_path, standin):
     with pytest.raises(BenchDataError, match=r"line 1: header"):
         load_rows(path)
     assert BenchDataError("x").exit_code == 4
+
+
+def test_code_fingerprint_is_recorded_and_guards_a_resume(tmp_path, standin):
+    from gcs_planner.bench.runner import CODE_NAME, code_fingerprint
+
+    fp = code_fingerprint()
+    assert len(fp) == 16 and int(fp, 16) >= 0 and fp == code_fingerprint()
+    run_bench(_specs(2), tmp_path, plan_fn=standin)
+    assert json.loads((tmp_path / CODE_NAME).read_text())["code"] == fp
+    s = run_bench(_specs(4), tmp_path, plan_fn=standin)  # same code: resumes
+    assert (s.skipped, s.done) == (12, 12)
+    # runs of other code: refused, naming the CSV and the way out; nothing is written
+    (tmp_path / CODE_NAME).write_text(json.dumps({"code": "0123456789abcdef"}))
+    before = (tmp_path / CSV_NAME).read_bytes()
+    with pytest.raises(BenchDataError, match=r"runs\.csv holds runs of other planning code "
+                                             r"\(code 0123456789abcdef.*--out.*--mixed-code"):
+        run_bench(_specs(6), tmp_path, plan_fn=standin)
+    assert (tmp_path / CSV_NAME).read_bytes() == before
+    # asked for: added, and the folder says so from then on
+    s = run_bench(_specs(6), tmp_path, plan_fn=standin, allow_mixed_code=True)
+    assert s.done > 0
+    assert json.loads((tmp_path / CODE_NAME).read_text())["code"] == f"mixed:{fp}"
+    run_bench(_specs(7), tmp_path, plan_fn=standin)  # mixed with this code: no new refusal
+    # a folder of an older gcs-planner (rows, no code.json) is refused too
+    (tmp_path / CODE_NAME).unlink()
+    with pytest.raises(BenchDataError, match="not recorded"):
+        run_bench(_specs(8), tmp_path, plan_fn=standin)
+    # nothing to run: no check, no error (reports from an old folder still work)
+    run_bench(_specs(2), tmp_path, plan_fn=standin)
