@@ -333,3 +333,51 @@ def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others,
         k = back[n, k]
         out[n - 2] = ygrid[k]
     return out, cost[D + 1, k0]
+
+
+@njit(cache=True, error_model="numpy", fastmath=True)
+def node_violations_kernel(X, S, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, box, zmax,
+                           clr):  # pragma: no cover - compiled
+    """(n, M, D) True where an inner node is outside the height / x-y band or strictly inside a
+    no-fly cylinder: ``costs.node_violations`` in one pass (same formulas, same booleans)."""
+    n = X.shape[0]
+    M = S.shape[0]
+    D = X.shape[1] // (2 * M)
+    Z = nfz.shape[0]
+    out = np.zeros((n, M, D), dtype=np.bool_)
+    for a in range(n):
+        for m in range(M):
+            lat = 0.0
+            z = S[m, 2]
+            for k in range(D):
+                base = (m * D + k) * 2
+                lat = lat + X[a, base] * t_s
+                z = z + X[a, base + 1]
+                along = (k + 1) * step[m]
+                px = S[m, 0] + along * au[m, 0] + lat * lu[m, 0]
+                py = S[m, 1] + along * au[m, 1] + lat * lu[m, 1]
+                h, viol = _violation(grid, gx0, gy0, gdx, gdy, box[0], box[1], box[2], box[3], zmax,
+                                     clr, px, py, z)
+                bad = viol > 0
+                if not bad:
+                    for i in range(Z):
+                        dx = px - nfz[i, 0]
+                        dy = py - nfz[i, 1]
+                        if dx * dx + dy * dy < nfz[i, 2] * nfz[i, 2] and z < nfz[i, 3]:
+                            bad = True
+                            break
+                out[a, m, k] = bad
+    return out
+
+
+def node_violations_numba(model: CostModel, X: np.ndarray) -> np.ndarray:
+    """X (n_agents, dim) -> (n_agents, M, D) bool, the fused ``costs.node_violations``."""
+    enc = model.enc
+    g = model.grid
+    X = np.ascontiguousarray(np.atleast_2d(X), dtype=np.float64)
+    return node_violations_kernel(
+        X, np.ascontiguousarray(enc.starts_m), np.ascontiguousarray(enc.along_unit),
+        np.ascontiguousarray(enc.lateral_unit), np.ascontiguousarray(enc.step_x_m), float(enc.t_s),
+        np.ascontiguousarray(model.nfz, dtype=np.float64).reshape(-1, 4), g.values_m, g.x0_m, g.y0_m,
+        g.dx_m, g.dy_m, np.asarray(model.box_m, dtype=np.float64), float(model.alt_max_m),
+        float(model.clearance_m))

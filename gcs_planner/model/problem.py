@@ -118,7 +118,12 @@ class Problem:
         neighbours are never both moved at once); the result is re-encoded and clipped to the
         bounds.  X (n_agents, dim) -> new (n_agents, dim)."""
         X = np.atleast_2d(np.asarray(X, dtype=float))
-        bad = node_violations(self.model, X)  # (n, M, D)
+        if self.backend == "numba":
+            from gcs_planner.model.kernels import node_violations_numba
+
+            bad = node_violations_numba(self.model, X)  # (n, M, D)
+        else:
+            bad = node_violations(self.model, X)
         if not bad.any():
             return X.copy()
         lat, z = self.enc.local(X)  # (n, M, N)

@@ -36,6 +36,27 @@ def test_repair_moves_violating_nodes_to_the_midpoint_of_their_neighbours():
     assert np.all(R >= b[:, 0]) and np.all(R <= b[:, 1])
 
 
+@pytest.mark.parametrize("name", ["paper-5uav-v-11nfz", "paper-7uav-diamond-11nfz", "copter-3uav-v"])
+def test_node_violations_kernel_equals_numpy(name):
+    from gcs_planner.model.kernels import node_violations_numba
+    from gcs_planner.optimize import minimize
+    from gcs_planner.scenario import load_scenario
+
+    p = build_problem(load_scenario(name))
+    b = p.bounds
+    rng = np.random.default_rng(4)
+    X = b[:, 0] + rng.random((300, p.dim)) * (b[:, 1] - b[:, 0])
+    got = node_violations_numba(p.model, X)
+    assert got.dtype == bool and got.shape == (300, p.enc.n_uav, p.enc.n_nodes_inner)
+    np.testing.assert_array_equal(got, node_violations(p.model, X))
+    assert 0 < got.mean() < 1  # both kinds of node are in the sample
+    # and on a population that has converged onto the band (nodes near the terrain floor)
+    pack = minimize(p.fun, b, method="ni-gwo", n_agents=40, maxiter=15, rng=1).population
+    np.testing.assert_array_equal(node_violations_numba(p.model, pack), node_violations(p.model, pack))
+    numpy_p = build_problem(load_scenario(name), backend="numpy")
+    np.testing.assert_allclose(p.repair(X), numpy_p.repair(X), rtol=0, atol=1e-9)
+
+
 def test_repair_without_violations_is_identity(scenario):
     sc = make_scenario(nfz=())
     p = build_problem(sc)
