@@ -108,6 +108,8 @@ class MavConn:
             self._conn = mavutil.mavlink_connection(u.pymavlink(), **kwargs)
         except (OSError, ValueError) as exc:
             raise LinkError(f"cannot open {u}: {exc}") from None
+        except ImportError as exc:  # pymavlink's serial ports need pyserial (a dependency of ours)
+            raise LinkError(f"cannot open {u}: {exc} (pip install pyserial)") from None
         if hasattr(self._conn, "handle_eof"):  # TCP: pymavlink would print "EOF on TCP socket" forever
             self._conn.handle_eof = lambda: self._peer_gone("the peer closed the TCP connection")
             self._conn.handle_disconnect = lambda: self._peer_gone("the TCP connection was reset")

@@ -139,6 +139,8 @@ class PymavlinkLink(Link):
                                                   source_component=self._gcs_compid, autoreconnect=False)
         except OSError as exc:
             raise LinkError(f"{self.url}: cannot open ({exc})") from exc
+        except ImportError as exc:  # pymavlink's serial ports need pyserial (a dependency of ours)
+            raise LinkError(f"{self.url}: cannot open ({exc}; pip install pyserial)") from None
         self._conn = conn
         self._loop = asyncio.get_running_loop()
         fd = getattr(conn, "fd", None)
