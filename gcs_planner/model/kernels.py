@@ -205,18 +205,24 @@ def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, 
     return out
 
 
+def _geometry_args(model: CostModel) -> tuple:
+    """The kernels' shared arguments after the encoding: zones (Z, 4), the terrain grid and its
+    placement, the x/y box, z_max and the clearance."""
+    g = model.grid
+    return (np.ascontiguousarray(model.nfz, dtype=np.float64).reshape(-1, 4), g.values_m, g.x0_m, g.y0_m,
+            g.dx_m, g.dy_m, np.asarray(model.box_m, dtype=np.float64), float(model.alt_max_m),
+            float(model.clearance_m))
+
+
 def raw_terms_numba(model: CostModel, X: np.ndarray) -> np.ndarray:
     """X (n_agents, dim) -> (n_agents, 6) raw terms, fused kernel."""
     enc = model.enc
-    g = model.grid
     X = np.ascontiguousarray(np.atleast_2d(X), dtype=np.float64)
     return raw_terms_kernel(
         X, np.ascontiguousarray(enc.starts_m), np.ascontiguousarray(enc.goals_m),
         np.ascontiguousarray(enc.along_unit), np.ascontiguousarray(enc.lateral_unit),
-        np.ascontiguousarray(enc.step_x_m), float(enc.t_s),
-        np.ascontiguousarray(model.nfz, dtype=np.float64).reshape(-1, 4), g.values_m, g.x0_m, g.y0_m,
-        g.dx_m, g.dy_m, np.asarray(model.box_m, dtype=np.float64), float(model.alt_max_m),
-        float(model.clearance_m), float(model.yaw_max_deg), float(model.pitch_max_deg),
+        np.ascontiguousarray(enc.step_x_m), float(enc.t_s), *_geometry_args(model),
+        float(model.yaw_max_deg), float(model.pitch_max_deg),
         float(model.safety_distance_m), float(model.cell_size_m), float(model.coord_penalty),
     )
 
@@ -373,11 +379,8 @@ def node_violations_kernel(X, S, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gd
 def node_violations_numba(model: CostModel, X: np.ndarray) -> np.ndarray:
     """X (n_agents, dim) -> (n_agents, M, D) bool, the fused ``costs.node_violations``."""
     enc = model.enc
-    g = model.grid
     X = np.ascontiguousarray(np.atleast_2d(X), dtype=np.float64)
     return node_violations_kernel(
         X, np.ascontiguousarray(enc.starts_m), np.ascontiguousarray(enc.along_unit),
         np.ascontiguousarray(enc.lateral_unit), np.ascontiguousarray(enc.step_x_m), float(enc.t_s),
-        np.ascontiguousarray(model.nfz, dtype=np.float64).reshape(-1, 4), g.values_m, g.x0_m, g.y0_m,
-        g.dx_m, g.dy_m, np.asarray(model.box_m, dtype=np.float64), float(model.alt_max_m),
-        float(model.clearance_m))
+        *_geometry_args(model))
