@@ -88,6 +88,10 @@ def default_homes(n: int) -> list[tuple[float, float, float]]:
     return [(float(a), float(b), float(c)) for a, b, c in g]
 
 
+TRAFFIC_CLOCKS = ("start", "motion")
+MOTION_SPEED_MPS = 0.5  # horizontal speed that starts a "motion" traffic clock [m/s]
+
+
 class MockFleet:
     """A fleet of mock autopilots.  Use as a context manager (or :meth:`start` / :meth:`close`).
 
@@ -100,7 +104,11 @@ class MockFleet:
     :class:`gcs_planner.traffic.Traffic` or a TOML path: broadcast as ADSB_VEHICLE);
     ``rate_hz`` (fast telemetry rate, default 20 Hz); ``limits`` (MultirotorLimits);
     ``relay_peers`` (forward each vehicle's GLOBAL_POSITION_INT on the other vehicles' links);
-    ``seed`` (fault randomness); ``physics_hz`` (loop rate); ``adsb_rate_hz``.
+    ``seed`` (fault randomness); ``physics_hz`` (loop rate); ``adsb_rate_hz``;
+    ``traffic_clock``: when traffic time 0 is, ``"start"`` (the fleet's start, default) or
+    ``"motion"`` (the first moment any vehicle flies horizontally faster than
+    :data:`MOTION_SPEED_MPS`: the synchronized start of a mission, after the vertical take-off;
+    until then the obstacles are broadcast at their t = 0 state).  :attr:`traffic_time_s`.
     """
 
     def __init__(self, n_vehicles: int = 3, flavour: Flavour | str = Flavour.PX4, *,
@@ -109,7 +117,7 @@ class MockFleet:
                  arm_delay_s: float | None = None, speedup: float = 1.0, traffic: Any = None,
                  rate_hz: float | None = None, limits: MultirotorLimits | None = None,
                  relay_peers: bool = True, seed: int = 0, physics_hz: float = 50.0,
-                 adsb_rate_hz: float = 2.0):
+                 adsb_rate_hz: float = 2.0, traffic_clock: str = "start"):
         try:
             self.flavour = Flavour.parse(flavour)
         except ValueError as exc:
@@ -126,6 +134,11 @@ class MockFleet:
             raise ConfigError("speedup must be > 0", field="speedup")
         if homes is not None and len(homes) != n_vehicles:
             raise ConfigError(f"{len(homes)} homes for {n_vehicles} vehicles", field="homes")
+        if traffic_clock not in TRAFFIC_CLOCKS:
+            raise ConfigError(f"traffic_clock must be one of {', '.join(TRAFFIC_CLOCKS)}, got {traffic_clock!r}",
+                              field="traffic_clock")
+        self.traffic_clock = traffic_clock
+        self.traffic_t0_s: float | None = 0.0 if traffic_clock == "start" else None  # sim time of traffic t = 0
         self.n = n_vehicles
         self.base_port = base_port
         self.gcs_port = gcs_port
@@ -162,6 +175,13 @@ class MockFleet:
         self.loop_error: BaseException | None = None
         self.errors: list[BaseException] = []  # exceptions raised while handling messages
         self.ticks = 0
+
+    @property
+    def traffic_time_s(self) -> float:
+        """The traffic clock [s]: simulated seconds since its start (see ``traffic_clock``); 0
+        until it has started."""
+        t0 = self.traffic_t0_s
+        return 0.0 if t0 is None else self.sim_time - t0
 
     # ------------------------------------------------------------------ lifecycle
     def _load_traffic(self, traffic: Any):
@@ -437,13 +457,15 @@ class MockFleet:
             self.sim_time += h
             for i, v in enumerate(vs):
                 v.post_step(new_pos[i].copy(), new_vel[i].copy(), h, now)
+            if self.traffic_t0_s is None and np.any(np.hypot(new_vel[:, 0], new_vel[:, 1]) > MOTION_SPEED_MPS):
+                self.traffic_t0_s = self.sim_time
         for v in vs:
             v.periodic(now)
         if self.traffic is not None and now >= self._next_adsb:
             self._next_adsb = now + 1.0 / self.adsb_rate_hz
             from sitl_mock.traffic_feed import adsb_messages
             origin = self.traffic.origin or vs[0].origin
-            msgs = adsb_messages(self.traffic, self.sim_time, origin, vs[0].mav)
+            msgs = adsb_messages(self.traffic, self.traffic_time_s, origin, vs[0].mav)
             for v in vs:
                 for link in v.links:
                     if link.shared and v is not vs[0]:

@@ -17,6 +17,8 @@ def mock(
     base_port: int = typer.Option(14540, "--base-port", help="Vehicle i sends to 127.0.0.1:BASE+i (client listens: udpin)."),
     gcs_port: Optional[int] = typer.Option(None, "--gcs-port", help="Also one shared GCS link carrying all sysids (like 14550)."),
     traffic: Optional[Path] = typer.Option(None, "--traffic", help="Traffic TOML: moving obstacles broadcast as ADSB_VEHICLE."),
+    traffic_clock: str = typer.Option("start", "--traffic-clock",
+                                      help="Traffic time 0: 'start' (the mock's start) or 'motion' (the first vehicle flying horizontally, i.e. the mission's start)."),
     arm_delay: Optional[float] = typer.Option(None, "--arm-delay", help="Arming refused this long after boot, seconds (default PX4 0, ArduPilot 3)."),
     speedup: float = typer.Option(1.0, "--speedup", help="Simulated seconds of motion per wall second."),
     rate_hz: Optional[float] = typer.Option(None, "--rate-hz", help="Fast telemetry rate in Hz (default 20)."),
@@ -32,12 +34,13 @@ def mock(
         fleet = MockFleet(n_vehicles=vehicles, flavour=flavour, base_port=base_port,
                           gcs_port=gcs_port, traffic=traffic, arm_delay_s=arm_delay,
                           speedup=speedup, rate_hz=rate_hz, sysid_base=sysid_base,
-                          relay_peers=not no_relay)
+                          relay_peers=not no_relay, traffic_clock=traffic_clock)
         with fleet:
             for line in fleet.describe():
                 typer.echo(line)
             if fleet.traffic is not None:
-                typer.echo(f"traffic: {fleet.traffic.n_obstacles} obstacles as ADSB_VEHICLE")
+                when = "now" if traffic_clock == "start" else "when the first vehicle moves horizontally"
+                typer.echo(f"traffic: {fleet.traffic.n_obstacles} obstacles as ADSB_VEHICLE, clock starts {when}")
             typer.echo("running; Ctrl-C to stop" if duration <= 0 else f"running for {duration:g} s")
             deadline = time.monotonic() + duration if duration > 0 else None
             while deadline is None or time.monotonic() < deadline:

@@ -95,7 +95,7 @@ class Sampler:
                                          for sp in sps]))
             tr = self.fleet.traffic
             self.s.traffic.append(None if tr is None else
-                                  np.asarray(tr.positions_m(self.fleet.sim_time)).reshape(-1, 3))
+                                  np.asarray(tr.positions_m(self.fleet.traffic_time_s)).reshape(-1, 3))
             self._stop.wait(self.period_s)
 
     def min_separations(self, from_t: float = -math.inf) -> tuple[float, float]:

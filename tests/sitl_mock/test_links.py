@@ -147,3 +147,44 @@ def test_bad_configuration_is_a_config_error(kwargs, field):
 
     with pytest.raises(ConfigError, match=field):
         MockFleet(**kwargs)
+
+
+def test_traffic_clock_motion_starts_with_the_first_horizontal_flight(mock_fleet_factory):
+    from sitl_mock import Px4Mode
+
+    tree = {"obstacle": [{"icao": 0xABC002, "radius_m": 3.0, "start_m": [0.0, 60.0, 30.0],
+                          "velocity_mps": [4.0, 0.0, 0.0]}]}
+    with PymavlinkClient("udpin://127.0.0.1:20620") as c:
+        fleet = mock_fleet_factory(n_vehicles=1, flavour="px4", base_port=20620, adsb_rate_hz=10.0,
+                                   traffic=Traffic.from_dict(tree), traffic_clock="motion", speedup=4.0)
+        v = fleet.vehicle(1)
+
+        def east_m():
+            m = c.wait("ADSB_VEHICLE", timeout_s=2.0)
+            return (m.lon / 1e7 - v.home[1]) * 111_200.0 * math.cos(math.radians(v.home[0]))
+
+        c.heartbeat()
+        assert c.command(400, 1) == 0  # arm and take off straight up: the clock must not start
+        assert c.command(22, 0, 0, 0, math.nan, math.nan, math.nan, v.home[2] + 5.0) == 0
+        fleet.wait_until(lambda: v.mode is Px4Mode.HOLD and v.airborne, 6, what="takeoff")
+        c.drain()
+        assert fleet.traffic_t0_s is None and fleet.traffic_time_s == 0.0 and fleet.sim_time > 1.0
+        assert abs(east_m()) < 0.2  # parked at its t = 0 position
+        # offboard: fly north; the clock starts with the motion and runs with the simulation
+        c.stream_velocity(0.3, 3.0, 0.0)
+        assert c.command(176, 1, 6, 0) == 0  # MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4 OFFBOARD
+        c.stream_velocity(1.5, 3.0, 0.0)
+        t0 = fleet.traffic_t0_s
+        assert t0 is not None and 1.0 < t0 < fleet.sim_time
+        c.drain()
+        e = east_m()
+        tt = fleet.traffic_time_s
+        assert tt == pytest.approx(fleet.sim_time - t0)
+        assert 1.0 < e <= 4.0 * tt + 0.5 and e >= 4.0 * (tt - 1.5)  # moving at 4 m/s since t0
+
+
+def test_traffic_clock_is_checked(mock_fleet_factory):
+    from gcs_planner.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="traffic_clock"):
+        mock_fleet_factory(n_vehicles=1, base_port=20630, traffic_clock="takeoff")
