@@ -12,7 +12,7 @@ Randomness: uniform number ``idx`` of a call is the SplitMix64 output (Steele, L
 2014; the generator that seeds numpy's and xoshiro's states) of ``key + (idx + 1) * golden``,
 with one 64-bit ``key`` per call drawn from the caller's Generator.  A counter-based stream has
 no state carried through the loop, so the loop vectorises: 0.11 ms per 245 x 100 step against
-0.54 ms for the numpy reference (``benchmarks/bench_optimizers.py``); a run stays a pure function
+0.54 ms for the numpy reference (``benchmarks/bench_hunt.py``); a run stays a pure function
 of its seed and the Generator stays the one source of randomness.  Doubles take the top 53
 bits; ``uniforms(key, size)`` returns the stream in the kernel's order (wolf, dimension, leader,
 r1 then r2) for the tests.
