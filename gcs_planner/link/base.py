@@ -16,7 +16,8 @@ from __future__ import annotations
 import abc
 import asyncio
 import math
-from dataclasses import dataclass
+from collections import deque
+from dataclasses import dataclass, field
 from enum import Enum
 from typing import Awaitable, TypeVar
 
@@ -96,6 +97,39 @@ class VehicleTelemetry:
         return math.isfinite(self.lat_deg) and math.isfinite(self.lon_deg) and math.isfinite(self.alt_amsl_m)
 
 
+@dataclass(slots=True, kw_only=True)
+class VehicleRecord:
+    """Mutable per-sysid state a backend keeps while it listens; :meth:`snapshot` turns it into
+    the frozen :class:`VehicleTelemetry` callers see.  Backends subclass it for their own fields."""
+
+    sysid: int  # MAVLink system id
+    flavour: Flavour = Flavour.UNKNOWN
+    armed: bool = False
+    landed: LandedState = LandedState.UNKNOWN
+    lat_deg: float = math.nan  # [deg]
+    lon_deg: float = math.nan  # [deg]
+    alt_amsl_m: float = math.nan  # [m]
+    rel_alt_m: float = math.nan  # [m]
+    vel_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [m/s]
+    local_ned: tuple[float, float, float] | None = None  # [m]
+    home: tuple[float, float, float] | None = None  # (lat [deg], lon [deg], alt AMSL [m])
+    t_hb: float = 0.0  # monotonic time of the last HEARTBEAT [s]
+    t_pos: float = 0.0  # monotonic time of the last position [s]
+    texts: deque = field(default_factory=lambda: deque(maxlen=32))  # last STATUSTEXTs
+    n_texts: int = 0  # STATUSTEXT received in total
+
+    def snapshot(self, *, mode: FlightMode, landed: LandedState, position_ok: bool,
+                 home_ok: bool) -> VehicleTelemetry:
+        """The frozen view, with what the backend derives (mode, landed state, the two oks)."""
+        home = self.home or (math.nan, math.nan, math.nan)
+        return VehicleTelemetry(
+            sysid=self.sysid, flavour=self.flavour, mode=mode, armed=self.armed, landed=landed,
+            lat_deg=self.lat_deg, lon_deg=self.lon_deg, alt_amsl_m=self.alt_amsl_m,
+            rel_alt_m=self.rel_alt_m, vel_ned_mps=self.vel_ned, pos_local_ned_m=self.local_ned,
+            home_lat_deg=home[0], home_lon_deg=home[1], home_alt_amsl_m=home[2],
+            position_ok=position_ok, home_ok=home_ok, t_heartbeat_s=self.t_hb, t_position_s=self.t_pos)
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class TrafficTrack:
     """One ADSB_VEHICLE track, decoded to NED velocity.  ``t_s`` is when it was received."""
@@ -142,21 +176,27 @@ class Link(abc.ABC):
     async def wait_heartbeat(self, sysid: int, timeout_s: float) -> Flavour:
         """Wait for a HEARTBEAT from autopilot ``sysid``; returns its flavour.  LinkTimeout."""
 
-    @abc.abstractmethod
+    # What a backend keeps while it listens (set in its __init__): per sysid a VehicleRecord,
+    # per ICAO address the latest TrafficTrack.  The three readers below serve every backend.
+    _records: dict[int, VehicleRecord]
+    _traffic: dict[int, TrafficTrack]
+
     def vehicles(self) -> tuple[int, ...]:
         """Sysids of the autopilots heard on this link so far."""
+        return tuple(sorted(self._records))
 
     @abc.abstractmethod
     def telemetry(self, sysid: int) -> VehicleTelemetry | None:
         """Latest snapshot of ``sysid`` (None if never heard)."""
 
-    @abc.abstractmethod
     def traffic(self) -> tuple[TrafficTrack, ...]:
         """Latest ADSB_VEHICLE track per ICAO address heard on this link."""
+        return tuple(self._traffic.values())
 
-    @abc.abstractmethod
     def status_texts(self, sysid: int) -> tuple[str, ...]:
         """The last STATUSTEXT messages of ``sysid`` (newest last, a few dozen at most)."""
+        r = self._records.get(sysid)
+        return tuple(r.texts) if r else ()
 
     @abc.abstractmethod
     async def get_param(self, sysid: int, name: str, timeout_s: float) -> float | None:

@@ -21,7 +21,6 @@ import logging
 import math
 import time
 import weakref
-from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,6 +31,7 @@ from gcs_planner.link.base import (
     LandedState,
     Link,
     TrafficTrack,
+    VehicleRecord,
     VehicleTelemetry,
     bounded,
 )
@@ -78,11 +78,12 @@ def _landed() -> dict[int, LandedState]:
             L.TAKING_OFF: LandedState.TAKING_OFF, L.LANDING: LandedState.LANDING}
 
 
-@dataclass(slots=True)
-class _Sys:
-    sysid: int
+@dataclass(slots=True, kw_only=True)
+class _Sys(VehicleRecord):
+    """Per-sysid state inside the link: the shared record plus the MAVSDK system, its plugins and
+    what MAVSDK's telemetry reports directly."""
+
     system: Any
-    flavour: Flavour
     tel: Any
     act: Any
     off: Any
@@ -90,21 +91,8 @@ class _Sys:
     tra: Any
     direct: Any
     mode: FlightMode = FlightMode.UNKNOWN
-    armed: bool = False
-    landed: LandedState = LandedState.UNKNOWN
-    lat_deg: float = math.nan
-    lon_deg: float = math.nan
-    alt_amsl_m: float = math.nan
-    rel_alt_m: float = math.nan
-    vel_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    local_ned: tuple[float, float, float] | None = None
-    home: tuple[float, float, float] | None = None
     pos_ok: bool = False
     home_ok: bool = False
-    t_hb: float = 0.0
-    t_pos: float = 0.0
-    texts: deque = field(default_factory=lambda: deque(maxlen=32))
-    n_texts: int = 0
     tasks: list = field(default_factory=list)
 
 
@@ -116,7 +104,7 @@ class MavsdkLink(Link):
         self._gcs_sysid = gcs_sysid  # ArduPilot's GCS failsafe listens to SYSID_MYGCS (255), not MAVSDK's 245
         self._url = url
         self._m: Any = None
-        self._sys: dict[int, _Sys] = {}
+        self._records: dict[int, _Sys] = {}
         self._traffic: dict[int, TrafficTrack] = {}
         self._tasks: list[asyncio.Task] = []
         self.n_setpoints_sent = 0
@@ -151,7 +139,7 @@ class MavsdkLink(Link):
     async def close(self) -> None:
         if self._m is None:
             return
-        tasks = list(self._tasks) + [t for s in self._sys.values() for t in s.tasks]
+        tasks = list(self._tasks) + [t for s in self._records.values() for t in s.tasks]
         for t in tasks:
             t.cancel()
         for t in tasks:
@@ -160,9 +148,9 @@ class MavsdkLink(Link):
             except (asyncio.CancelledError, Exception):
                 pass
         self._tasks.clear()
-        for s in self._sys.values():
+        for s in self._records.values():
             s.tasks.clear()
-        self._sys.clear()
+        self._records.clear()
         m, self._m = self._m, None
         m.destroy()
 
@@ -183,7 +171,7 @@ class MavsdkLink(Link):
                 except Exception as exc:  # pragma: no cover - a system vanishing mid-call
                     log.debug("%s: system query failed: %s", self.url, exc)
                     continue
-                if sysid in self._sys or sysid == 0:
+                if sysid in self._records or sysid == 0:
                     continue
                 ap = await system.autopilot_type()
                 flavour = {Autopilot.PX4: Flavour.PX4, Autopilot.ARDUPILOT: Flavour.ARDUPILOT}.get(ap, Flavour.UNKNOWN)
@@ -202,7 +190,7 @@ class MavsdkLink(Link):
                  off=OffboardAsync(system), par=ParamAsync(system), tra=TransponderAsync(system),
                  direct=MavlinkDirectAsync(system))
         s.t_hb = time.monotonic()
-        self._sys[sysid] = s
+        self._records[sysid] = s
         modes, landed = _modes(), _landed()
         tel = s.tel
 
@@ -295,7 +283,7 @@ class MavsdkLink(Link):
     def _get(self, sysid: int) -> _Sys:
         if self._m is None:
             raise LinkError(f"{self.url}: link is not open")
-        s = self._sys.get(sysid)
+        s = self._records.get(sysid)
         if s is None:
             raise LinkError(f"{self.url}: vehicle sysid {sysid} not discovered on this link")
         return s
@@ -308,7 +296,7 @@ class MavsdkLink(Link):
         from mavsdk.asyncio import Autopilot
 
         while True:
-            s = self._sys.get(sysid)
+            s = self._records.get(sysid)
             if s is not None and s.flavour is Flavour.UNKNOWN:  # the type arrives with a heartbeat
                 ap = await s.system.autopilot_type()
                 s.flavour = {Autopilot.PX4: Flavour.PX4, Autopilot.ARDUPILOT: Flavour.ARDUPILOT}.get(ap, Flavour.UNKNOWN)
@@ -318,27 +306,12 @@ class MavsdkLink(Link):
                 raise LinkTimeout(f"{self.url}: no autopilot with sysid {sysid} discovered within {timeout_s:.1f} s")
             await asyncio.sleep(0.05)
 
-    def vehicles(self) -> tuple[int, ...]:
-        return tuple(sorted(self._sys))
-
     def telemetry(self, sysid: int) -> VehicleTelemetry | None:
-        s = self._sys.get(sysid)
+        s = self._records.get(sysid)
         if s is None:
             return None
-        home = s.home or (math.nan, math.nan, math.nan)
-        return VehicleTelemetry(
-            sysid=sysid, flavour=s.flavour, mode=s.mode, armed=s.armed, landed=s.landed, lat_deg=s.lat_deg,
-            lon_deg=s.lon_deg, alt_amsl_m=s.alt_amsl_m, rel_alt_m=s.rel_alt_m, vel_ned_mps=s.vel_ned,
-            pos_local_ned_m=s.local_ned, home_lat_deg=home[0], home_lon_deg=home[1], home_alt_amsl_m=home[2],
-            position_ok=s.pos_ok and s.t_pos > 0, home_ok=s.home_ok or s.home is not None, t_heartbeat_s=s.t_hb,
-            t_position_s=s.t_pos)
-
-    def traffic(self) -> tuple[TrafficTrack, ...]:
-        return tuple(self._traffic.values())
-
-    def status_texts(self, sysid: int) -> tuple[str, ...]:
-        s = self._sys.get(sysid)
-        return tuple(s.texts) if s else ()
+        return s.snapshot(mode=s.mode, landed=s.landed, position_ok=s.pos_ok and s.t_pos > 0,
+                          home_ok=s.home_ok or s.home is not None)
 
     def _reason(self, s: _Sys, n_before: int) -> str:
         k = min(s.n_texts - n_before, len(s.texts))

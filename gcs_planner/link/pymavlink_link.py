@@ -19,7 +19,6 @@ import math
 import os
 import struct
 import time
-from collections import deque
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
@@ -34,6 +33,7 @@ from gcs_planner.link.base import (  # noqa: E402
     LandedState,
     Link,
     TrafficTrack,
+    VehicleRecord,
     VehicleTelemetry,
     adsb_velocity_ned,
 )
@@ -83,28 +83,13 @@ def _flavour_of(autopilot: int) -> Flavour:
     return Flavour.UNKNOWN
 
 
-@dataclass(slots=True)
-class _Vehicle:
-    """Mutable per-sysid state inside the link (snapshots are built from it)."""
+@dataclass(slots=True, kw_only=True)
+class _Vehicle(VehicleRecord):
+    """Per-sysid state inside the link: the shared record plus what pymavlink decodes itself."""
 
-    sysid: int
-    flavour: Flavour = Flavour.UNKNOWN
-    custom_mode: int = 0
-    armed: bool = False
-    landed: LandedState = LandedState.UNKNOWN
-    lat_deg: float = math.nan
-    lon_deg: float = math.nan
-    alt_amsl_m: float = math.nan
-    rel_alt_m: float = math.nan
-    vel_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    local_ned: tuple[float, float, float] | None = None
-    home: tuple[float, float, float] | None = None
-    gps_fix: int = -1
-    t_hb: float = 0.0
-    t_pos: float = 0.0
-    t_landed: float = 0.0
-    texts: deque = field(default_factory=lambda: deque(maxlen=32))
-    n_texts: int = 0  # STATUSTEXT received in total
+    custom_mode: int = 0  # HEARTBEAT custom_mode (decoded per flavour in snapshots)
+    gps_fix: int = -1  # GPS_RAW_INT fix_type; -1 = never heard
+    t_landed: float = 0.0  # monotonic time of the last EXTENDED_SYS_STATE [s]
     param_types: dict[str, int] = field(default_factory=dict)
     streams_requested: bool = False
 
@@ -118,7 +103,7 @@ class PymavlinkLink(Link):
         self._gcs_sysid = gcs_sysid
         self._gcs_compid = gcs_compid
         self._conn: Any = None
-        self._vehicles: dict[int, _Vehicle] = {}
+        self._records: dict[int, _Vehicle] = {}
         self._traffic: dict[int, TrafficTrack] = {}
         self._waiters: list[tuple[Callable[[Any], bool], asyncio.Future]] = []
         self._tasks: list[asyncio.Task] = []
@@ -210,7 +195,7 @@ class PymavlinkLink(Link):
                 callsign=cs.rstrip("\x00 "))
         elif mtype == "HEARTBEAT":
             if msg.get_srcComponent() == 1 and msg.type != mav.MAV_TYPE_GCS and msg.autopilot != mav.MAV_AUTOPILOT_INVALID:
-                v = self._vehicles.setdefault(src, _Vehicle(sysid=src))
+                v = self._records.setdefault(src, _Vehicle(sysid=src))
                 v.flavour = _flavour_of(msg.autopilot)
                 v.custom_mode = int(msg.custom_mode)
                 v.armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -219,7 +204,7 @@ class PymavlinkLink(Link):
                     v.streams_requested = True
                     self._request_streams(src)
         else:
-            v = self._vehicles.get(src)
+            v = self._records.get(src)
             if v is not None:
                 self._update(v, mtype, msg, now)
         if self._waiters:
@@ -306,7 +291,7 @@ class PymavlinkLink(Link):
                               f"{_RESULT_NAMES.get(int(ack.result), ack.result)}{reason}")
 
     def _vehicle(self, sysid: int) -> _Vehicle:
-        v = self._vehicles.get(sysid)
+        v = self._records.get(sysid)
         if v is None:
             raise LinkError(f"{self.url}: vehicle sysid {sysid} not heard on this link")
         return v
@@ -316,38 +301,23 @@ class PymavlinkLink(Link):
         self._require()
         deadline = time.monotonic() + timeout_s
         while True:
-            v = self._vehicles.get(sysid)
+            v = self._records.get(sysid)
             if v is not None and v.t_hb > 0:
                 return v.flavour
             if time.monotonic() >= deadline:
                 raise LinkTimeout(f"{self.url}: no HEARTBEAT from vehicle sysid {sysid} within {timeout_s:.1f} s")
             await asyncio.sleep(0.02)
 
-    def vehicles(self) -> tuple[int, ...]:
-        return tuple(sorted(self._vehicles))
-
     def telemetry(self, sysid: int) -> VehicleTelemetry | None:
-        v = self._vehicles.get(sysid)
+        v = self._records.get(sysid)
         if v is None:
             return None
         landed = v.landed
         if v.t_landed == 0.0 and math.isfinite(v.rel_alt_m):  # no EXTENDED_SYS_STATE: infer
             landed = LandedState.IN_AIR if v.rel_alt_m > 0.5 else LandedState.ON_GROUND
         pos_ok = (v.gps_fix >= 3 or v.gps_fix < 0) and v.t_pos > 0 and not (v.lat_deg == 0.0 and v.lon_deg == 0.0)
-        home = v.home or (math.nan, math.nan, math.nan)
-        return VehicleTelemetry(
-            sysid=v.sysid, flavour=v.flavour, mode=decode_mode(v.flavour, v.custom_mode), armed=v.armed,
-            landed=landed, lat_deg=v.lat_deg, lon_deg=v.lon_deg, alt_amsl_m=v.alt_amsl_m, rel_alt_m=v.rel_alt_m,
-            vel_ned_mps=v.vel_ned, pos_local_ned_m=v.local_ned, home_lat_deg=home[0], home_lon_deg=home[1],
-            home_alt_amsl_m=home[2], position_ok=pos_ok, home_ok=v.home is not None, t_heartbeat_s=v.t_hb,
-            t_position_s=v.t_pos)
-
-    def traffic(self) -> tuple[TrafficTrack, ...]:
-        return tuple(self._traffic.values())
-
-    def status_texts(self, sysid: int) -> tuple[str, ...]:
-        v = self._vehicles.get(sysid)
-        return tuple(v.texts) if v else ()
+        return v.snapshot(mode=decode_mode(v.flavour, v.custom_mode), landed=landed, position_ok=pos_ok,
+                          home_ok=v.home is not None)
 
     async def request_home(self, sysid: int) -> None:
         """Ask for HOME_POSITION again (no wait)."""
@@ -442,7 +412,7 @@ class PymavlinkLink(Link):
         self.n_setpoints_sent += 1
 
     def snapshot_vehicle(self, sysid: int) -> _Vehicle | None:  # pragma: no cover - debugging aid
-        v = self._vehicles.get(sysid)
+        v = self._records.get(sysid)
         return replace(v) if v else None
 
 
