@@ -103,13 +103,21 @@ def test_arming_refused_until_the_deadline_is_a_flight_error_naming_vehicle_and_
         assert not fleet.vehicle(1).armed and fleet.vehicle(1).mode is ApMode.GUIDED
 
 
-@pytest.mark.parametrize("flavour, backend, port, outage_s", [("px4", "mavsdk", 22030, 3.8),
-                                                              ("ardupilot", "pymavlink", 22040, 2.0)])
-def test_telemetry_outage_holds_the_fleet_then_resumes(flavour, backend, port, outage_s):
+@pytest.mark.parametrize("flavour, backend, port, outage_s, shared", [
+    ("px4", "mavsdk", 22030, 3.8, False),
+    ("ardupilot", "pymavlink", 22040, 2.0, False),
+    ("px4", "mavsdk", 22080, 3.8, True),  # one MAVSDK link carrying both: one of its systems goes silent
+])
+def test_telemetry_outage_holds_the_fleet_then_resumes(flavour, backend, port, outage_s, shared):
     plan = lanes_plan(2, length_m=42.0, speed_mps=7.0, spacing_m=12.0, alt_m=4.0)
-    with MockFleet(n_vehicles=2, flavour=flavour, base_port=port, homes=homes_for(plan), arm_delay_s=0.5) as fleet:
+    with MockFleet(n_vehicles=2, flavour=flavour, base_port=port, homes=homes_for(plan), arm_delay_s=0.5,
+                   gcs_port=port + 5 if shared else None) as fleet:
         ensure_avoidance_param(fleet, flavour, 1.0)
-        links = {s: open_link(fleet.url(s), backend) for s in plan.vehicle_sysids}  # one link per vehicle
+        if shared:
+            link = open_link(fleet.gcs_url(), backend)
+            links = {s: link for s in plan.vehicle_sysids}
+        else:
+            links = {s: open_link(fleet.url(s), backend) for s in plan.vehicle_sysids}  # one link per vehicle
         cfg = LiveConfig(onboard_avoidance=OnboardAvoidance.DISABLE)
         marks = {}
 
