@@ -53,7 +53,7 @@ class Evaluator:
         self.high = high  # (dim,)
         self.components_fun = components
         self.fitness_of = fitness_of if components is not None else None
-        self.nfev = 0  # rows evaluated by `fun`
+        self.nfev = 0  # rows evaluated (by `fun`, or by `components` when `fitness_of` is given)
         self.ncalls = 0  # calls of `fun`
 
     def clip(self, X: np.ndarray) -> np.ndarray:
