@@ -29,6 +29,11 @@ def _numba_available() -> bool:
     return True
 
 
+#: repair batches from this size use the numba node test; smaller ones (the polish repairs one row)
+#: use numpy, the same booleans, so a default plan never waits for that kernel's compilation
+REPAIR_NUMBA_MIN_ROWS = 16
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Problem:
     """The planning model of one scenario.  Shapes: M UAVs, D inner nodes, N = D + 2,
@@ -118,7 +123,7 @@ class Problem:
         neighbours are never both moved at once); the result is re-encoded and clipped to the
         bounds.  X (n_agents, dim) -> new (n_agents, dim)."""
         X = np.atleast_2d(np.asarray(X, dtype=float))
-        if self.backend == "numba":
+        if self.backend == "numba" and X.shape[0] >= REPAIR_NUMBA_MIN_ROWS:  # MP-GWO's whole pack
             from gcs_planner.model.kernels import node_violations_numba
 
             bad = node_violations_numba(self.model, X)  # (n, M, D)
