@@ -107,14 +107,11 @@ def main() -> None:
     fun(np.tile(bounds.mean(axis=1), (2, 1)))  # warm-up (numba JIT) outside the timing
     minimize(fun, bounds, method=args.method, n_agents=8, maxiter=2, rng=0)  # and the optimizer's
 
-    # ours first (and the seeded starts mealpy gets in case (b))
-    ours: dict[str, list[dict]] = {"plain": []}
-    cases = [{"name": "plain", "epoch": args.maxiter - 1, "init": None}]
+    # Seed by seed, ours then mealpy's (a worker subprocess per seed), so that both sides of one
+    # seed are timed within seconds of each other: this machine's load drifts over minutes.
+    ours: dict[str, list[dict]] = {"plain": [], "planner": []}
+    theirs: dict = {"cases": {}}
     tmp = tempfile.TemporaryDirectory()
-    for s in seeds:
-        r = minimize(fun, bounds, method=args.method, n_agents=args.n_agents,
-                     maxiter=args.maxiter, rng=s)
-        ours["plain"].append({"seed": s, "wall_s": r.wall_time_s, "fun": r.fun, "nfev": r.nfev})
     if planning:
         from gcs_planner.planner import plan_mission
         from gcs_planner.scenario import load_scenario
@@ -122,35 +119,40 @@ def main() -> None:
         problem = fun.__self__  # the Problem behind the bound method
         scenario = load_scenario(args.scenario)
         plan_mission(scenario, algorithm=args.method, seed=10**6, problem=problem)  # warm-up
-        ours["planner"] = []
-        init_files = {}
-        for s in seeds:
+    t_mealpy_total = 0.0
+    for s in seeds:
+        r = minimize(fun, bounds, method=args.method, n_agents=args.n_agents,
+                     maxiter=args.maxiter, rng=s)
+        ours["plain"].append({"seed": s, "wall_s": r.wall_time_s, "fun": r.fun, "nfev": r.nfev})
+        cases = [{"name": "plain", "epoch": args.maxiter - 1, "init": None}]
+        if planning:
             plan = plan_mission(scenario, algorithm=args.method, n_agents=args.n_agents,
                                 n_iter=args.maxiter, seed=s, problem=problem)
             ours["planner"].append({"seed": s, "wall_s": plan.runtime_s, "fun": plan.fitness,
                                     "nfev": plan.nfev, "feasible": bool(plan.success)})
             path = Path(tmp.name) / f"start{s}.npy"
             np.save(path, seeded_start(problem, s, args.n_agents))
-            init_files[str(s)] = str(path)
-        nfev = max(r["nfev"] for r in ours["planner"])
-        epoch = math.ceil(nfev / args.n_agents) - 1  # mealpy: n_agents * (epoch + 1) >= nfev
-        cases += [{"name": "planner-budget", "epoch": epoch, "init": None},
-                  {"name": "planner-budget-seeded", "epoch": epoch, "init": init_files}]
-    spec["cases"] = cases
-
-    t0 = time.perf_counter()
-    out = subprocess.run([str(py), str(HERE / "mealpy" / "run_mealpy.py"), json.dumps(spec)],
-                         capture_output=True, text=True, check=False)
+            epoch = math.ceil(plan.nfev / args.n_agents) - 1  # mealpy: n_agents * (epoch + 1) >= nfev
+            cases += [{"name": "planner-budget", "epoch": epoch, "init": None},
+                      {"name": "planner-budget-seeded", "epoch": epoch, "init": {str(s): str(path)}}]
+        t0 = time.perf_counter()
+        out = subprocess.run([str(py), str(HERE / "mealpy" / "run_mealpy.py"),
+                              json.dumps({**spec, "seeds": [s], "cases": cases})],
+                             capture_output=True, text=True, check=False)
+        t_mealpy_total += time.perf_counter() - t0
+        if out.returncode != 0:
+            sys.exit(f"mealpy worker failed (seed {s}):\n{out.stderr[-4000:]}")
+        got = json.loads(out.stdout.strip().splitlines()[-1])
+        theirs["mealpy"], theirs["numpy"] = got["mealpy"], got["numpy"]
+        for name, runs in got["cases"].items():
+            theirs["cases"].setdefault(name, []).extend(runs)
+        print(f"seed {s} done", file=sys.stderr, flush=True)
     tmp.cleanup()
-    if out.returncode != 0:
-        sys.exit(f"mealpy worker failed:\n{out.stderr[-4000:]}")
-    theirs = json.loads(out.stdout.strip().splitlines()[-1])
-    t_mealpy_total = time.perf_counter() - t0
 
     label = args.function if not planning else f"planning:{args.scenario}"
     print(f"fitness {label}, dim {bounds.shape[0]}, budget {args.n_agents} x {args.maxiter}; "
           f"mealpy {theirs['mealpy']} (numpy {theirs['numpy']}), ours numpy {np.__version__}; "
-          f"mealpy subprocess total {t_mealpy_total:.1f} s")
+          f"mealpy subprocesses total {t_mealpy_total:.1f} s (one per seed, interleaved with ours)")
     rows = [("plain", ours["plain"], "plain", f"ours {args.method} (uniform start)",
              "mealpy OriginalGWO (uniform start)")]
     if planning:

@@ -215,8 +215,9 @@ def plan_mission(
             progress(int(res.nit), n_iter, float(res.fun))
         return callback(res) if callback is not None else None
 
+    watch = progress is not None or callback is not None  # a snapshot per iteration costs copies
     res = minimize(problem.fun, problem.bounds, method=algorithm, n_agents=n_agents, maxiter=n_iter,
-                   rng=rng_opt, callback=_cb, init=init, components=problem.components,
+                   rng=rng_opt, callback=_cb if watch else None, init=init, components=problem.components,
                    fitness_of=problem.fitness_of, repair=problem.repair)
     x, fx, nfev = np.asarray(res.x, dtype=float), float(res.fun), int(res.nfev)
     if polish:

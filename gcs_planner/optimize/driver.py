@@ -58,7 +58,12 @@ class Evaluator:
 
     def clip(self, X: np.ndarray) -> np.ndarray:
         """(n, dim) -> (n, dim) clipped into [low, high] (NaN coordinates go to the low bound)."""
-        X = np.clip(np.asarray(X, dtype=np.float64), self.low, self.high)
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim == 2 and X.shape[1] == self.low.shape[0]:
+            from gcs_planner.optimize.fastclip import clip_rows
+
+            return clip_rows(X, self.low, self.high)
+        X = np.clip(X, self.low, self.high)
         bad = np.isnan(X)
         if bad.any():
             X = np.where(bad, self.low, X)

@@ -66,3 +66,21 @@ def test_hunt_seeding_and_stream_quality():
 def test_hunt_rejects_bad_leader_shapes():
     with pytest.raises(ValueError, match="leaders"):
         hunt(np.zeros((4, 2)), np.zeros((3, 3)), np.full(3, 1 / 3), 1.0, np.random.default_rng(0))
+
+
+def test_clip_rows_equals_numpy_clip_with_nan_to_low():
+    from gcs_planner.optimize.fastclip import clip_rows
+
+    rng = np.random.default_rng(2)
+    X = rng.normal(0, 3, (50, 7))
+    X[rng.random(X.shape) < 0.1] = np.nan
+    X[0, 0], X[1, 1], X[2, 2] = np.inf, -np.inf, -0.0
+    low = np.array([-1.0, -2.0, 0.0, -5.0, 1.0, -1.0, -0.5])
+    high = np.array([1.0, 2.0, 3.0, 5.0, 1.0, 0.0, 0.5])
+    ref = np.clip(X, low, high)
+    ref = np.where(np.isnan(ref), low, ref)
+    got = clip_rows(X, low, high)
+    np.testing.assert_array_equal(got, ref)
+    assert got is not X and np.all((got >= low) & (got <= high))
+    with pytest.raises(ValueError, match="rows"):
+        clip_rows(X[:, :3], low, high)
