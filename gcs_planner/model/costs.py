@@ -188,7 +188,13 @@ def raw_terms_numpy(model: CostModel, X: np.ndarray) -> np.ndarray:
 
 def combine(raw: np.ndarray) -> np.ndarray:
     """(n, 6) raw terms -> (n, 4) [length, threat, chara, coord]."""
-    return np.stack([raw[:, 0], raw[:, 1], raw[:, 2] + raw[:, 3] + raw[:, 4], raw[:, 5]], axis=1)
+    out = np.empty((raw.shape[0], 4))
+    out[:, 0] = raw[:, 0]
+    out[:, 1] = raw[:, 1]
+    np.add(raw[:, 2], raw[:, 3], out=out[:, 2])  # chara = (yaw + pitch) + height, in that order
+    out[:, 2] += raw[:, 4]
+    out[:, 3] = raw[:, 5]
+    return out
 
 
 def weighted(model: CostModel, comps: np.ndarray) -> np.ndarray:
