@@ -68,7 +68,9 @@ def test_mavsdk_full_flow(mock_fleet_factory, flavour, port):
             tel, act, off, mr = (TelemetryAsync(drone), ActionAsync(drone), OffboardAsync(drone),
                                  MissionRawAsync(drone))
             if ap:  # ArduCopter streams nothing until asked: ask as a MAVSDK user must
-                assert not v.telemetry.intervals
+                # no position stream yet (MAVSDK may already have asked for others by itself,
+                # e.g. EXTENDED_SYS_STATE, 245, at 1 Hz: that is being asked too)
+                assert 33 not in v.telemetry.intervals and 24 not in v.telemetry.intervals
                 for name in ("position", "home", "landed_state", "attitude_euler", "raw_gps",
                              "in_air", "velocity_ned"):
                     await w(getattr(tel, f"set_rate_{name}")(10.0))
