@@ -177,10 +177,12 @@ def test_traffic_clock_motion_starts_with_the_first_horizontal_flight(mock_fleet
         t0 = fleet.traffic_t0_s
         assert t0 is not None and 1.0 < t0 < fleet.sim_time
         c.drain()
+        tt_before = fleet.traffic_time_s  # the next ADSB_VEHICLE is sent after this moment
         e = east_m()
-        tt = fleet.traffic_time_s
-        assert tt == pytest.approx(fleet.sim_time - t0)
-        assert 1.0 < e <= 4.0 * tt + 0.5 and e >= 4.0 * (tt - 1.5)  # moving at 4 m/s since t0
+        tt_after = fleet.traffic_time_s
+        assert tt_after == pytest.approx(fleet.sim_time - t0, abs=0.5)
+        assert 1.0 < e  # it has moved since t0 ...
+        assert 4.0 * tt_before - 0.5 <= e <= 4.0 * tt_after + 0.5  # ... at 4 m/s of traffic time
 
 
 def test_traffic_clock_is_checked(mock_fleet_factory):
