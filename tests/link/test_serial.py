@@ -15,6 +15,7 @@ os.environ.setdefault("MAVLINK20", "1")
 import pytest  # noqa: E402
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="pseudo-terminals: Linux")
+pytest.importorskip("termios")  # POSIX ttys (sitl_mock.ptybridge)
 
 from gcs_planner.link import base as link_base  # noqa: E402
 from mission_io.items import MissionItem, MissionType  # noqa: E402
