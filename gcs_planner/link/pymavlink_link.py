@@ -323,26 +323,32 @@ class PymavlinkLink(Link):
         """Ask for HOME_POSITION again (no wait)."""
         self._require().mav.command_long_send(sysid, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0, 242, 0, 0, 0, 0, 0, 0)
 
+    async def _param_exchange(self, pred: Callable[[Any], bool], send: Callable[[], None], what: str,
+                              timeout_s: float) -> Any:
+        """Send, wait for a message matching ``pred``, resend every ``_RETRY_S`` until ``timeout_s``
+        (then LinkTimeout naming ``what``); returns the message."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            fut = self._future(pred)
+            send()
+            try:
+                return await asyncio.wait_for(fut, timeout=max(0.0, min(_RETRY_S, deadline - time.monotonic())))
+            except (asyncio.TimeoutError, TimeoutError):
+                if time.monotonic() >= deadline:
+                    raise LinkTimeout(f"{what}: no PARAM_VALUE within {timeout_s:.1f} s") from None
+
     async def get_param(self, sysid: int, name: str, timeout_s: float) -> float | None:
         conn = self._require()
         v = self._vehicle(sysid)
-        deadline = time.monotonic() + timeout_s
-        while True:
-            fut = self._future(lambda m: m.get_srcSystem() == sysid and (
-                (m.get_type() == "PARAM_VALUE" and _pid(m.param_id) == name)
-                or (m.get_type() == "PARAM_ERROR" and _pid(m.param_id) == name)))
-            conn.mav.param_request_read_send(sysid, 1, name.encode(), -1)
-            try:
-                m = await asyncio.wait_for(fut, timeout=max(0.0, min(_RETRY_S, deadline - time.monotonic())))
-            except (asyncio.TimeoutError, TimeoutError):
-                if time.monotonic() >= deadline:
-                    raise LinkTimeout(f"vehicle sysid {sysid}: reading parameter {name}: no PARAM_VALUE "
-                                      f"within {timeout_s:.1f} s") from None
-                continue
-            if m.get_type() == "PARAM_ERROR":
-                return None
-            v.param_types[name] = int(m.param_type)
-            return _decode_param(v.flavour, m.param_value, int(m.param_type))
+        m = await self._param_exchange(
+            lambda m: m.get_srcSystem() == sysid and m.get_type() in ("PARAM_VALUE", "PARAM_ERROR")
+            and _pid(m.param_id) == name,
+            lambda: conn.mav.param_request_read_send(sysid, 1, name.encode(), -1),
+            f"vehicle sysid {sysid}: reading parameter {name}", timeout_s)
+        if m.get_type() == "PARAM_ERROR":
+            return None
+        v.param_types[name] = int(m.param_type)
+        return _decode_param(v.flavour, m.param_value, int(m.param_type))
 
     async def set_param(self, sysid: int, name: str, value: float, timeout_s: float) -> None:
         conn = self._require()
@@ -352,21 +358,13 @@ class PymavlinkLink(Link):
             await self.get_param(sysid, name, timeout_s)
         ptype = v.param_types.get(name, mav.MAV_PARAM_TYPE_REAL32)
         wire = _encode_param(v.flavour, value, ptype)
-        while True:
-            fut = self._future(lambda m: m.get_type() == "PARAM_VALUE" and m.get_srcSystem() == sysid
-                               and _pid(m.param_id) == name)
-            conn.mav.param_set_send(sysid, 1, name.encode(), wire, ptype)
-            try:
-                m = await asyncio.wait_for(fut, timeout=max(0.0, min(_RETRY_S, deadline - time.monotonic())))
-            except (asyncio.TimeoutError, TimeoutError):
-                if time.monotonic() >= deadline:
-                    raise LinkTimeout(f"vehicle sysid {sysid}: setting parameter {name}: no PARAM_VALUE "
-                                      f"within {timeout_s:.1f} s") from None
-                continue
-            got = _decode_param(v.flavour, m.param_value, int(m.param_type))
-            if abs(got - value) > 1e-6 * max(1.0, abs(value)):
-                raise FlightError(f"vehicle sysid {sysid}: parameter {name} reads {got} after setting {value}")
-            return
+        m = await self._param_exchange(
+            lambda m: m.get_type() == "PARAM_VALUE" and m.get_srcSystem() == sysid and _pid(m.param_id) == name,
+            lambda: conn.mav.param_set_send(sysid, 1, name.encode(), wire, ptype),
+            f"vehicle sysid {sysid}: setting parameter {name}", max(0.0, deadline - time.monotonic()))
+        got = _decode_param(v.flavour, m.param_value, int(m.param_type))
+        if abs(got - value) > 1e-6 * max(1.0, abs(value)):
+            raise FlightError(f"vehicle sysid {sysid}: parameter {name} reads {got} after setting {value}")
 
     async def arm(self, sysid: int, timeout_s: float) -> None:
         await self._command(sysid, mav.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), timeout_s, "arm")
