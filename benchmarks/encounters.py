@@ -4,7 +4,7 @@
                                     [--n 100] [--seed 0] [--plan-seed 1] [--no-static] [--json FILE]
 
 Plans the scenario (NI-GWO, default budget, ``--plan-seed``) unless ``--result`` is given, draws
-``--n`` encounters with :func:`gcs_planner.simulate.crossing_encounters` (one obstacle each whose
+``--n`` encounters with :func:`gcs_planner.dwa.simulate.crossing_encounters` (one obstacle each whose
 straight track meets a vehicle's planned position at the time the vehicle is there: random angle
 0-360 deg, speed 2-10 m/s, radius 1-3 m, offset within +-2 m, climb within +-10 deg, at
 multirotor scale) and flies every one with DWA twice: with the obstacles predicted at constant
@@ -28,7 +28,7 @@ import time
 import numpy as np
 
 from gcs_planner.dwa import DwaConfig
-from gcs_planner.simulate import crossing_encounters, simulate, summarize
+from gcs_planner.dwa.simulate import crossing_encounters, simulate, summarize
 
 
 def _load_plan(args: argparse.Namespace):

@@ -49,7 +49,7 @@ import numpy as np
 from gcs_planner.errors import ConfigError
 from gcs_planner.geo import enu_to_geodetic, geodetic_to_enu
 from gcs_planner.plan import GeoOrigin, Plan
-from gcs_planner.vehicle_model import MultirotorLimits
+from gcs_planner.dwa.vehicle_model import MultirotorLimits
 from mission_io.fleet import LegTiming
 from mission_io.items import Autopilot, Cmd, Frame, MissionItem, MissionType, deg_to_e7
 from mission_io.mission import (

@@ -64,6 +64,6 @@ def draw_missions(missions: Sequence[VehicleMission], path: str | Path, *, title
     ax.grid(True, alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="best", fontsize=8)
-    from gcs_planner.plots import save_figure
+    from gcs_planner.figures.plan import save_figure
 
     return save_figure(fig, path, dpi=110)

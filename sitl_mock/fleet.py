@@ -6,7 +6,7 @@ packets come from.  An optional shared GCS link (one socket, all sysids, like PX
 sends to 127.0.0.1:gcs_port and dispatches received packets by ``target_system`` (0 = all).
 
 Each loop tick (``physics_hz``) asks every vehicle for its velocity command, advances all of
-them at once with :func:`gcs_planner.vehicle_model.step` ((N, 3) arrays), then sends what is due
+them at once with :func:`gcs_planner.dwa.vehicle_model.step` ((N, 3) arrays), then sends what is due
 (heartbeats, telemetry streams, traffic).  Faults (loss, duplication, latency, outage) are
 applied per vehicle in :meth:`MockFleet.send` and on receive.
 """
@@ -33,7 +33,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 from gcs_planner import geo  # noqa: E402
 from gcs_planner.errors import ConfigError, LinkError, LinkTimeout  # noqa: E402
 from gcs_planner.plan import GeoOrigin  # noqa: E402
-from gcs_planner.vehicle_model import MultirotorLimits, step  # noqa: E402
+from gcs_planner.dwa.vehicle_model import MultirotorLimits, step  # noqa: E402
 from sitl_mock.modes import Flavour  # noqa: E402
 from sitl_mock.vehicle import MockVehicle  # noqa: E402
 
@@ -101,7 +101,7 @@ class MockFleet:
     ``sysid_base`` (vehicle i has sysid sysid_base + i); ``arm_delay_s`` (arming refused this
     long after boot; default 0 for PX4, 3 s for ArduPilot); ``speedup`` (simulated seconds per
     wall second for motion; protocol timeouts stay on the wall clock); ``traffic`` (a
-    :class:`gcs_planner.traffic.Traffic` or a TOML path: broadcast as ADSB_VEHICLE);
+    :class:`gcs_planner.dwa.traffic.Traffic` or a TOML path: broadcast as ADSB_VEHICLE);
     ``rate_hz`` (fast telemetry rate, default 20 Hz); ``limits`` (MultirotorLimits);
     ``relay_peers`` (forward each vehicle's GLOBAL_POSITION_INT on the other vehicles' links);
     ``seed`` (fault randomness); ``physics_hz`` (loop rate); ``adsb_rate_hz``;
@@ -188,7 +188,7 @@ class MockFleet:
         if traffic is None:
             return None
         if isinstance(traffic, (str, Path)):
-            from gcs_planner.traffic import load_traffic
+            from gcs_planner.dwa.traffic import load_traffic
             return load_traffic(traffic, origin=self.vehicles[0].origin)
         return traffic
 

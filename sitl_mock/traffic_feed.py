@@ -1,4 +1,4 @@
-"""Traffic (moving obstacles from :mod:`gcs_planner.traffic`) as ADSB_VEHICLE messages.
+"""Traffic (moving obstacles from :mod:`gcs_planner.dwa.traffic`) as ADSB_VEHICLE messages.
 
 ADSB_VEHICLE: lat/lon degE7, altitude mm AMSL (altitude_type 1 = geometric), heading cdeg = course over ground, hor_velocity cm/s, ver_velocity cm/s positive
 up, flags COORDS | ALTITUDE | HEADING | VELOCITY | SIMULATED | VERTICAL_VELOCITY_VALID.

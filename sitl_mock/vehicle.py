@@ -3,7 +3,7 @@
 The fleet loop (one thread) calls :meth:`MockVehicle.handle` for every received message,
 :meth:`MockVehicle.control` for the velocity command of a physics step and
 :meth:`MockVehicle.post_step` with the new state (the step itself is
-:func:`gcs_planner.vehicle_model.step`, batched over the fleet).  Frame: local NED [m] about the
+:func:`gcs_planner.dwa.vehicle_model.step`, batched over the fleet).  Frame: local NED [m] about the
 vehicle's home (= EKF origin, GPS_GLOBAL_ORIGIN).  Protocol timeouts (offboard loss, GUIDED
 timeout, arming delay, mission retries) run on the wall clock; motion runs on simulated time
 (wall time x ``speedup``).  Public read accessors take the fleet lock.
@@ -22,7 +22,7 @@ import numpy as np
 
 from gcs_planner import geo
 from gcs_planner.plan import GeoOrigin
-from gcs_planner.vehicle_model import MultirotorLimits
+from gcs_planner.dwa.vehicle_model import MultirotorLimits
 from mission_io.items import MissionItem
 from sitl_mock.faults import Faults
 from sitl_mock.mission_server import MissionServer

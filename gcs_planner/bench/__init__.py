@@ -5,7 +5,7 @@
 * :mod:`~gcs_planner.bench.runner` — inline / process-pool / dask.distributed execution into a
   resumable ``runs.csv`` (+ ``runs.jsonl`` sidecar);
 * :mod:`~gcs_planner.bench.tables` — markdown tables in the layout of the paper's Tables 2 and 3;
-* :mod:`~gcs_planner.bench.figures` — Figures 9-12 and 14 (matplotlib, Agg);
+* :mod:`~gcs_planner.figures.bench` — Figures 9-12 and 14 (matplotlib, Agg);
 * :mod:`~gcs_planner.bench.paper` — the paper's Tables 2 and 3 as printed.
 """
 

@@ -50,8 +50,7 @@ CSV_NAME = "runs.csv"
 SIDECAR_NAME = "runs.jsonl"
 CODE_NAME = "code.json"
 #: what a run's result depends on, relative to the gcs_planner package (folders: every .py / .toml)
-CODE_SOURCES = ("model", "optimize", "scenarios", "planner.py", "scenario.py", "terrain.py",
-                "formation.py", "geo.py")
+CODE_SOURCES = ("model", "optimize", "scenario", "planner.py", "geo.py")
 KEY_FIELDS = ("experiment", "scenario", "algorithm", "mode", "n_agents", "n_iter", "seed")
 CSV_FIELDS = KEY_FIELDS + (
     "run", "n_uav", "n_nfz", "cell_size_m", "budget", "nfev", "nit",

@@ -135,7 +135,7 @@ def bench_command(
                                                          generated_blocks(rows)))
             files.append(results_md)
         if figures:
-            from gcs_planner.bench.figures import write_figures
+            from gcs_planner.figures.bench import write_figures
 
             files += write_figures(out, rows, load_sidecar(out))
         for f in files:

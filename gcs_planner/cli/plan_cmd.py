@@ -79,7 +79,7 @@ def plan_command(
         out.mkdir(parents=True, exist_ok=True)
         files = [write_plan(plan, out / "result.json")]
         if not no_plots:
-            from gcs_planner import plots
+            from gcs_planner.figures import plan as plots
 
             files.append(plots.plot_paths_3d(plan, out / "paths3d.png", terrain=sc.terrain, bounds=sc.bounds))
             files.append(plots.plot_top_view(plan, out / "top.png", terrain=sc.terrain, bounds=sc.bounds))

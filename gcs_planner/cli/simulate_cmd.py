@@ -1,6 +1,6 @@
 """``gcs-planner simulate``: fly a plan in closed loop with DWA against moving obstacles.
 
-Parses, calls :mod:`gcs_planner.simulate`, renders; no logic of its own beyond aggregation.
+Parses, calls :mod:`gcs_planner.dwa.simulate`, renders; no logic of its own beyond aggregation.
 """
 
 from __future__ import annotations
@@ -74,8 +74,8 @@ def simulate_command(
     with user_errors():
         from gcs_planner.dwa import DwaConfig
         from gcs_planner.plan_file import atomic_write_text, json_ready, read_plan
-        from gcs_planner.simulate import crossing_encounters, simulate, summarize
-        from gcs_planner.traffic import Traffic, load_traffic
+        from gcs_planner.dwa.simulate import crossing_encounters, simulate, summarize
+        from gcs_planner.dwa.traffic import Traffic, load_traffic
 
         if traffic is not None and encounters:
             raise ConfigError("give --traffic or --encounters, not both", field="--traffic")
@@ -118,7 +118,7 @@ def simulate_command(
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "sim.json", json.dumps(json_ready(doc), indent=1, allow_nan=False) + "\n")
         if plot:
-            from gcs_planner.sim_plots import draw_simulation
+            from gcs_planner.figures.sim import draw_simulation
 
             label = (f"encounter {worst} of {encounters} (closest)" if multi else
                      f"{encounters} crossing obstacles (seed {seed})" if encounters else

@@ -32,11 +32,8 @@ import asyncio
 import logging
 import math
 import time
-from collections import deque
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
-from enum import Enum
-from typing import Callable, Mapping, Protocol
+from typing import Callable, Mapping
 
 import numpy as np
 
@@ -47,195 +44,16 @@ from gcs_planner.live.state import AIRBORNE_STATES, FailsafeReason, VehicleState
 from gcs_planner.live.tracks import TrackKind, TrackSet, fleet_tracks, traffic_tracks, vehicle_enu
 from gcs_planner.plan import Plan
 
+from gcs_planner.live.config import AVOIDANCE_PARAM, ArrivalAction, FlavourChoice, LiveConfig, OnboardAvoidance
+from gcs_planner.live.controller import ControlOutput, Controller, DwaController
+from gcs_planner.live.run import FlightReport, VehicleReport, VehicleRun
+
+__all__ = [
+    "AVOIDANCE_PARAM", "ArrivalAction", "ControlOutput", "Controller", "DwaController", "FlavourChoice",
+    "FlightReport", "LiveConfig", "LiveLoop", "OnboardAvoidance", "VehicleReport", "VehicleRun",
+]
+
 log = logging.getLogger(__name__)
-
-
-class ArrivalAction(Enum):
-    HOLD = "hold"
-    LAND = "land"
-
-
-class OnboardAvoidance(Enum):
-    KEEP = "keep"  # leave AVD_ENABLE / NAV_TRAFF_AVOID as they are (warn if on)
-    DISABLE = "disable"  # set them to 0 so the autopilot does not fight the DWA
-
-
-class FlavourChoice(Enum):
-    AUTO = "auto"
-    PX4 = "px4"
-    ARDUPILOT = "ardupilot"
-
-
-AVOIDANCE_PARAM = {Flavour.PX4: "NAV_TRAFF_AVOID", Flavour.ARDUPILOT: "AVD_ENABLE"}
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class LiveConfig:
-    """Everything the live loop needs besides the plan and the links."""
-
-    rate_hz: float = 15.0  # setpoint rate per vehicle [Hz] (>= 10)
-    decide_hz: float = 10.0  # controller decisions per vehicle per second (the sender repeats the latest) [Hz]
-    on_arrival: ArrivalAction = ArrivalAction.HOLD
-    on_stop: ArrivalAction = ArrivalAction.HOLD  # Ctrl-C / abort action
-    onboard_avoidance: OnboardAvoidance = OnboardAvoidance.KEEP
-    flavour: FlavourChoice = FlavourChoice.AUTO
-    arrive_tol_m: float = 2.0  # goal reached within this 3-D distance [m]
-    stale_s: float = 1.0  # own / obstacle telemetry older than this -> stop and hold [s]
-    link_lost_s: float = 3.0  # no heartbeat for this long -> link lost [s]
-    traffic_drop_s: float = 10.0  # a traffic track silent this long is forgotten [s]
-    stale_relevance_m: float = 60.0  # a stale track farther than this (after its drift) is ignored [m]
-    cmd_max_age_s: float = 0.5  # a controller decision older than this is replaced by a stop [s]
-    own_gap_memory_s: float = 5.0  # leaving offboard this soon after an own-link gap is re-entered [s]
-    fleet_radius_m: float = 0.0  # radius of another fleet vehicle as an obstacle [m]; 0 -> safety - 2
-    traffic_radius_m: float = 0.0  # radius given to an ADS-B track [m]; 0 -> safety distance
-    speed_max_mps: float = 0.0  # horizontal setpoint limit [m/s]; 0 -> plan speed_max (or 12)
-    vz_max_mps: float = 3.0  # vertical setpoint limit [m/s]
-    heartbeat_timeout_s: float = 15.0  # [s]
-    health_timeout_s: float = 30.0  # [s]
-    param_timeout_s: float = 1.5  # [s]
-    command_timeout_s: float = 3.0  # one command's ACK [s]
-    arm_timeout_s: float = 60.0  # keep retrying a refused arm this long (ArduPilot EKF settling) [s]
-    arm_retry_s: float = 1.0  # pause between arm attempts [s]
-    takeoff_timeout_s: float = 60.0  # reach the take-off altitude within [s]
-    mode_timeout_s: float = 5.0  # a mode change shows in the heartbeat within [s]
-    flight_timeout_s: float = 0.0  # whole flight after the synchronized start [s]; 0 -> 2 x plan + 60
-    status_period_s: float = 0.25  # status callback period [s]
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.rate_hz) and 10.0 <= self.rate_hz <= 100.0):
-            raise ConfigError(f"setpoint rate {self.rate_hz} Hz must be within 10 .. 100", field="rate_hz")
-        for name in ("decide_hz", "own_gap_memory_s", "arrive_tol_m", "stale_s", "link_lost_s", "traffic_drop_s", "cmd_max_age_s", "vz_max_mps",
-                     "heartbeat_timeout_s", "health_timeout_s", "param_timeout_s", "command_timeout_s",
-                     "arm_timeout_s", "arm_retry_s", "takeoff_timeout_s", "mode_timeout_s", "status_period_s"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ConfigError(f"must be finite and > 0, got {v}", field=name)
-        for name in ("fleet_radius_m", "traffic_radius_m", "speed_max_mps", "flight_timeout_s", "stale_relevance_m"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ConfigError(f"must be finite and >= 0, got {v}", field=name)
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class ControlOutput:
-    cmd_vel_mps: np.ndarray  # (3,) ENU velocity command [m/s]
-    mode: str = ""  # controller's own label (e.g. DWA "follow" / "avoid" / "brake")
-    min_ttc_s: float = math.inf  # predicted time to collision of the chosen command [s]
-
-
-class Controller(Protocol):
-    """One decision for vehicle ``index`` at plan time ``t_s`` (ENU frame)."""
-
-    def decide(self, index: int, pos_m: np.ndarray, vel_mps: np.ndarray, t_s: float,
-               obstacles: TrackSet) -> ControlOutput: ...
-
-
-class DwaController:
-    """:func:`gcs_planner.dwa.dwa_control` along each vehicle's planned path and timestamps."""
-
-    def __init__(self, plan: Plan, cfg: object | None = None):
-        from gcs_planner import dwa
-
-        self._dwa = dwa
-        self._plan = plan
-        self._cfg = cfg if cfg is not None else _default_dwa_config(plan)
-        self._refs = [dwa.Reference(path_m=plan.waypoints_m[i], times_s=plan.times_s) for i in range(plan.n_vehicles)]
-        self._nfz = np.array([[z.x_m, z.y_m, z.radius_m, z.height_m] for z in plan.nfz], dtype=float).reshape(-1, 4)
-        self._prev: dict[int, np.ndarray] = {}
-        # warm-up: the first decision pays one-off set-up costs (about a second), not the live loop
-        self.decide(0, plan.waypoints_m[0, 0], np.zeros(3), 0.0, _empty_tracks())
-        self._prev.clear()
-
-    def decide(self, index: int, pos_m: np.ndarray, vel_mps: np.ndarray, t_s: float,
-               obstacles: TrackSet) -> ControlOutput:
-        obs = self._dwa.Obstacles(pos_m=obstacles.pos_m, vel_mps=obstacles.vel_mps, radius_m=obstacles.radius_m)
-        d = self._dwa.dwa_control(pos_m=np.asarray(pos_m, float), vel_mps=np.asarray(vel_mps, float), t_s=float(t_s),
-                                  ref=self._refs[index], obstacles=obs, nfz=self._nfz, cfg=self._cfg,
-                                  prev_cmd_mps=self._prev.get(index))
-        cmd = np.asarray(d.cmd_vel_mps, dtype=float)
-        self._prev[index] = cmd
-        mode = getattr(d, "mode", "")
-        return ControlOutput(cmd_vel_mps=cmd, mode=str(getattr(mode, "value", mode)),
-                             min_ttc_s=float(getattr(d, "min_ttc_s", math.inf)))
-
-
-def _empty_tracks() -> TrackSet:
-    return TrackSet.empty()
-
-
-def _default_dwa_config(plan: Plan) -> object:
-    """``DwaConfig.from_plan``: the DWA defaults scaled to the plan's speeds and safety distance."""
-    from gcs_planner.dwa import DwaConfig
-
-    return DwaConfig.from_plan(plan)
-
-
-@dataclass(slots=True)
-class VehicleRun:
-    """Mutable runtime record of one vehicle (read by the status table and the report)."""
-
-    index: int
-    sysid: int
-    link: Link
-    sm: VehicleStateMachine
-    goal_m: np.ndarray  # (3,) ENU [m]
-    flavour: Flavour = Flavour.UNKNOWN
-    streaming: bool = False
-    setpoint: Setpoint = field(default_factory=lambda: Setpoint(vel_ned_mps=(0.0, 0.0, 0.0), yaw_rad=0.0,
-                                                                clipped=False, rejected=False))
-    t_cmd_s: float = 0.0  # monotonic time of the last decision [s]
-    control_mode: str = ""
-    min_ttc_s: float = math.inf
-    pos_m: np.ndarray | None = None  # (3,) ENU [m]
-    vel_mps: np.ndarray | None = None  # (3,) ENU [m/s]
-    mode: FlightMode = FlightMode.UNKNOWN
-    dist_goal_m: float = math.inf
-    nearest_m: float = math.inf  # centre distance to the nearest obstacle track [m]
-    nearest_id: str = ""
-    min_sep_traffic_m: float = math.inf  # smallest centre distance to any ADS-B track, while following [m]
-    min_sep_fleet_m: float = math.inf  # smallest centre distance to another vehicle, while following [m]
-    sent_s: deque = field(default_factory=lambda: deque(maxlen=400))  # monotonic send times
-    n_sent: int = 0
-    n_rejected: int = 0  # non-finite commands replaced by a stop
-    n_clipped: int = 0
-    arm_refusals: list[str] = field(default_factory=list)  # refusal messages before arming succeeded
-    t_own_gap_s: float = -math.inf  # last time the vehicle's own telemetry had a gap (monotonic) [s]
-    reentry: asyncio.Task | None = None
-    ending: asyncio.Task | None = None
-    warnings: list[str] = field(default_factory=list)
-    failsafes: list[tuple[float, str]] = field(default_factory=list)  # (plan time [s], reason)
-
-    def rate_hz(self, now_s: float, window_s: float = 2.0) -> float:
-        """Setpoints sent per second over the last ``window_s``."""
-        n = sum(1 for t in self.sent_s if now_s - t <= window_s)
-        return n / window_s
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class VehicleReport:
-    sysid: int
-    state: VehicleState
-    reached_goal: bool
-    dist_goal_m: float  # final distance to the goal [m]
-    min_sep_traffic_m: float  # [m]
-    min_sep_fleet_m: float  # [m]
-    setpoints_sent: int
-    setpoints_rejected: int  # non-finite commands replaced by a stop
-    arm_refusals: tuple[str, ...]  # refused arm attempts (with the autopilot's reason) before it armed
-    failsafes: tuple[tuple[float, str], ...]  # (plan time [s], reason)
-    warnings: tuple[str, ...]
-    error: str
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class FlightReport:
-    vehicles: tuple[VehicleReport, ...]
-    duration_s: float  # plan time flown [s]
-    interrupted: bool  # stopped by request (Ctrl-C)
-
-    @property
-    def all_arrived(self) -> bool:
-        return all(v.reached_goal for v in self.vehicles)
 
 
 StatusCallback = Callable[["LiveLoop"], None]

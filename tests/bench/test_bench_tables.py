@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gcs_planner.bench import paper
-from gcs_planner.bench.figures import mean_convergence
+from gcs_planner.figures.bench import mean_convergence
 from gcs_planner.bench.runner import CSV_FIELDS, row_key
 from gcs_planner.bench.tables import (
     cell_stats, fill_generated, generated_blocks, paper_layout_table, paper_table, params_table, ranking_table,

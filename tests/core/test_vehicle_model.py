@@ -1,6 +1,6 @@
 import numpy as np
 
-from gcs_planner.vehicle_model import MultirotorLimits, step
+from gcs_planner.dwa.vehicle_model import MultirotorLimits, step
 
 
 def test_velocity_converges_to_command_within_limits():

@@ -12,7 +12,7 @@ from gcs_planner.dwa import (
     DwaConfig, DwaMode, Obstacles, Reference, dwa_control, path_following_velocity, raw_terms, rollout,
     sample_velocities,
 )
-from gcs_planner.vehicle_model import step
+from gcs_planner.dwa.vehicle_model import step
 
 CFG = DwaConfig()
 # straight 200 m leg flown at 8 m/s at 30 m
@@ -215,7 +215,7 @@ def test_from_plan_scales_limits():
 
 
 def test_core_does_not_import_io_libraries():
-    code = ("import sys, gcs_planner.dwa, gcs_planner.traffic, gcs_planner.simulate;"
+    code = ("import sys, gcs_planner.dwa, gcs_planner.dwa.traffic, gcs_planner.dwa.simulate;"
             "bad=[m for m in ('matplotlib','pymavlink','mavsdk','typer') if m in sys.modules];"
             "print(bad); sys.exit(1 if bad else 0)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from gcs_planner.dwa import DwaConfig
-from gcs_planner.simulate import crossing_encounters, simulate
-from gcs_planner.traffic import Traffic, straight_obstacle
+from gcs_planner.dwa.simulate import crossing_encounters, simulate
+from gcs_planner.dwa.traffic import Traffic, straight_obstacle
 
 
 def _crosser(t_c: float, at: np.ndarray, vel: list[float], radius: float = 2.0) -> Traffic:

@@ -7,7 +7,7 @@ import pytest
 
 from gcs_planner.errors import ConfigError
 from gcs_planner.plan import GeoOrigin
-from gcs_planner.traffic import Traffic, load_traffic
+from gcs_planner.dwa.traffic import Traffic, load_traffic
 
 TOML = """
 [[obstacle]]

@@ -41,7 +41,7 @@ def homes_for(plan: Plan) -> list[tuple[float, float, float]]:
 def crossing_traffic(x_m: float, *, y0_m: float = -45.0, speed_mps: float = 4.0, alt_m: float = 5.0,
                      start_s: float = 0.0, radius_m: float = 2.0):
     """One obstacle flying north along x = ``x_m`` through every lane (traffic clock = mock clock)."""
-    from gcs_planner.traffic import Traffic, straight_obstacle
+    from gcs_planner.dwa.traffic import Traffic, straight_obstacle
 
     ob = straight_obstacle(icao=0xABC001, radius_m=radius_m, start_m=np.array([x_m, y0_m, alt_m]),
                            velocity_mps=np.array([0.0, speed_mps, 0.0]), start_s=start_s, callsign="INTRUDR1")

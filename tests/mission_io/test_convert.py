@@ -160,7 +160,7 @@ def test_vertical_leg_is_warned_not_given_a_zero_speed():
 def test_legs_beyond_the_vehicle_limits_are_warned_once_per_vehicle():
     from dataclasses import replace
 
-    from gcs_planner.vehicle_model import MultirotorLimits
+    from gcs_planner.dwa.vehicle_model import MultirotorLimits
 
     p = make_plan()
     assert all(not ve.warnings for ve in convert_plan(p))  # 10 m/s, 1 m/s climb: within the defaults

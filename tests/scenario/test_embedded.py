@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from gcs_planner.formation import min_pairwise_distance_m
+from gcs_planner.scenario.formation import min_pairwise_distance_m
 from gcs_planner.scenario import DEFAULT_SCENARIO, Scenario, list_scenarios, load_scenario
 
 EXPECTED = {

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from gcs_planner.formation import (
+from gcs_planner.scenario.formation import (
     FormationKind,
     body_offsets,
     heading_deg_between,

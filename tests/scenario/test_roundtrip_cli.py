@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from gcs_planner.cli.app import app
-from gcs_planner.formation import FormationKind
+from gcs_planner.scenario.formation import FormationKind
 from gcs_planner.plan import GeoOrigin
 from gcs_planner.scenario import (
     Bounds,
@@ -23,7 +23,7 @@ from gcs_planner.scenario import (
     load_scenario,
     to_toml,
 )
-from gcs_planner.terrain import AnalyticTerrain, GridTerrain
+from gcs_planner.scenario.terrain import AnalyticTerrain, GridTerrain
 
 
 def _made_in_python(terrain):

@@ -11,7 +11,7 @@ import tifffile
 from gcs_planner.errors import ConfigError
 from gcs_planner.plan import GeoOrigin
 from gcs_planner.scenario import Scenario, load_scenario
-from gcs_planner.terrain import AnalyticTerrain, GridTerrain, load_geotiff, read_geotiff_dem
+from gcs_planner.scenario.terrain import AnalyticTerrain, GridTerrain, load_geotiff, read_geotiff_dem
 
 
 def test_analytic_hills_sum_and_shapes():

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from gcs_planner.traffic import Traffic
+from gcs_planner.dwa.traffic import Traffic
 from sitl_mock.testing import PymavlinkClient
 
 

@@ -1,11 +1,13 @@
-"""Scenarios: the planning problem as frozen dataclasses, loaded from TOML and validated.
+"""Scenario schema: the planning problem as frozen dataclasses, validated on construction.
 
 Frame: local ENU metres about ``origin`` (x east, y north, z up above ``origin.alt_m``); speeds
 m/s; angles in degrees (``*_deg``, with ``*_rad`` properties).  The paper's "cells" are
 ``cell_size_m`` metres each (the paper scenarios use 10 m cells on a 1000 x 1000 cell map).
 
 The TOML format is documented key by key in ``docs/scenarios.md``.  :func:`load_scenario` takes
-an embedded name (package data ``gcs_planner/scenarios/NAME.toml``) or a path to a ``.toml``.
+an embedded name (package data ``gcs_planner/scenario/embedded/NAME.toml``) or a path to a ``.toml``
+(:mod:`~gcs_planner.scenario.embedded`); the tree reader is :mod:`~gcs_planner.scenario.reader`, the
+writer :mod:`~gcs_planner.scenario.writer`.
 Every problem is a :class:`~gcs_planner.errors.ConfigError` naming the source and the dotted key.
 
 Timestamp reading (paper section 2.2): D intermediate nodes give **D + 1 segments**, all UAVs
@@ -16,26 +18,25 @@ t_s in the intersection over m of [l_m / (V_max (D + 1)), l_m / (V_min (D + 1))]
 (:meth:`Scenario.timestamp_range_s`).  The paper's formula writes D where it has D + 1 segments;
 we use D + 1 so the last segment (onto the goal) is flown at the same along-track speed.
 
-Only the loaders read files (TOML, terrain grids / DEMs); the dataclasses are pure.
+Only the loaders read files (TOML, terrain grids / DEMs); the dataclasses here are pure.
 """
 
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
-from typing import Any, Callable, Iterator, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
 from gcs_planner.errors import ConfigError
-from gcs_planner.formation import FormationKind, heading_deg_between, min_pairwise_distance_m, slots_enu
+from gcs_planner.scenario.formation import FormationKind, heading_deg_between, min_pairwise_distance_m, slots_enu
 from gcs_planner.plan import GeoOrigin, NoFlyZoneM
-from gcs_planner.terrain import AnalyticTerrain, GridTerrain, Terrain, load_geotiff, load_grid_file
+from gcs_planner.scenario.terrain import Terrain
 
 __all__ = [
+    "DEFAULT_COORD_PENALTY",
     "DEFAULT_SCENARIO",
     "Bounds",
     "CostWeights",
@@ -45,10 +46,6 @@ __all__ = [
     "NoFlyZone",
     "Scenario",
     "VehicleLimits",
-    "list_scenarios",
-    "load_scenario",
-    "scenario_toml_text",
-    "to_toml",
 ]
 
 DEFAULT_SCENARIO = "paper-5uav-v-11nfz"
@@ -131,7 +128,7 @@ class NoFlyZone:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Formation:
-    """Formation shape and size; slots come from :mod:`gcs_planner.formation`."""
+    """Formation shape and size; slots come from :mod:`gcs_planner.scenario.formation`."""
 
     kind: FormationKind  # V, echelon or diamond (paper Fig. 3)
     n_uav: int  # number of vehicles M, >= 1
@@ -498,356 +495,15 @@ class Scenario:
         ``source`` is used in error messages; relative terrain file paths resolve against
         ``base_dir`` (default: the folder of ``source`` if it is a file path, else the cwd).
         """
+        from gcs_planner.scenario.embedded import embedded_dir
+        from gcs_planner.scenario.reader import build
+
         src = str(source)
         if base_dir is None:
             if src.startswith("<embedded:"):
-                base_dir = _embedded_dir()
+                base_dir = embedded_dir()
             elif src.startswith("<"):
                 base_dir = Path.cwd()
             else:
                 base_dir = Path(src).parent
-        return _build(tree, src, Path(base_dir))
-
-
-# --------------------------------------------------------------------------- tree reader
-
-
-_MISSING = object()
-
-
-class _Table:
-    """Typed, key-checked access to one TOML table; ``path`` is its dotted key ('' at the top)."""
-
-    def __init__(self, tree: Any, path: str, source: str):
-        self.path = path
-        self.source = source
-        if not isinstance(tree, Mapping):
-            raise ConfigError(f"must be a table, got {type(tree).__name__}", source=source, field=path or None)
-        self.tree = tree
-        self.used: set[str] = set()
-
-    def key(self, k: str) -> str:
-        return f"{self.path}.{k}" if self.path else k
-
-    def error(self, k: str, message: str) -> ConfigError:
-        return ConfigError(message, source=self.source, field=self.key(k))
-
-    def has(self, k: str) -> bool:
-        return k in self.tree
-
-    def raw(self, k: str, default: Any = _MISSING) -> Any:
-        self.used.add(k)
-        if k not in self.tree:
-            if default is _MISSING:
-                where = f"[{self.path}]" if self.path else "the top level"
-                raise self.error(k, f"missing required key {k!r} in {where}")
-            return default
-        return self.tree[k]
-
-    def number(self, k: str, default: Any = _MISSING) -> Any:
-        v = self.raw(k, default)
-        if v is default and default is not _MISSING:
-            return v
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise self.error(k, f"must be a number, got {_tname(v)} {v!r}")
-        return float(v)
-
-    def integer(self, k: str, default: Any = _MISSING) -> Any:
-        v = self.raw(k, default)
-        if v is default and default is not _MISSING:
-            return v
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise self.error(k, f"must be an integer, got {_tname(v)} {v!r}")
-        return v
-
-    def string(self, k: str, default: Any = _MISSING) -> Any:
-        v = self.raw(k, default)
-        if v is default and default is not _MISSING:
-            return v
-        if not isinstance(v, str):
-            raise self.error(k, f"must be a string, got {_tname(v)} {v!r}")
-        return v
-
-    def numbers(self, k: str, length: int | None = None, default: Any = _MISSING) -> Any:
-        v = self.raw(k, default)
-        if v is default and default is not _MISSING:
-            return v
-        if not isinstance(v, (list, tuple)) or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v):
-            raise self.error(k, f"must be an array of numbers, got {_tname(v)} {v!r}")
-        if length is not None and len(v) != length:
-            raise self.error(k, f"must have {length} numbers, got {len(v)}")
-        return tuple(float(x) for x in v)
-
-    def table(self, k: str, default: Any = _MISSING) -> "_Table":
-        v = self.raw(k, default)
-        if v is not _MISSING and v is default:
-            return _Table({}, self.key(k), self.source)
-        if not isinstance(v, Mapping):
-            raise self.error(k, f"must be a table [{self.key(k)}], got {_tname(v)}")
-        return _Table(v, self.key(k), self.source)
-
-    def tables(self, k: str) -> list["_Table"]:
-        v = self.raw(k, [])
-        if not isinstance(v, (list, tuple)):
-            raise self.error(k, f"must be an array of tables [[{self.key(k)}]], got {_tname(v)}")
-        return [_Table(t, f"{self.key(k)}[{i}]", self.source) for i, t in enumerate(v)]
-
-    def done(self) -> None:
-        """Reject keys nobody asked for."""
-        extra = [k for k in self.tree if k not in self.used]
-        if extra:
-            where = f"section [{self.path}]" if self.path else "the top level"
-            allowed = ", ".join(sorted(self.used))
-            raise self.error(extra[0], f"unknown key {extra[0]!r} in {where} (allowed: {allowed})")
-
-    def build(self, factory: Callable[..., Any], **kwargs: Any) -> Any:
-        """``factory(**kwargs)`` with its ConfigErrors placed under this table's key and source."""
-        self.done()
-        try:
-            return factory(**kwargs)
-        except ConfigError as err:
-            raise _rewrap(err, self.path or None, self.source) from None
-
-
-def _tname(v: Any) -> str:
-    return {bool: "boolean", int: "integer", float: "float", str: "string", list: "array",
-            dict: "table"}.get(type(v), type(v).__name__)
-
-
-def _build(tree: Mapping[str, Any], source: str, base_dir: Path) -> Scenario:
-    top = _Table(tree, "", source)
-    name = top.string("name", None)
-    if name is None:
-        name = Path(source).stem if not source.startswith("<") else "unnamed"
-    description = top.string("description", "")
-    n_waypoints = top.integer("n_waypoints")
-    cell_size_m = top.number("cell_size_m", 1.0)
-    start_m = top.numbers("start_m", 3)
-    goal_m = top.numbers("goal_m", 3)
-
-    t = top.table("origin")
-    origin = t.build(GeoOrigin, lat_deg=t.number("lat_deg"), lon_deg=t.number("lon_deg"), alt_m=t.number("alt_m"))
-
-    t = top.table("bounds")
-    bounds = t.build(Bounds, x_min_m=t.number("x_min_m"), x_max_m=t.number("x_max_m"),
-                     y_min_m=t.number("y_min_m"), y_max_m=t.number("y_max_m"))
-
-    t = top.table("formation")
-    formation = t.build(Formation, kind=t.string("kind"), n_uav=t.integer("n_uav"),
-                        spacing_m=t.number("spacing_m"), heading_deg=t.number("heading_deg", None),
-                        goal_heading_deg=t.number("goal_heading_deg", None))
-
-    t = top.table("limits")
-    limits = t.build(
-        VehicleLimits,
-        speed_min_mps=t.number("speed_min_mps"),
-        speed_max_mps=t.number("speed_max_mps"),
-        yaw_max_deg=t.number("yaw_max_deg"),
-        pitch_max_deg=t.number("pitch_max_deg"),
-        alt_max_m=t.number("alt_max_m"),
-        clearance_m=t.number("clearance_m"),
-        safety_distance_m=t.number("safety_distance_m"),
-    )
-
-    t = top.table("weights", {})
-    d = CostWeights()
-    weights = t.build(
-        CostWeights,
-        length=t.number("length", d.length),
-        threat=t.number("threat", d.threat),
-        chara=t.number("chara", d.chara),
-        coord=t.number("coord", d.coord),
-        coord_penalty=t.number("coord_penalty", d.coord_penalty),
-    )
-
-    nfz = []
-    for t in top.tables("nfz"):
-        nfz.append(t.build(NoFlyZone, x_m=t.number("x_m"), y_m=t.number("y_m"), radius_m=t.number("radius_m"),
-                           height_m=t.number("height_m", limits.alt_max_m)))
-
-    terrain = _build_terrain(top.table("terrain", {"kind": "analytic"}), source, base_dir, origin, bounds,
-                             cell_size_m)
-    top.done()
-    return Scenario(
-        name=name,
-        description=description,
-        bounds=bounds,
-        terrain=terrain,
-        nfz=tuple(nfz),
-        formation=formation,
-        start_m=start_m,
-        goal_m=goal_m,
-        limits=limits,
-        n_waypoints=n_waypoints,
-        weights=weights,
-        origin=origin,
-        cell_size_m=cell_size_m,
-        source=source,
-    )
-
-
-_TERRAIN_KINDS = ("analytic", "grid", "geotiff")
-
-
-def _build_terrain(t: _Table, source: str, base_dir: Path, origin: GeoOrigin, bounds: Bounds,
-                   cell_size_m: float) -> Terrain:
-    kind = t.string("kind", "analytic")
-    if kind == "analytic":
-        hills = t.raw("hills", [])
-        if not isinstance(hills, (list, tuple)):
-            raise t.error("hills", f"must be an array of [x_m, y_m, height_m, sigma_x_m, sigma_y_m], got {_tname(hills)}")
-        for i, h in enumerate(hills):
-            if (not isinstance(h, (list, tuple))
-                    or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in h)):
-                raise ConfigError(f"must be an array of 5 numbers, got {h!r}", source=source,
-                                  field=f"{t.path}.hills[{i}]")
-        return t.build(AnalyticTerrain, base_m=t.number("base_m", 0.0), hills=tuple(tuple(h) for h in hills))
-    if kind == "grid":
-        x0 = t.number("x0_m", 0.0)
-        y0 = t.number("y0_m", 0.0)
-        cell = t.number("cell_m")
-        if t.has("file") == t.has("heights_m"):
-            raise t.error("file", "give exactly one of 'file' (a .npy or .csv grid) or 'heights_m' (inline rows)")
-        if t.has("file"):
-            path = (base_dir / t.string("file")).resolve()
-            heights = load_grid_file(path, source=source, field_name=t.key("file"))
-            spec: dict[str, Any] | None = {"kind": "grid", "file": str(path), "x0_m": x0, "y0_m": y0, "cell_m": cell}
-        else:
-            rows = t.raw("heights_m")
-            if (not isinstance(rows, list) or not rows
-                    or any(not isinstance(r, list) or any(isinstance(x, bool) or not isinstance(x, (int, float))
-                                                          for x in r) for r in rows)
-                    or len({len(r) for r in rows}) != 1):
-                raise t.error("heights_m", "must be an array of equal-length arrays of numbers (rows going north)")
-            heights = np.asarray(rows, dtype=float)
-            spec = None
-        return t.build(GridTerrain, heights_m=heights, x0_m=x0, y0_m=y0, cell_m=cell, spec=spec)
-    if kind == "geotiff":
-        path = (base_dir / t.string("file")).resolve()
-        default_res = max(cell_size_m, max(bounds.x_max_m - bounds.x_min_m, bounds.y_max_m - bounds.y_min_m) / 500.0)
-        res = t.number("resolution_m", default_res)
-        if res <= 0:
-            raise t.error("resolution_m", f"must be > 0, got {res}")
-        t.done()
-        spec = {"kind": "geotiff", "file": str(path), "resolution_m": res}
-        return load_geotiff(path, origin, x_min_m=bounds.x_min_m, x_max_m=bounds.x_max_m,
-                            y_min_m=bounds.y_min_m, y_max_m=bounds.y_max_m, resolution_m=res, spec=spec,
-                            source=source, field_name=t.key("file"))
-    raise t.error("kind", f"unknown terrain kind {kind!r} (use one of {', '.join(_TERRAIN_KINDS)})")
-
-
-# --------------------------------------------------------------------------- registry / loading
-
-
-def _embedded_dir() -> Path:
-    return Path(str(resources.files("gcs_planner"))) / "scenarios"
-
-
-def _embedded_files() -> Iterator[Path]:
-    yield from sorted(p for p in _embedded_dir().glob("*.toml") if p.is_file())
-
-
-def embedded_names() -> list[str]:
-    """Sorted names of the embedded scenarios."""
-    return [p.stem for p in _embedded_files()]
-
-
-def _parse_toml(text: str, source: str) -> dict[str, Any]:
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        # tomllib's message ends with "(at line L, column C)" or "(at end of document)"
-        msg = str(exc)
-        if "end of document" in msg:
-            msg += f" (line {text.count(chr(10)) + (0 if text.endswith(chr(10)) else 1)} is the last)"
-        raise ConfigError(f"invalid TOML: {msg}", source=source) from None
-
-
-def _resolve(name_or_path: str | Path) -> tuple[str, str, Path]:
-    """(toml text, source, base dir) for an embedded name or a path."""
-    s = str(name_or_path)
-    embedded = _embedded_dir() / f"{s}.toml"
-    if not isinstance(name_or_path, Path) and "/" not in s and not s.endswith(".toml") and embedded.is_file():
-        return embedded.read_text(encoding="utf-8"), f"<embedded:{s}>", _embedded_dir()
-    p = Path(name_or_path)
-    if p.suffix == ".toml" or isinstance(name_or_path, Path) or "/" in s:
-        if not p.is_file():
-            raise ConfigError(f"scenario file not found: {p}", source=str(p))
-        try:
-            text = p.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"cannot read scenario file: {exc}", source=str(p)) from None
-        return text, str(p), p.resolve().parent
-    raise ConfigError(
-        f"unknown scenario {s!r}; embedded scenarios: {', '.join(embedded_names())} (or give a path to a .toml)"
-    )
-
-
-def load_scenario(name_or_path: str | Path = DEFAULT_SCENARIO) -> Scenario:
-    """Load and validate an embedded scenario by name, or a scenario TOML file by path."""
-    text, source, base = _resolve(name_or_path)
-    return Scenario.from_dict(_parse_toml(text, source), source, base_dir=base)
-
-
-def scenario_toml_text(name_or_path: str | Path) -> str:
-    """The TOML text of an embedded scenario (or a file), unparsed."""
-    return _resolve(name_or_path)[0]
-
-
-def list_scenarios() -> list[tuple[str, str]]:
-    """(name, one-line description) of every embedded scenario, sorted by name.
-
-    Reads only the TOML (no validation, no terrain files), so it is cheap.
-    """
-    out = []
-    for p in _embedded_files():
-        try:
-            tree = tomllib.loads(p.read_text(encoding="utf-8"))
-            desc = str(tree.get("description", "")).strip().splitlines()[0] if tree.get("description") else ""
-        except tomllib.TOMLDecodeError:
-            desc = "(invalid TOML)"
-        out.append((p.stem, desc))
-    return out
-
-
-# --------------------------------------------------------------------------- TOML writer
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if not math.isfinite(v):
-            raise ValueError(f"TOML cannot hold {v!r} here")
-        return repr(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {type(v).__name__} as a TOML value")
-
-
-def to_toml(tree: Mapping[str, Any]) -> str:
-    """Write a scenario tree (as :meth:`Scenario.to_dict` returns) as TOML text.
-
-    Handles the shapes a scenario uses: top-level scalars / arrays, tables of scalars / arrays,
-    and arrays of such tables (``[[nfz]]``).  ``tomllib.loads(to_toml(t)) == t``.
-    """
-    lines: list[str] = []
-    tables: list[tuple[str, Mapping[str, Any]]] = []
-    arrays: list[tuple[str, list[Mapping[str, Any]]]] = []
-    for k, v in tree.items():
-        if isinstance(v, Mapping):
-            tables.append((k, v))
-        elif isinstance(v, (list, tuple)) and v and all(isinstance(x, Mapping) for x in v):
-            arrays.append((k, list(v)))
-        else:
-            lines.append(f"{k} = {_toml_value(v)}")
-    for k, t in tables:
-        lines += ["", f"[{k}]"] + [f"{kk} = {_toml_value(vv)}" for kk, vv in t.items()]
-    for k, items in arrays:
-        for t in items:
-            lines += ["", f"[[{k}]]"] + [f"{kk} = {_toml_value(vv)}" for kk, vv in t.items()]
-    return "\n".join(lines) + "\n"
+        return build(tree, src, Path(base_dir))

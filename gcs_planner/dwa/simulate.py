@@ -4,7 +4,7 @@ driven by the DWA local planner (:mod:`gcs_planner.dwa`) around its planned path
 Every vehicle starts airborne at its first node with its planned initial velocity, and is driven
 at ``1 / dt_s`` Hz: each control step it gets one :func:`~gcs_planner.dwa.dwa_control` decision
 with the traffic and the other fleet vehicles (their current positions and velocities) as
-obstacles; the plant is :func:`gcs_planner.vehicle_model.step` (the same kinematic multirotor as
+obstacles; the plant is :func:`gcs_planner.dwa.vehicle_model.step` (the same kinematic multirotor as
 ``sitl_mock``) with ``cfg.limits()``.  A vehicle that comes within ``goal_tol_m`` of its goal has
 arrived and hovers there (it stays an obstacle for the others).  The run ends when all arrived or
 at ``t_max_s``.
@@ -37,10 +37,10 @@ from typing import Any
 
 import numpy as np
 
-from gcs_planner.dwa import DwaConfig, DwaMode, Obstacles, Reference, dwa_control
+from gcs_planner.dwa.control import DwaConfig, DwaMode, Obstacles, Reference, dwa_control
 from gcs_planner.plan import Plan
-from gcs_planner.traffic import Traffic, straight_obstacle
-from gcs_planner.vehicle_model import step
+from gcs_planner.dwa.traffic import Traffic, straight_obstacle
+from gcs_planner.dwa.vehicle_model import step
 
 __all__ = ["SimResult", "crossing_encounters", "simulate", "summarize", "MODES"]
 
@@ -136,7 +136,7 @@ def simulate(
     modes = np.full((m_n, n_steps), -1, dtype=np.int8)
     pos[:, 0] = plan.waypoints_m[:, 0]
     vel[:, 0] = (plan.waypoints_m[:, 1] - plan.waypoints_m[:, 0]) / (plan.times_s[1] - plan.times_s[0])
-    from gcs_planner.vehicle_model import clip_velocity
+    from gcs_planner.dwa.vehicle_model import clip_velocity
 
     vel[:, 0] = clip_velocity(vel[:, 0], lim)
     arrival = np.full(m_n, np.nan)

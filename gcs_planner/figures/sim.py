@@ -13,7 +13,7 @@ import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
     from gcs_planner.plan import NoFlyZoneM
-    from gcs_planner.simulate import SimResult
+    from gcs_planner.dwa.simulate import SimResult
 
 
 def draw_simulation(
@@ -88,6 +88,6 @@ def draw_simulation(
     ax2.set_title(f"collisions: obstacle {m.get('collisions_obstacle', 0)}, vehicle {m.get('collisions_vehicle', 0)}; "
                   f"NFZ entries {m.get('nfz_entries', 0)}", fontsize=10)
     fig.tight_layout()
-    from gcs_planner.plots import save_figure
+    from gcs_planner.figures.plan import save_figure
 
     return save_figure(fig, path, dpi=dpi, bbox_inches=None)

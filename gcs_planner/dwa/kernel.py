@@ -5,7 +5,7 @@ the (samples x steps x obstacles) temporaries: about ten times faster.  Serial o
 machine is shared; see ``gcs_planner.model.kernels``).  Compiled lazily on first use and cached
 on disk (``cache=True``).
 
-The rollout is the plant's own recursion (:func:`gcs_planner.vehicle_model.step` under a constant
+The rollout is the plant's own recursion (:func:`gcs_planner.dwa.vehicle_model.step` under a constant
 command): the velocity error keeps its direction, its magnitude shrinks by
 ``dt * min(|e| / tau, a_max)`` per step (horizontal and vertical separately), and the position
 integrates the mean of old and new velocity.

@@ -30,7 +30,7 @@ COLORS = {"abc": "tab:purple", "pso": "tab:orange", "gwo": "tab:blue", "mp-gwo":
 
 
 def _save(fig: Any, path: str | Path, dpi: int = 90) -> Path:
-    from gcs_planner.plots import save_figure
+    from gcs_planner.figures.plan import save_figure
 
     return save_figure(fig, path, dpi=dpi)
 

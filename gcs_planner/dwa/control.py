@@ -11,7 +11,7 @@ that, for a multirotor flown by velocity setpoints, in the plan's ENU frame (z u
    (the maximum-deceleration command), the path-following velocity and the previous command; all
    clipped to the speed limits (V_r).
 2. :func:`rollout` -- every sample flown at once over ``n_steps = round(horizon_s / dt_s)`` steps
-   with the exact discrete semantics of :func:`gcs_planner.vehicle_model.step` (first-order lag,
+   with the exact discrete semantics of :func:`gcs_planner.dwa.vehicle_model.step` (first-order lag,
    acceleration clipped).  Under a constant command the velocity error keeps its direction, so the
    rollout is closed-form per step: one ``(n_samples, n_steps + 1, 3)`` array, no Python loop.
 3. :func:`raw_terms` + :func:`evaluate` -- obstacles predicted at constant velocity with a radius growing with time
@@ -20,7 +20,7 @@ that, for a multirotor flown by velocity setpoints, in the plan's ENU frame (z u
    (closing speed on the obstacle of the first conflict: the own speed for a static one) and no
    predicted point enters a no-fly-zone cylinder; cost terms normalised across the admissible
    samples (min-max with a physical floor on the range so noise is not amplified) and weighted.
-   Steps 2-3 run in one fused numba kernel (:mod:`gcs_planner.dwa_kernel`) by default; the
+   Steps 2-3 run in one fused numba kernel (:mod:`gcs_planner.dwa.kernel`) by default; the
    vectorized numpy path (``backend="numpy"``) is the reference it is tested against.
 4. :func:`dwa_control` -- the entry point: the best admissible sample, or brake if none is.
 
@@ -45,7 +45,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from gcs_planner.vehicle_model import MultirotorLimits, clip_velocity
+from gcs_planner.dwa.vehicle_model import MultirotorLimits, clip_velocity
 
 if TYPE_CHECKING:  # pragma: no cover
     from gcs_planner.plan import Plan
@@ -355,7 +355,7 @@ def _rollout_xyz(
 def rollout(pos_m: np.ndarray, vel_mps: np.ndarray, cmds_mps: np.ndarray, cfg: DwaConfig) -> tuple[np.ndarray, np.ndarray]:
     """Fly every command for ``n_steps`` steps: (S, n_steps + 1, 3) positions and velocities.
 
-    Identical (to rounding) to iterating :func:`gcs_planner.vehicle_model.step` with
+    Identical (to rounding) to iterating :func:`gcs_planner.dwa.vehicle_model.step` with
     ``cfg.limits()`` and ``dt_s`` from (pos_m, vel_mps) -- but vectorized in closed form: under a
     constant command the velocity error ``e = cmd - v`` keeps its direction ``u`` (horizontal and
     vertical separately), so ``v_k = cmd - |e_k| u`` and ``p_k = p_0 + cmd t_k - u E_k`` with
@@ -495,14 +495,14 @@ def raw_terms(
     raw terms {ttc_s, closing_mps, clearance, zone_gap, track, sync, z_end} each (S,), vehicle inside
     a zone now).
 
-    ``backend``: "numba" (fused kernel, :mod:`gcs_planner.dwa_kernel`) or "numpy" (the vectorized
+    ``backend``: "numba" (fused kernel, :mod:`gcs_planner.dwa.kernel`) or "numpy" (the vectorized
     reference); same values to rounding.
     """
     pos = np.asarray(pos_m, dtype=float)
     sc = _scene(pos, t_s, ref, obstacles, nfz, cfg)
     lim = cfg.limits()
     if backend == "numba":
-        from gcs_planner.dwa_kernel import raw_terms_kernel
+        from gcs_planner.dwa.kernel import raw_terms_kernel
 
         v0 = clip_velocity(np.asarray(vel_mps, dtype=float), lim)
         cmds = clip_velocity(np.asarray(cmds_mps, dtype=float), lim)

@@ -1,0 +1,80 @@
+"""What the live loop keeps per vehicle while it flies (:class:`VehicleRun`) and reports after (:class:`FlightReport`)."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from collections import deque
+from dataclasses import dataclass, field
+import numpy as np
+from gcs_planner.link.base import Flavour, FlightMode, Link
+from gcs_planner.live.guard import Setpoint
+from gcs_planner.live.state import VehicleState, VehicleStateMachine
+
+
+@dataclass(slots=True)
+class VehicleRun:
+    """Mutable runtime record of one vehicle (read by the status table and the report)."""
+
+    index: int
+    sysid: int
+    link: Link
+    sm: VehicleStateMachine
+    goal_m: np.ndarray  # (3,) ENU [m]
+    flavour: Flavour = Flavour.UNKNOWN
+    streaming: bool = False
+    setpoint: Setpoint = field(default_factory=lambda: Setpoint(vel_ned_mps=(0.0, 0.0, 0.0), yaw_rad=0.0,
+                                                                clipped=False, rejected=False))
+    t_cmd_s: float = 0.0  # monotonic time of the last decision [s]
+    control_mode: str = ""
+    min_ttc_s: float = math.inf
+    pos_m: np.ndarray | None = None  # (3,) ENU [m]
+    vel_mps: np.ndarray | None = None  # (3,) ENU [m/s]
+    mode: FlightMode = FlightMode.UNKNOWN
+    dist_goal_m: float = math.inf
+    nearest_m: float = math.inf  # centre distance to the nearest obstacle track [m]
+    nearest_id: str = ""
+    min_sep_traffic_m: float = math.inf  # smallest centre distance to any ADS-B track, while following [m]
+    min_sep_fleet_m: float = math.inf  # smallest centre distance to another vehicle, while following [m]
+    sent_s: deque = field(default_factory=lambda: deque(maxlen=400))  # monotonic send times
+    n_sent: int = 0
+    n_rejected: int = 0  # non-finite commands replaced by a stop
+    n_clipped: int = 0
+    arm_refusals: list[str] = field(default_factory=list)  # refusal messages before arming succeeded
+    t_own_gap_s: float = -math.inf  # last time the vehicle's own telemetry had a gap (monotonic) [s]
+    reentry: asyncio.Task | None = None
+    ending: asyncio.Task | None = None
+    warnings: list[str] = field(default_factory=list)
+    failsafes: list[tuple[float, str]] = field(default_factory=list)  # (plan time [s], reason)
+
+    def rate_hz(self, now_s: float, window_s: float = 2.0) -> float:
+        """Setpoints sent per second over the last ``window_s``."""
+        n = sum(1 for t in self.sent_s if now_s - t <= window_s)
+        return n / window_s
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class VehicleReport:
+    sysid: int
+    state: VehicleState
+    reached_goal: bool
+    dist_goal_m: float  # final distance to the goal [m]
+    min_sep_traffic_m: float  # [m]
+    min_sep_fleet_m: float  # [m]
+    setpoints_sent: int
+    setpoints_rejected: int  # non-finite commands replaced by a stop
+    arm_refusals: tuple[str, ...]  # refused arm attempts (with the autopilot's reason) before it armed
+    failsafes: tuple[tuple[float, str], ...]  # (plan time [s], reason)
+    warnings: tuple[str, ...]
+    error: str
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FlightReport:
+    vehicles: tuple[VehicleReport, ...]
+    duration_s: float  # plan time flown [s]
+    interrupted: bool  # stopped by request (Ctrl-C)
+
+    @property
+    def all_arrived(self) -> bool:
+        return all(v.reached_goal for v in self.vehicles)
