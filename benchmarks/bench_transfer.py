@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mission_io.items import MissionItem  # noqa: E402
 from mission_io.mavconn import MavConn  # noqa: E402
-from mission_io.transfer import VehicleUpload, upload_fleet  # noqa: E402
+from mission_io.verified import VehicleUpload, upload_fleet  # noqa: E402
 from sitl_mock.fleet import MockFleet  # noqa: E402
 
 LAT0, LON0 = 473977418, 85455939

@@ -99,7 +99,8 @@ def _upload(missions: Path, connect: list[str], sysids: list[int], no_fence: boo
     from rich.table import Table
 
     from mission_io.fleet import load_fleet_missions
-    from mission_io.transfer import Timeouts, VehicleResult, VehicleUpload, upload_fleet
+    from mission_io.transfer import Timeouts
+    from mission_io.verified import VehicleResult, VehicleUpload, upload_fleet
 
     if attempts < 1 or retries < 0 or timeout_s <= 0:
         raise ConfigError("--attempts >= 1, --retries >= 0 and --timeout > 0 please", field="attempts")
@@ -188,8 +189,8 @@ def _download(connect: str, sysid: int | None, output: Path, no_fence: bool, tim
     from mission_io.items import Autopilot, MissionType
     from mission_io.mission import HomePosition, VehicleMission, has_home_item, renumber
     from mission_io.plan_json import write_plan_file
-    from mission_io.transfer import (Timeouts, canonical_frame, download, request_home,
-                                     require_capability)
+    from mission_io.transfer import Timeouts, download, request_home, require_capability
+    from mission_io.verified import canonical_frame
     from mission_io.wpl import items_to_wpl, mission_to_wpl
     from gcs_planner.errors import MissionTransferError
 

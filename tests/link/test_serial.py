@@ -20,7 +20,7 @@ pytest.importorskip("termios")  # POSIX ttys (sitl_mock.ptybridge)
 from gcs_planner.link import base as link_base  # noqa: E402
 from mission_io.items import MissionItem, MissionType  # noqa: E402
 from mission_io.mavconn import MavConn  # noqa: E402
-from mission_io.transfer import compare_items, upload_verified  # noqa: E402
+from mission_io.verified import compare_items, upload_verified  # noqa: E402
 from sitl_mock.fleet import MockFleet  # noqa: E402
 from sitl_mock.ptybridge import PtyBridge  # noqa: E402
 

@@ -12,7 +12,7 @@ from gcs_planner.cli.app import app  # noqa: E402
 from mission_io.export import export_fleet  # noqa: E402
 from mission_io.fleet import load_fleet_missions  # noqa: E402
 from mission_io.plan_json import read_plan_file  # noqa: E402
-from mission_io.transfer import compare_items  # noqa: E402
+from mission_io.verified import compare_items  # noqa: E402
 from mission_io.wpl import read_wpl_mission  # noqa: E402
 from mio_plans import make_plan  # noqa: E402
 from sitl_mock.fleet import MockFleet  # noqa: E402

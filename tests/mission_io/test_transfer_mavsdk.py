@@ -22,7 +22,8 @@ from mavsdk.plugins.mission_raw_server import MissionRawServer  # noqa: E402
 from gcs_planner.errors import MissionTransferError  # noqa: E402
 from mission_io.items import MissionItem, MissionType  # noqa: E402
 from mission_io.mavconn import MavConn  # noqa: E402
-from mission_io.transfer import compare_items, download, upload, upload_verified  # noqa: E402
+from mission_io.transfer import download, upload  # noqa: E402
+from mission_io.verified import compare_items, upload_verified  # noqa: E402
 
 VEHICLE_SYSID = 7
 

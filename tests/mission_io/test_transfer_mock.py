@@ -13,8 +13,8 @@ import pytest  # noqa: E402
 from gcs_planner.errors import MissionTransferError  # noqa: E402
 from mission_io.items import MissionItem, MissionType  # noqa: E402
 from mission_io.mavconn import MavConn  # noqa: E402
-from mission_io.transfer import (Timeouts, VehicleUpload, compare_items, download, upload,  # noqa: E402
-                                 upload_fleet, upload_vehicle)
+from mission_io.transfer import Timeouts, download, upload  # noqa: E402
+from mission_io.verified import VehicleUpload, compare_items, upload_fleet, upload_vehicle  # noqa: E402
 from sitl_mock.fleet import MockFleet  # noqa: E402
 
 LAT0, LON0 = 473977418, 85455939

@@ -19,7 +19,8 @@ from gcs_planner.errors import LinkTimeout, MissionTransferError  # noqa: E402
 from mission_io.items import MissionItem, MissionType  # noqa: E402
 from mission_io.mavconn import MavConn  # noqa: E402
 from mission_io.transfer import (Timeouts, autopilot_capabilities, clear, download, require_capability,  # noqa: E402
-                                 result_text, upload, upload_verified)
+                                 result_text, upload)
+from mission_io.verified import upload_verified  # noqa: E402
 
 m = mavutil.mavlink
 FENCE_CAP = m.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
