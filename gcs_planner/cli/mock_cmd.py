@@ -12,7 +12,7 @@ from gcs_planner.cli.common import user_errors
 
 
 def mock(
-    vehicles: int = typer.Option(5, "--vehicles", "-n", help="Number of vehicles (sysids from --sysid-base)."),
+    vehicles: Optional[int] = typer.Option(None, "--vehicles", "-n", help="Number of vehicles (sysids from --sysid-base; default 5, or the plan's with --plan)."),
     flavour: str = typer.Option("px4", "--flavour", help="px4 or ardupilot."),
     base_port: int = typer.Option(14540, "--base-port", help="Vehicle i sends to 127.0.0.1:BASE+i (client listens: udpin)."),
     gcs_port: Optional[int] = typer.Option(None, "--gcs-port", help="Also one shared GCS link carrying all sysids (like 14550)."),
@@ -22,20 +22,35 @@ def mock(
     arm_delay: Optional[float] = typer.Option(None, "--arm-delay", help="Arming refused this long after boot, seconds (default PX4 0, ArduPilot 3)."),
     speedup: float = typer.Option(1.0, "--speedup", help="Simulated seconds of motion per wall second."),
     rate_hz: Optional[float] = typer.Option(None, "--rate-hz", help="Fast telemetry rate in Hz (default 20)."),
-    sysid_base: int = typer.Option(1, "--sysid-base", help="System id of the first vehicle."),
+    sysid_base: Optional[int] = typer.Option(None, "--sysid-base", help="System id of the first vehicle (default 1, or the plan's with --plan)."),
     duration: float = typer.Option(0.0, "--duration", help="Stop after this many seconds (0: run until Ctrl-C)."),
     no_relay: bool = typer.Option(False, "--no-relay", help="Do not forward each vehicle's position to the others' links."),
+    plan: Optional[Path] = typer.Option(None, "--plan", help="A result.json or an export's fleet.json: vehicle i stands under the plan's start slot i, with the plan's sysid."),
 ) -> None:
     """Start simulated PX4 / ArduCopter autopilots and print where each one sends (clients listen
     there with udpin, as for PX4 SITL: MAVSDK ``udpin://127.0.0.1:14540``)."""
     with user_errors():
+        from gcs_planner.errors import ConfigError
         from sitl_mock import MockFleet
 
-        fleet = MockFleet(n_vehicles=vehicles, flavour=flavour, base_port=base_port,
-                          gcs_port=gcs_port, traffic=traffic, arm_delay_s=arm_delay,
-                          speedup=speedup, rate_hz=rate_hz, sysid_base=sysid_base,
+        homes = None
+        if plan is not None:
+            from sitl_mock.placement import placement_from_file
+
+            placed = placement_from_file(plan)
+            if vehicles is not None and vehicles != placed.n_vehicles:
+                raise ConfigError(f"--vehicles {vehicles} but the plan has {placed.n_vehicles} vehicles", field="vehicles")
+            if sysid_base is not None and sysid_base != placed.sysid_base:
+                raise ConfigError(f"--sysid-base {sysid_base} but the plan's first sysid is {placed.sysid_base}",
+                                  field="sysid_base")
+            homes, vehicles, sysid_base = list(placed.homes), placed.n_vehicles, placed.sysid_base
+        fleet = MockFleet(n_vehicles=5 if vehicles is None else vehicles, flavour=flavour, base_port=base_port,
+                          gcs_port=gcs_port, traffic=traffic, arm_delay_s=arm_delay, homes=homes,
+                          speedup=speedup, rate_hz=rate_hz, sysid_base=1 if sysid_base is None else sysid_base,
                           relay_peers=not no_relay, traffic_clock=traffic_clock)
         with fleet:
+            if plan is not None:
+                typer.echo(f"vehicles at the start slots of {plan}")
             for line in fleet.describe():
                 typer.echo(line)
             if fleet.traffic is not None:

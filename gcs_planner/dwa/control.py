@@ -435,8 +435,12 @@ def _scene(pos: np.ndarray, t_s: float, ref: Reference, obstacles: Obstacles, nf
     rel = obs_p - pos[None, None, :]
     d_now = np.sqrt(np.einsum("kti,kti->kt", rel, rel))  # (K, T+1) obstacle to where we are now
     rel_k = np.nonzero(np.any(d_now < np.maximum(r_pred, soft[:, None]) + reach[None, :], axis=1))[0]
-    # already inside the predicted radius: a conflict is getting closer than now (lets it escape)
-    r_eff = np.minimum(r_pred[rel_k], np.maximum(d_now[rel_k, :1] - 1e-3, r_hard[rel_k, None]))
+    # already inside the predicted radius: a conflict is getting closer than now (lets it escape).
+    # Inside even the hard radius (vehicles that start, or find themselves, closer than that: a
+    # launch pad, two vehicles on one spot) likewise: any sample that does not close in is
+    # admissible, so the clearance cost separates them instead of every sample colliding at t = 0
+    # and the DWA braking forever.
+    r_eff = np.minimum(r_pred[rel_k], np.maximum(d_now[rel_k, :1] - 1e-3, 0.0))
     # no-fly zones near enough to matter
     zones = np.asarray(nfz, dtype=float).reshape(-1, 4)
     gap_now = np.hypot(pos[0] - zones[:, 0], pos[1] - zones[:, 1]) - zones[:, 2] - cfg.radius_m  # (Z,)

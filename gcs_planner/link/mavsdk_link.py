@@ -93,6 +93,7 @@ class _Sys(VehicleRecord):
     mode: FlightMode = FlightMode.UNKNOWN
     pos_ok: bool = False
     home_ok: bool = False
+    autopilot_hb: bool = False  # an autopilot HEARTBEAT (component 1, autopilot type) was heard on this link
     tasks: list = field(default_factory=list)
 
 
@@ -107,6 +108,7 @@ class MavsdkLink(Link):
         self._records: dict[int, _Sys] = {}
         self._traffic: dict[int, TrafficTrack] = {}
         self._tasks: list[asyncio.Task] = []
+        self._candidates: dict[int, asyncio.Task] = {}  # sysid -> HEARTBEAT watch of a system not yet known as an autopilot
         self.n_setpoints_sent = 0
 
     # ----------------------------------------------------------------- lifecycle
@@ -139,7 +141,7 @@ class MavsdkLink(Link):
     async def close(self) -> None:
         if self._m is None:
             return
-        tasks = list(self._tasks) + [t for s in self._records.values() for t in s.tasks]
+        tasks = list(self._tasks) + list(self._candidates.values()) + [t for s in self._records.values() for t in s.tasks]
         for t in tasks:
             t.cancel()
         for t in tasks:
@@ -148,6 +150,7 @@ class MavsdkLink(Link):
             except (asyncio.CancelledError, Exception):
                 pass
         self._tasks.clear()
+        self._candidates.clear()
         for s in self._records.values():
             s.tasks.clear()
         self._records.clear()
@@ -156,7 +159,15 @@ class MavsdkLink(Link):
 
     # ----------------------------------------------------------------- discovery and subscriptions
     async def _discover(self) -> None:
-        from mavsdk.asyncio import Autopilot
+        """Poll MAVSDK's systems; a new one becomes a vehicle once its autopilot HEARTBEAT is heard.
+
+        MAVSDK makes a system for every sysid it hears anything from, a sysid seen only in relayed
+        messages (a router or the mock forwarding another vehicle's GLOBAL_POSITION_INT) included.
+        Such a candidate gets nothing but a HEARTBEAT watch (no plugins, no stream requests that
+        would wait on a vehicle that is not there) until component 1 of that sysid sends a
+        HEARTBEAT with an autopilot type on this link.
+        """
+        from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
 
         while True:
             try:
@@ -165,18 +176,27 @@ class MavsdkLink(Link):
                 systems = []
             for system in systems:
                 try:
-                    if not await system.has_autopilot():
-                        continue
                     sysid = int(await system.get_system_id())
                 except Exception as exc:  # pragma: no cover - a system vanishing mid-call
                     log.debug("%s: system query failed: %s", self.url, exc)
                     continue
-                if sysid in self._records or sysid == 0:
+                if sysid in self._records or sysid in self._candidates or sysid == 0:
                     continue
-                ap = await system.autopilot_type()
-                flavour = {Autopilot.PX4: Flavour.PX4, Autopilot.ARDUPILOT: Flavour.ARDUPILOT}.get(ap, Flavour.UNKNOWN)
-                self._attach(sysid, system, flavour)
+                direct = MavlinkDirectAsync(system)
+                self._candidates[sysid] = asyncio.create_task(
+                    self._guarded(lambda sid=sysid, sy=system, d=direct: self._await_autopilot(sid, sy, d), sysid),
+                    name=f"mavsdk candidate sysid {sysid}")
             await asyncio.sleep(0.2)
+
+    async def _await_autopilot(self, sysid: int, system: Any, direct: Any) -> None:
+        async for m in direct.subscribe_message("HEARTBEAT"):
+            if int(getattr(m, "system_id", sysid)) != sysid or int(getattr(m, "component_id", 1)) != 1:
+                continue
+            is_autopilot, flavour = _autopilot_heartbeat(m)
+            if is_autopilot:
+                self._attach(sysid, system, flavour)
+                self._records[sysid].autopilot_hb = True
+                return
 
     def _attach(self, sysid: int, system: Any, flavour: Flavour) -> None:
         from mavsdk.asyncio.plugins.action import ActionAsync
@@ -297,6 +317,8 @@ class MavsdkLink(Link):
 
         while True:
             s = self._records.get(sysid)
+            if s is not None and not s.autopilot_hb:  # a system MAVSDK made from relayed messages only
+                s = None
             if s is not None and s.flavour is Flavour.UNKNOWN:  # the type arrives with a heartbeat
                 ap = await s.system.autopilot_type()
                 s.flavour = {Autopilot.PX4: Flavour.PX4, Autopilot.ARDUPILOT: Flavour.ARDUPILOT}.get(ap, Flavour.UNKNOWN)
@@ -305,6 +327,14 @@ class MavsdkLink(Link):
             if time.monotonic() >= deadline:
                 raise LinkTimeout(f"{self.url}: no autopilot with sysid {sysid} discovered within {timeout_s:.1f} s")
             await asyncio.sleep(0.05)
+
+    def vehicles(self) -> tuple[int, ...]:
+        """Sysids whose autopilot HEARTBEAT (component 1, an autopilot type) was heard on this link.
+
+        MAVSDK also makes a system for a sysid it only saw relayed messages of (a router, or the
+        mock's relay, forwarding another vehicle's GLOBAL_POSITION_INT): such a system is never
+        listed, so no vehicle is bound to a link that does not carry its autopilot."""
+        return tuple(sorted(s for s, r in self._records.items() if r.autopilot_hb))
 
     def telemetry(self, sysid: int) -> VehicleTelemetry | None:
         s = self._records.get(sysid)
@@ -445,3 +475,21 @@ class MavsdkLink(Link):
         except OffboardError as exc:
             raise LinkError(f"vehicle sysid {sysid}: velocity setpoint refused: {exc.result.name}") from None
         self.n_setpoints_sent += 1
+
+
+_MAV_TYPE_GCS = 6
+_MAV_AUTOPILOT_INVALID = 8
+_FLAVOUR_OF_AUTOPILOT = {12: Flavour.PX4, 3: Flavour.ARDUPILOT}  # MAV_AUTOPILOT_PX4, _ARDUPILOTMEGA
+
+
+def _autopilot_heartbeat(msg: Any) -> tuple[bool, Flavour]:
+    """(is an autopilot's HEARTBEAT, its flavour) of a MavlinkDirect HEARTBEAT message: not a ground
+    station (type 6), not MAV_AUTOPILOT_INVALID (8: a peripheral such as an ADS-B receiver)."""
+    try:
+        fields = json.loads(msg.fields_json)
+        autopilot, mav_type = int(fields["autopilot"]), int(fields["type"])
+    except (AttributeError, KeyError, TypeError, ValueError):
+        return False, Flavour.UNKNOWN
+    if mav_type == _MAV_TYPE_GCS or autopilot == _MAV_AUTOPILOT_INVALID:
+        return False, Flavour.UNKNOWN
+    return True, _FLAVOUR_OF_AUTOPILOT.get(autopilot, Flavour.UNKNOWN)
