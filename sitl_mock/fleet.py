@@ -4,6 +4,9 @@ Networking as PX4 SITL: vehicle i owns a UDP socket (ephemeral port) and sends t
 127.0.0.1:(base_port + i), where the client listens (``udpin``); it answers to the address
 packets come from.  An optional shared GCS link (one socket, all sysids, like PX4's 14550)
 sends to 127.0.0.1:gcs_port and dispatches received packets by ``target_system`` (0 = all).
+An optional ground ADS-B receiver (``adsb_port``: its own socket and sysid, HEARTBEAT as
+MAV_TYPE_ADSB / MAV_AUTOPILOT_INVALID) sends the traffic to 127.0.0.1:adsb_port; without it the
+vehicles forward the traffic on their own links, as an autopilot with a receiver does.
 
 Each loop tick (``physics_hz``) asks every vehicle for its velocity command, advances all of
 them at once with :func:`gcs_planner.dwa.vehicle_model.step` ((N, 3) arrays), then sends what is due
@@ -35,6 +38,8 @@ from gcs_planner.errors import ConfigError, LinkError, LinkTimeout  # noqa: E402
 from gcs_planner.plan import GeoOrigin  # noqa: E402
 from gcs_planner.dwa.vehicle_model import MultirotorLimits, step  # noqa: E402
 from sitl_mock.modes import Flavour  # noqa: E402
+from sitl_mock.traffic_feed import (RECEIVER_AUTOPILOT, RECEIVER_COMPID, RECEIVER_SYSID,  # noqa: E402
+                                    RECEIVER_TYPE, AdsbReporter, ReceiverModel)
 from sitl_mock.vehicle import MockVehicle  # noqa: E402
 
 log = logging.getLogger(__name__)
@@ -104,7 +109,11 @@ class MockFleet:
     :class:`gcs_planner.dwa.traffic.Traffic` or a TOML path: broadcast as ADSB_VEHICLE);
     ``rate_hz`` (fast telemetry rate, default 20 Hz); ``limits`` (MultirotorLimits);
     ``relay_peers`` (forward each vehicle's GLOBAL_POSITION_INT on the other vehicles' links);
-    ``seed`` (fault randomness); ``physics_hz`` (loop rate); ``adsb_rate_hz``;
+    ``seed`` (fault and report-loss randomness); ``physics_hz`` (loop rate); the traffic as a real
+    receiver delivers it (:mod:`sitl_mock.traffic_feed`): ``adsb_rate_hz`` (reports per aircraft
+    and second, default 1), ``adsb_tslc_s`` (each report this old, default 1 s), ``adsb_loss``
+    (fraction of reports dropped at random), ``adsb_port`` (a separate ground receiver sending to
+    127.0.0.1:adsb_port as system ``adsb_sysid``; the vehicles then forward no traffic);
     ``traffic_clock``: when traffic time 0 is, ``"start"`` (the fleet's start, default) or
     ``"motion"`` (the first moment any vehicle flies horizontally faster than
     :data:`MOTION_SPEED_MPS`: the synchronized start of a mission, after the vertical take-off;
@@ -117,7 +126,9 @@ class MockFleet:
                  arm_delay_s: float | None = None, speedup: float = 1.0, traffic: Any = None,
                  rate_hz: float | None = None, limits: MultirotorLimits | None = None,
                  relay_peers: bool = True, seed: int = 0, physics_hz: float = 50.0,
-                 adsb_rate_hz: float = 2.0, traffic_clock: str = "start"):
+                 adsb_rate_hz: float = 1.0, traffic_clock: str = "start", adsb_tslc_s: float = 1.0,
+                 adsb_loss: float = 0.0, adsb_port: int | None = None,
+                 adsb_sysid: int = RECEIVER_SYSID):
         try:
             self.flavour = Flavour.parse(flavour)
         except ValueError as exc:
@@ -130,6 +141,13 @@ class MockFleet:
             raise ConfigError(f"base_port {base_port} out of range", field="base_port")
         if gcs_port is not None and not 1024 <= gcs_port <= 65535:
             raise ConfigError(f"gcs_port {gcs_port} out of range", field="gcs_port")
+        if adsb_port is not None and not 1024 <= adsb_port <= 65535:
+            raise ConfigError(f"adsb_port {adsb_port} out of range", field="adsb_port")
+        if not 1 <= adsb_sysid <= 254 or sysid_base <= adsb_sysid < sysid_base + n_vehicles:
+            raise ConfigError(f"adsb_sysid {adsb_sysid} must be 1..254 and no vehicle's sysid", field="adsb_sysid")
+        self.adsb_model = ReceiverModel(rate_hz=adsb_rate_hz, tslc_s=adsb_tslc_s, loss=adsb_loss)
+        self.adsb_port = adsb_port
+        self.adsb_sysid = adsb_sysid
         if speedup <= 0:
             raise ConfigError("speedup must be > 0", field="speedup")
         if homes is not None and len(homes) != n_vehicles:
@@ -149,11 +167,14 @@ class MockFleet:
         self.relay_peers = relay_peers
         self.physics_hz = float(physics_hz)
         self.adsb_rate_hz = float(adsb_rate_hz)
+        self.adsb_link: Link | None = None  # the ground receiver's socket (adsb_port)
         if arm_delay_s is None:
             arm_delay_s = 0.0 if self.flavour is Flavour.PX4 else 3.0
         homes = list(homes) if homes is not None else default_homes(n_vehicles)
         self._rng = np.random.default_rng(seed)
         rngs = self._rng.spawn(n_vehicles)
+        self.adsb = AdsbReporter(self.adsb_model, self._rng.spawn(1)[0])
+        self._next_receiver_hb = 0.0
         self._lock = threading.RLock()
         self.sim_time = 0.0  # simulated seconds since start
         self.vehicles: list[MockVehicle] = [
@@ -171,7 +192,6 @@ class MockFleet:
         self._stop = threading.Event()
         self._delayed: list[tuple[float, int, Callable[[], None]]] = []
         self._seq = itertools.count()
-        self._next_adsb = 0.0
         self.loop_error: BaseException | None = None
         self.errors: list[BaseException] = []  # exceptions raised while handling messages
         self.ticks = 0
@@ -208,11 +228,15 @@ class MockFleet:
                     v.links.append(link)
                 self.links.append(link)
                 self.gcs_link = link
+            if self.adsb_port is not None:
+                self.adsb_link = Link("adsb receiver", self._socket(), (HOST, self.adsb_port), {})
+                self.adsb_link.packers[self.adsb_sysid] = mavlink2.MAVLink(None, srcSystem=self.adsb_sysid,
+                                                                           srcComponent=RECEIVER_COMPID)
         except OSError as exc:
             self._close_sockets()
             raise LinkError(f"mock fleet: cannot open UDP sockets: {exc}") from exc
-        for link in self.links:
-            self._sel.register(link.sock, selectors.EVENT_READ, link)
+        for link in self.links + ([self.adsb_link] if self.adsb_link is not None else []):
+            self._sel.register(link.sock, selectors.EVENT_READ, link)  # the receiver's: drained, ignored
         now = time.monotonic()
         for v in self.vehicles:
             v.boot_s = now
@@ -243,6 +267,9 @@ class MockFleet:
         for link in self.links:
             link.sock.close()
         self.links.clear()
+        if self.adsb_link is not None:
+            self.adsb_link.sock.close()
+            self.adsb_link = None
         for v in self.vehicles:
             v.links.clear()
         self.gcs_link = None
@@ -276,6 +303,10 @@ class MockFleet:
     def gcs_url(self) -> str | None:
         return None if self.gcs_port is None else f"udpin://{HOST}:{self.gcs_port}"
 
+    def adsb_url(self) -> str | None:
+        """Connection string for a client of the ground ADS-B receiver (None without ``adsb_port``)."""
+        return None if self.adsb_port is None else f"udpin://{HOST}:{self.adsb_port}"
+
     def describe(self) -> list[str]:
         """One line per link: where each vehicle sends and listens."""
         out = []
@@ -288,6 +319,9 @@ class MockFleet:
         if self.gcs_port is not None:
             src = f" from {HOST}:{self.gcs_link.local_port}" if self.gcs_link else ""
             out.append(f"shared GCS link (all sysids): {self.gcs_url()}{src}")
+        if self.adsb_port is not None:
+            src = f" from {HOST}:{self.adsb_link.local_port}" if self.adsb_link else ""
+            out.append(f"ADS-B ground receiver (sysid {self.adsb_sysid}, traffic only): {self.adsb_url()}{src}")
         return out
 
     def wait_until(self, pred: Callable[[], Any], timeout_s: float, *, poll_s: float = 0.02,
@@ -461,11 +495,23 @@ class MockFleet:
                 self.traffic_t0_s = self.sim_time
         for v in vs:
             v.periodic(now)
-        if self.traffic is not None and now >= self._next_adsb:
-            self._next_adsb = now + 1.0 / self.adsb_rate_hz
-            from sitl_mock.traffic_feed import adsb_messages
+        self._feed_traffic(now)
+
+    def _feed_traffic(self, now: float) -> None:
+        """The receiver's HEARTBEAT (1 Hz) and the traffic reports that are due (AdsbReporter)."""
+        rx = self.adsb_link
+        if rx is not None and now >= self._next_receiver_hb:
+            self._next_receiver_hb = now + 1.0
+            hb = self.vehicles[0].mav.heartbeat_encode(RECEIVER_TYPE, RECEIVER_AUTOPILOT, 0, 0, 4)  # MAV_STATE_ACTIVE
+            self._sendto(rx, hb.pack(rx.packer(self.adsb_sysid)))
+        if self.traffic is not None and self.adsb.due(now):
+            vs = self.vehicles
             origin = self.traffic.origin or vs[0].origin
-            msgs = adsb_messages(self.traffic, self.traffic_time_s, origin, vs[0].mav)
+            msgs = self.adsb.reports(self.traffic, self.traffic_time_s, origin, vs[0].mav)
+            if rx is not None:  # a ground receiver: the vehicles have none
+                for m in msgs:
+                    self._sendto(rx, m.pack(rx.packer(self.adsb_sysid)))
+                return
             for v in vs:
                 for link in v.links:
                     if link.shared and v is not vs[0]:

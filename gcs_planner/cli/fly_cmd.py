@@ -19,7 +19,8 @@ def fly(
     result: Path = typer.Argument(..., help="Result JSON written by `gcs-planner plan` (out/result.json)."),
     connect: List[str] = typer.Option(..., "--connect", "-c", metavar="URL",
                                       help="MAVLink connection (repeatable): one link for all vehicles or one each, "
-                                           "e.g. udpin://0.0.0.0:14540."),
+                                           "e.g. udpin://0.0.0.0:14540; traffic (ADSB_VEHICLE) is read "
+                                           "from every link, also one no vehicle is on (a ground ADS-B receiver)."),
     backend: str = typer.Option("pymavlink", "--backend", help="Link backend: pymavlink or mavsdk."),
     flavour: str = typer.Option("auto", "--flavour", help="Autopilot: auto (from the heartbeat), px4, ardupilot."),
     on_arrival: str = typer.Option("hold", "--on-arrival", help="At the goal: hold or land."),
@@ -80,7 +81,8 @@ async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool):
             opened.append(link)
         mapping = await assign_links(links, plan.vehicle_sysids, cfg.heartbeat_timeout_s)
         with StatusDisplay(quiet=quiet) as display:
-            loop = LiveLoop(plan, mapping, cfg, status=display)
+            # traffic is read from every link opened, also those no vehicle is on (a ground ADS-B receiver)
+            loop = LiveLoop(plan, mapping, cfg, status=display, traffic_links=opened)
             aio = asyncio.get_running_loop()
             try:
                 aio.add_signal_handler(signal.SIGINT, loop.request_stop)

@@ -25,6 +25,10 @@ def mock(
     sysid_base: int = typer.Option(1, "--sysid-base", help="System id of the first vehicle."),
     duration: float = typer.Option(0.0, "--duration", help="Stop after this many seconds (0: run until Ctrl-C)."),
     no_relay: bool = typer.Option(False, "--no-relay", help="Do not forward each vehicle's position to the others' links."),
+    adsb_rate: float = typer.Option(1.0, "--adsb-rate", help="Traffic reports per aircraft and second, Hz (real receivers: about 1)."),
+    adsb_tslc: float = typer.Option(1.0, "--adsb-tslc", help="Age of each traffic report when sent, seconds (ADSB_VEHICLE.tslc; real: commonly 1)."),
+    adsb_loss: float = typer.Option(0.0, "--adsb-loss", help="Fraction of traffic reports dropped at random (seeded), 0 .. <1."),
+    adsb_port: Optional[int] = typer.Option(None, "--adsb-port", help="A separate ground ADS-B receiver (own sysid, traffic only) sending to 127.0.0.1:PORT; the vehicles then forward no traffic."),
 ) -> None:
     """Start simulated PX4 / ArduCopter autopilots and print where each one sends (clients listen
     there with udpin, as for PX4 SITL: MAVSDK ``udpin://127.0.0.1:14540``)."""
@@ -34,13 +38,16 @@ def mock(
         fleet = MockFleet(n_vehicles=vehicles, flavour=flavour, base_port=base_port,
                           gcs_port=gcs_port, traffic=traffic, arm_delay_s=arm_delay,
                           speedup=speedup, rate_hz=rate_hz, sysid_base=sysid_base,
-                          relay_peers=not no_relay, traffic_clock=traffic_clock)
+                          relay_peers=not no_relay, traffic_clock=traffic_clock, adsb_rate_hz=adsb_rate,
+                          adsb_tslc_s=adsb_tslc, adsb_loss=adsb_loss, adsb_port=adsb_port)
         with fleet:
             for line in fleet.describe():
                 typer.echo(line)
             if fleet.traffic is not None:
                 when = "now" if traffic_clock == "start" else "when the first vehicle moves horizontally"
-                typer.echo(f"traffic: {fleet.traffic.n_obstacles} obstacles as ADSB_VEHICLE, clock starts {when}")
+                typer.echo(f"traffic: {fleet.traffic.n_obstacles} obstacles as ADSB_VEHICLE, clock starts {when}; "
+                           f"{adsb_rate:g} report/s each, tslc {adsb_tslc:g} s, {adsb_loss:.0%} lost, "
+                           + (f"from the ground receiver on {fleet.adsb_url()}" if adsb_port else "from every vehicle"))
             typer.echo("running; Ctrl-C to stop" if duration <= 0 else f"running for {duration:g} s")
             deadline = time.monotonic() + duration if duration > 0 else None
             while deadline is None or time.monotonic() < deadline:

@@ -27,10 +27,13 @@ File format (``moving.toml``)::
     speed_mps = 6.0                # one speed, or speeds_mps = [one per leg]
     start_s = 5.0                  # time at the first point [s]
     ends = "hold"                  # "hold" (sit at the end points, velocity 0) or "continue"
+    t_end_s = 40.0                 # optional (any obstacle): its reports end at this time [s]
 
 Every obstacle exists at every time: a straight line is extrapolated before ``start_s`` and
 after; a track holds its first point before ``start_s`` and its last point after the end (or
-extrapolates its first / last leg with ``ends = "continue"``).
+extrapolates its first / last leg with ``ends = "continue"``).  ``t_end_s`` ends the obstacle's
+*reports*, not its motion: an aircraft that leaves the receiver's coverage keeps flying, but no
+ADSB_VEHICLE about it arrives any more (:meth:`Traffic.reported`; the mock's receiver honours it).
 
 :func:`load_traffic` reads the file; :meth:`Traffic.from_dict` is pure.  Errors are
 :class:`~gcs_planner.errors.ConfigError` naming the file and the dotted key
@@ -71,6 +74,7 @@ class Obstacle:
     times_s: np.ndarray  # (P,) time at each vertex [s], strictly increasing
     ends: EndMode = EndMode.HOLD
     callsign: str = ""  # <= 8 characters
+    t_end_s: float = float("inf")  # reports end at this time [s] (the aircraft leaves coverage); inf = never
 
     def __post_init__(self) -> None:
         p = np.asarray(self.points_m, dtype=float).reshape(-1, 3)
@@ -90,20 +94,23 @@ class Obstacle:
             raise ValueError("Obstacle: radius_m must be > 0")
         if len(self.callsign) > 8:
             raise ValueError("Obstacle: callsign is at most 8 characters")
+        if np.isnan(self.t_end_s):
+            raise ValueError("Obstacle: t_end_s must be a number (inf = reported forever)")
         object.__setattr__(self, "points_m", p)
         object.__setattr__(self, "times_s", t)
 
 
 def straight_obstacle(
     *, icao: int, radius_m: float, start_m: np.ndarray, velocity_mps: np.ndarray, start_s: float = 0.0,
-    callsign: str = "",
+    callsign: str = "", t_end_s: float = float("inf"),
 ) -> Obstacle:
-    """A constant-velocity obstacle at ``start_m`` [m] at ``start_s`` [s], extrapolated both ways."""
+    """A constant-velocity obstacle at ``start_m`` [m] at ``start_s`` [s], extrapolated both ways
+    (reported until ``t_end_s`` [s])."""
     p0 = np.asarray(start_m, dtype=float)
     v = np.asarray(velocity_mps, dtype=float)
     return Obstacle(
         icao=icao, radius_m=radius_m, points_m=np.stack([p0, p0 + v]),
-        times_s=np.array([start_s, start_s + 1.0]), ends=EndMode.CONTINUE, callsign=callsign,
+        times_s=np.array([start_s, start_s + 1.0]), ends=EndMode.CONTINUE, callsign=callsign, t_end_s=t_end_s,
     )
 
 
@@ -159,6 +166,10 @@ class Traffic:
     def callsigns(self) -> tuple[str, ...]:
         return tuple(o.callsign for o in self.obstacles)
 
+    def reported(self, t_s: float) -> np.ndarray:
+        """(K,) bool: which obstacles are still reported at time ``t_s`` [s] (``t_s < t_end_s``)."""
+        return np.array([t_s < o.t_end_s for o in self.obstacles], dtype=bool)
+
     def _eval(self, t_s: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
         t = np.asarray(t_s, dtype=float)
         scalar = t.ndim == 0
@@ -210,6 +221,8 @@ class Traffic:
             d["points_m"] = o.points_m.tolist()
             d["times_s"] = o.times_s.tolist()
             d["ends"] = o.ends.value
+            if np.isfinite(o.t_end_s):
+                d["t_end_s"] = float(o.t_end_s)
             obs.append(d)
         tree["obstacle"] = obs
         return tree
@@ -225,7 +238,7 @@ class Traffic:
 # ---------------------------------------------------------------------- parsing
 
 _OBST_KEYS = {"icao", "callsign", "radius_m", "start_m", "velocity_mps", "start_s", "points_m",
-              "points_geo", "speed_mps", "speeds_mps", "times_s", "ends"}
+              "points_geo", "speed_mps", "speeds_mps", "times_s", "ends", "t_end_s"}
 
 
 def _err(msg: str, source: str, field: str | None) -> ConfigError:
@@ -331,6 +344,7 @@ def _parse(tree: Any, source: str, target: GeoOrigin | None) -> Traffic:
         if not isinstance(callsign, str) or len(callsign) > 8 or not callsign.isascii():
             raise _err("expected an ASCII string of at most 8 characters", source, f"{where}.callsign")
         start_s = _number(o.get("start_s", 0.0), source, f"{where}.start_s")
+        t_end_s = _number(o["t_end_s"], source, f"{where}.t_end_s") if "t_end_s" in o else float("inf")
         kinds = [k for k in ("start_m", "points_m", "points_geo") if k in o]
         if len(kinds) != 1:
             raise _err("give exactly one of start_m (+ velocity_mps), points_m, points_geo", source, where)
@@ -345,7 +359,7 @@ def _parse(tree: Any, source: str, target: GeoOrigin | None) -> Traffic:
             v = _vec3(o["velocity_mps"], source, f"{where}.velocity_mps")
             p1 = _rebase((_vec3(o["start_m"], source, f"{where}.start_m") + v)[None], file_origin, frame)[0]
             obstacles.append(straight_obstacle(icao=icao, radius_m=radius, start_m=p0, velocity_mps=p1 - p0,
-                                               start_s=start_s, callsign=callsign))
+                                               start_s=start_s, callsign=callsign, t_end_s=t_end_s))
             continue
         if "velocity_mps" in o:
             raise _err("only for straight-line obstacles (start_m)", source, f"{where}.velocity_mps")
@@ -391,7 +405,7 @@ def _parse(tree: Any, source: str, target: GeoOrigin | None) -> Traffic:
         except ValueError:
             raise _err(f"expected 'hold' or 'continue', got {ends_raw!r}", source, f"{where}.ends") from None
         obstacles.append(Obstacle(icao=icao, radius_m=radius, points_m=pts, times_s=times, ends=ends,
-                                  callsign=callsign))
+                                  callsign=callsign, t_end_s=t_end_s))
     return Traffic(obstacles=tuple(obstacles), origin=frame, source=source)
 
 

@@ -106,6 +106,7 @@ class MavsdkLink(Link):
         self._m: Any = None
         self._records: dict[int, _Sys] = {}
         self._traffic: dict[int, TrafficTrack] = {}
+        self._traffic_sources: dict[int, Any] = {}  # sysid -> Transponder plugin of a system with no autopilot
         self._tasks: list[asyncio.Task] = []
         self.n_setpoints_sent = 0
 
@@ -151,6 +152,7 @@ class MavsdkLink(Link):
         for s in self._records.values():
             s.tasks.clear()
         self._records.clear()
+        self._traffic_sources.clear()
         m, self._m = self._m, None
         m.destroy()
 
@@ -166,6 +168,7 @@ class MavsdkLink(Link):
             for system in systems:
                 try:
                     if not await system.has_autopilot():
+                        await self._watch_traffic(system)  # a ground ADS-B receiver, another GCS, ...
                         continue
                     sysid = int(await system.get_system_id())
                 except Exception as exc:  # pragma: no cover - a system vanishing mid-call
@@ -244,15 +247,7 @@ class MavsdkLink(Link):
                     s.t_hb = now()
 
         async def transponder():
-            from gcs_planner.link.base import adsb_velocity_ned
-
-            async for a in s.tra.subscribe_transponder():
-                vn, ve, vd = adsb_velocity_ned(a.horizontal_velocity_m_s * 100.0, a.heading_deg * 100.0,
-                                               a.vertical_velocity_m_s * 100.0)
-                self._traffic[int(a.icao_address)] = TrafficTrack(
-                    icao=int(a.icao_address), lat_deg=a.latitude_deg, lon_deg=a.longitude_deg,
-                    alt_amsl_m=a.absolute_altitude_m, vel_ned_mps=(vn, ve, vd), tslc_s=float(a.tslc_s),
-                    t_s=now(), callsign=a.callsign)
+            await self._read_transponder(s.tra)
 
         async def rates():  # ArduPilot sends nothing but HEARTBEAT until asked; PX4 does not mind
             for setter, hz in ((tel.set_rate_position, 20.0), (tel.set_rate_velocity_ned, 20.0),
@@ -271,6 +266,36 @@ class MavsdkLink(Link):
         for fn in (position, velocity, pos_vel_ned, mode, armed, landed_state, health, home, texts, heartbeats,
                    transponder, rates):
             s.tasks.append(asyncio.create_task(self._guarded(fn, sysid), name=f"mavsdk {fn.__name__} sysid {sysid}"))
+
+    async def _watch_traffic(self, system: Any) -> None:
+        """Read ADSB_VEHICLE from a system that is no autopilot (once per sysid).
+
+        MAVSDK 4 makes a system for every sysid it hears; its Transponder plugin delivers that
+        system's ADSB_VEHICLE even when the system has no autopilot (checked against a sender with
+        HEARTBEAT type MAV_TYPE_ADSB, autopilot MAV_AUTOPILOT_INVALID, component 156), so a ground
+        receiver on its own link, or relayed onto a vehicle's link, is read the same way.
+        """
+        from mavsdk.asyncio.plugins.transponder import TransponderAsync
+
+        sysid = int(await system.get_system_id())
+        if sysid in self._traffic_sources or sysid == 0:
+            return
+        tra = TransponderAsync(system)
+        self._traffic_sources[sysid] = tra
+        self._tasks.append(asyncio.create_task(self._guarded(lambda: self._read_transponder(tra), sysid),
+                                               name=f"mavsdk traffic sysid {sysid}"))
+
+    async def _read_transponder(self, tra: Any) -> None:
+        """Keep the latest ADSB_VEHICLE per ICAO address from one system's Transponder plugin."""
+        from gcs_planner.link.base import adsb_velocity_ned
+
+        async for a in tra.subscribe_transponder():
+            vn, ve, vd = adsb_velocity_ned(a.horizontal_velocity_m_s * 100.0, a.heading_deg * 100.0,
+                                           a.vertical_velocity_m_s * 100.0)
+            self._traffic[int(a.icao_address)] = TrafficTrack(
+                icao=int(a.icao_address), lat_deg=a.latitude_deg, lon_deg=a.longitude_deg,
+                alt_amsl_m=a.absolute_altitude_m, vel_ned_mps=(vn, ve, vd), tslc_s=float(a.tslc_s),
+                t_s=time.monotonic(), callsign=a.callsign)
 
     async def _guarded(self, fn: Any, sysid: int) -> None:
         try:

@@ -39,10 +39,14 @@ class LiveConfig:
     onboard_avoidance: OnboardAvoidance = OnboardAvoidance.KEEP
     flavour: FlavourChoice = FlavourChoice.AUTO
     arrive_tol_m: float = 2.0  # goal reached within this 3-D distance [m]
-    stale_s: float = 1.0  # own / obstacle telemetry older than this -> stop and hold [s]
+    stale_s: float = 1.0  # own / other fleet vehicle's telemetry older than this -> stop and hold [s]
     link_lost_s: float = 3.0  # no heartbeat for this long -> link lost [s]
-    traffic_drop_s: float = 10.0  # a traffic track silent this long is forgotten [s]
-    stale_relevance_m: float = 60.0  # a stale track farther than this (after its drift) is ignored [m]
+    # traffic (ADS-B) has its own rule: ~1 report/s, each tslc (1-2 s) old on arrival, 2-3 s gaps normal
+    traffic_stale_s: float = 5.0  # a traffic track older than this (tslc 2 + gap 3) is "silent" [s]
+    traffic_drop_s: float = 10.0  # a traffic track older than this is forgotten [s]
+    traffic_growth_mps: float = 1.5  # a traffic track's radius grows this much per second of age [m/s]
+    traffic_horizon_s: float = 0.0  # a silent track stops a vehicle only if it can reach it within [s]; 0 -> DWA horizon
+    stale_relevance_m: float = 60.0  # a stale fleet track farther than this (after its drift) is ignored [m]
     cmd_max_age_s: float = 0.5  # a controller decision older than this is replaced by a stop [s]
     own_gap_memory_s: float = 5.0  # leaving offboard this soon after an own-link gap is re-entered [s]
     fleet_radius_m: float = 0.0  # radius of another fleet vehicle as an obstacle [m]; 0 -> safety - 2
@@ -63,13 +67,17 @@ class LiveConfig:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.rate_hz) and 10.0 <= self.rate_hz <= 100.0):
             raise ConfigError(f"setpoint rate {self.rate_hz} Hz must be within 10 .. 100", field="rate_hz")
-        for name in ("decide_hz", "own_gap_memory_s", "arrive_tol_m", "stale_s", "link_lost_s", "traffic_drop_s", "cmd_max_age_s", "vz_max_mps",
+        for name in ("decide_hz", "own_gap_memory_s", "arrive_tol_m", "stale_s", "link_lost_s", "traffic_stale_s", "traffic_drop_s", "cmd_max_age_s", "vz_max_mps",
                      "heartbeat_timeout_s", "health_timeout_s", "param_timeout_s", "command_timeout_s",
                      "arm_timeout_s", "arm_retry_s", "takeoff_timeout_s", "mode_timeout_s", "status_period_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"must be finite and > 0, got {v}", field=name)
-        for name in ("fleet_radius_m", "traffic_radius_m", "speed_max_mps", "flight_timeout_s", "stale_relevance_m"):
+        for name in ("fleet_radius_m", "traffic_radius_m", "speed_max_mps", "flight_timeout_s", "stale_relevance_m",
+                     "traffic_growth_mps", "traffic_horizon_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"must be finite and >= 0, got {v}", field=name)
+        if self.traffic_stale_s >= self.traffic_drop_s:
+            raise ConfigError(f"traffic_stale_s {self.traffic_stale_s:g} must be below traffic_drop_s "
+                              f"{self.traffic_drop_s:g}", field="traffic_stale_s")

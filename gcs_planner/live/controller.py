@@ -40,6 +40,11 @@ class DwaController:
         self.decide(0, plan.waypoints_m[0, 0], np.zeros(3), 0.0, _empty_tracks())
         self._prev.clear()
 
+    @property
+    def horizon_s(self) -> float:
+        """The DWA's rollout horizon [s]."""
+        return float(self._cfg.horizon_s)
+
     def decide(self, index: int, pos_m: np.ndarray, vel_mps: np.ndarray, t_s: float,
                obstacles: TrackSet) -> ControlOutput:
         obs = self._dwa.Obstacles(pos_m=obstacles.pos_m, vel_mps=obstacles.vel_mps, radius_m=obstacles.radius_m)
@@ -55,6 +60,11 @@ class DwaController:
 
 def _empty_tracks() -> TrackSet:
     return TrackSet.empty()
+
+
+def default_horizon_s(plan: Plan) -> float:
+    """The default DWA's rollout horizon for ``plan`` [s] (the look-ahead of the live loop's rules)."""
+    return float(_default_dwa_config(plan).horizon_s)  # type: ignore[attr-defined]
 
 
 def _default_dwa_config(plan: Plan) -> object:

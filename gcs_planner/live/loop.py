@@ -11,14 +11,18 @@ vehicle and the step)::
 
 then, once every vehicle is in offboard, plan time t = 0 (synchronized start) and two tasks run:
 
-* the **sender** at ``rate_hz`` (>= 10 Hz): supervises each vehicle (stale own / obstacle
-  telemetry over ``stale_s`` -> FAILSAFE and zero setpoints; heartbeat silent over
+* the **sender** at ``rate_hz`` (>= 10 Hz): supervises each vehicle (stale own / other vehicle's
+  telemetry over ``stale_s``, or a silent traffic track (older than ``traffic_stale_s``) whose grown
+  uncertainty region can reach the vehicle within the DWA horizon -> FAILSAFE and zero setpoints;
+  heartbeat silent over
   ``link_lost_s`` -> FAILSAFE "link lost", the autopilot's own failsafe acts; back -> re-enter
   offboard and resume; goal within ``arrive_tol_m`` -> ARRIVED -> hold or land) and sends the
   latest guarded setpoint of every streaming vehicle;
 * the **planner**: as fast as the rate asks, one controller (DWA) decision per following vehicle
-  on the tracks of the other vehicles (GLOBAL_POSITION_INT) and the traffic (ADSB_VEHICLE), all in
-  the plan's ENU frame.
+  on the tracks of the other vehicles (GLOBAL_POSITION_INT) and the traffic (ADSB_VEHICLE, read
+  from every link: the vehicles' and ``traffic_links`` such as a ground receiver), all in the plan's
+  ENU frame.  A traffic track is dead-reckoned by its age (receive age + tslc) with a radius growing
+  ``traffic_growth_mps`` per second of age, and forgotten after ``traffic_drop_s``.
 
 Sending and deciding are decoupled, so a slow decision never lowers the setpoint rate (an old
 decision, over ``cmd_max_age_s``, is replaced by a stop).  The plan clock pauses while every
@@ -33,7 +37,7 @@ import logging
 import math
 import time
 from concurrent.futures import ThreadPoolExecutor
-from typing import Callable, Mapping
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -41,11 +45,11 @@ from gcs_planner.errors import ConfigError, FlightError, GcsPlannerError, LinkEr
 from gcs_planner.link.base import Flavour, FlightMode, Link, TrafficTrack, VehicleTelemetry
 from gcs_planner.live.guard import Setpoint, SetpointLimits, guard_setpoint
 from gcs_planner.live.state import AIRBORNE_STATES, FailsafeReason, VehicleState, VehicleStateMachine
-from gcs_planner.live.tracks import TrackKind, TrackSet, fleet_tracks, traffic_tracks, vehicle_enu
+from gcs_planner.live.tracks import TrackKind, TrackSet, fleet_tracks, reachable, traffic_tracks, vehicle_enu
 from gcs_planner.plan import Plan
 
 from gcs_planner.live.config import AVOIDANCE_PARAM, ArrivalAction, FlavourChoice, LiveConfig, OnboardAvoidance
-from gcs_planner.live.controller import ControlOutput, Controller, DwaController
+from gcs_planner.live.controller import ControlOutput, Controller, DwaController, default_horizon_s
 from gcs_planner.live.run import FlightReport, VehicleReport, VehicleRun
 
 __all__ = [
@@ -63,11 +67,14 @@ class LiveLoop:
     """Fly ``plan`` with ``links[sysid]`` (several sysids may share one link).
 
     ``controller`` defaults to :class:`DwaController`.  ``status`` is called every
-    ``cfg.status_period_s`` with the loop (read ``runs``, ``t_plan_s``).
+    ``cfg.status_period_s`` with the loop (read ``runs``, ``t_plan_s``).  ``traffic_links``: more
+    links to read ADSB_VEHICLE traffic from (a ground receiver, a MAVProxy output: links no vehicle
+    is on); the vehicles' own links are always read.
     """
 
     def __init__(self, plan: Plan, links: Mapping[int, Link], cfg: LiveConfig = LiveConfig(), *,
-                 controller: Controller | None = None, status: StatusCallback | None = None):
+                 controller: Controller | None = None, status: StatusCallback | None = None,
+                 traffic_links: Sequence[Link] = ()):
         missing = [s for s in plan.vehicle_sysids if s not in links]
         if missing:
             raise ConfigError(f"no link for vehicle sysid(s) {missing}", field="connect")
@@ -76,12 +83,14 @@ class LiveLoop:
         self.controller = controller
         self.status = status
         self.links = dict(links)
+        self.traffic_links = tuple({id(lk): lk for lk in (*links.values(), *traffic_links)}.values())
         self.runs = [VehicleRun(index=i, sysid=s, link=links[s], sm=VehicleStateMachine(sysid=s),
                                 goal_m=plan.waypoints_m[i, -1].copy()) for i, s in enumerate(plan.vehicle_sysids)]
         safety = plan.safety_distance_m if plan.safety_distance_m > 0 else 5.0
         # the DWA adds its own radius and margin: a fleet vehicle's hard bound is about the safety distance
         self.fleet_radius_m = cfg.fleet_radius_m or max(0.5, safety - 2.0)
         self.traffic_radius_m = cfg.traffic_radius_m or safety
+        self.traffic_horizon_s = cfg.traffic_horizon_s or _controller_horizon_s(controller, plan)
         speed = cfg.speed_max_mps or (plan.speed_max_mps if plan.speed_max_mps > 0 else 12.0)
         self.limits = SetpointLimits(speed_max_mps=speed, vz_max_mps=cfg.vz_max_mps)
         self.t_plan_s = 0.0
@@ -306,23 +315,34 @@ class LiveLoop:
 
     def _traffic(self, now: float) -> TrackSet:
         seen: list[TrafficTrack] = []
-        for link in {id(v.link): v.link for v in self.runs}.values():
-            seen.extend(t for t in link.traffic() if t.age_s(now) <= self.cfg.traffic_drop_s)
+        for link in self.traffic_links:
+            seen.extend(link.traffic())
         return traffic_tracks(seen, self.plan.origin, now, radius_m=self.traffic_radius_m,
-                              max_extrapolate_s=self.cfg.stale_s)
+                              growth_mps=self.cfg.traffic_growth_mps, drop_s=self.cfg.traffic_drop_s)
 
     def _obstacles_for(self, v: VehicleRun, fleet: TrackSet, traffic: TrackSet) -> TrackSet:
         return fleet.without(TrackKind.FLEET, v.sysid).concat(traffic)
 
     def _stale_obstacle(self, v: VehicleRun, obstacles: TrackSet) -> bool:
+        """A fleet vehicle's telemetry older than ``stale_s`` within ``stale_relevance_m`` (after its
+        drift), or a silent traffic track (older than ``traffic_stale_s``) whose uncertainty region
+        can reach this vehicle within the horizon.  A track moving away, or too far, never stops it."""
         if obstacles.n == 0 or v.pos_m is None:
             return False
-        stale = obstacles.age_s > self.cfg.stale_s
-        if not stale.any():
+        is_tr = _traffic_mask(obstacles)
+        stale = ~is_tr & (obstacles.age_s > self.cfg.stale_s)
+        if stale.any():
+            drift = np.linalg.norm(obstacles.vel_mps, axis=1) * np.minimum(obstacles.age_s, self.cfg.traffic_drop_s)
+            dist = np.linalg.norm(obstacles.pos_m - v.pos_m, axis=1) - drift - obstacles.radius_m
+            if np.any(stale & (dist < self.cfg.stale_relevance_m)):
+                return True
+        silent = is_tr & (obstacles.age_s > self.cfg.traffic_stale_s)
+        if not silent.any():
             return False
-        drift = np.linalg.norm(obstacles.vel_mps, axis=1) * np.minimum(obstacles.age_s, self.cfg.traffic_drop_s)
-        dist = np.linalg.norm(obstacles.pos_m - v.pos_m, axis=1) - drift - obstacles.radius_m
-        return bool(np.any(stale & (dist < self.cfg.stale_relevance_m)))
+        own_vel = v.vel_mps if v.vel_mps is not None else np.zeros(3)
+        reach = reachable(obstacles.select(silent), v.pos_m, own_vel, horizon_s=self.traffic_horizon_s,
+                          growth_mps=self.cfg.traffic_growth_mps)
+        return bool(reach.any())
 
     def _supervise(self, v: VehicleRun, now: float, fleet: TrackSet, traffic: TrackSet) -> None:
         """Failsafe and arrival transitions of one vehicle (called by the sender every tick)."""
@@ -344,8 +364,9 @@ class LiveLoop:
             v.nearest_id = (f"v{obstacles.ids[k]}" if obstacles.kinds[k] is TrackKind.FLEET
                             else f"{obstacles.ids[k]:06X}")
             if st is VehicleState.FOLLOWING and tel.position_age_s(now) <= self.cfg.stale_s:
-                fresh = obstacles.age_s <= self.cfg.stale_s
-                is_tr = np.array([k_ is TrackKind.TRAFFIC for k_ in obstacles.kinds], dtype=bool)
+                is_tr = _traffic_mask(obstacles)
+                # fresh: fleet within stale_s; traffic while it reports (age <= traffic_stale_s), dead-reckoned
+                fresh = obstacles.age_s <= np.where(is_tr, self.cfg.traffic_stale_s, self.cfg.stale_s)
                 if np.any(fresh & is_tr):
                     v.min_sep_traffic_m = min(v.min_sep_traffic_m, float(d[fresh & is_tr].min()))
                 if np.any(fresh & ~is_tr):
@@ -525,6 +546,19 @@ class LiveLoop:
                 failsafes=tuple(v.failsafes),
                 warnings=tuple(v.warnings), error=v.sm.error) for v in self.runs),
             duration_s=self.t_plan_s, interrupted=interrupted)
+
+
+def _traffic_mask(tracks: TrackSet) -> np.ndarray:
+    """(K,) bool: which tracks are traffic (ADS-B) rather than fleet vehicles."""
+    return np.array([k is TrackKind.TRAFFIC for k in tracks.kinds], dtype=bool)
+
+
+def _controller_horizon_s(controller: Controller | None, plan: Plan) -> float:
+    """The controller's look-ahead [s]: its ``horizon_s`` if it has one, else the default DWA's."""
+    h = getattr(controller, "horizon_s", None)
+    if isinstance(h, (int, float)) and h > 0:
+        return float(h)
+    return default_horizon_s(plan)
 
 
 def _ned_to_enu_t(v: tuple[float, float, float]) -> tuple[float, float, float]:
