@@ -39,12 +39,14 @@ def homes_for(plan: Plan) -> list[tuple[float, float, float]]:
 
 
 def crossing_traffic(x_m: float, *, y0_m: float = -45.0, speed_mps: float = 4.0, alt_m: float = 5.0,
-                     start_s: float = 0.0, radius_m: float = 2.0):
-    """One obstacle flying north along x = ``x_m`` through every lane (traffic clock = mock clock)."""
+                     start_s: float = 0.0, radius_m: float = 2.0, t_end_s: float = math.inf):
+    """One obstacle flying north along x = ``x_m`` through every lane (traffic clock = mock clock),
+    reported until ``t_end_s`` (then it leaves the receiver's coverage and keeps flying)."""
     from gcs_planner.dwa.traffic import Traffic, straight_obstacle
 
     ob = straight_obstacle(icao=0xABC001, radius_m=radius_m, start_m=np.array([x_m, y0_m, alt_m]),
-                           velocity_mps=np.array([0.0, speed_mps, 0.0]), start_s=start_s, callsign="INTRUDR1")
+                           velocity_mps=np.array([0.0, speed_mps, 0.0]), start_s=start_s, callsign="INTRUDR1",
+                           t_end_s=t_end_s)
     return Traffic(obstacles=(ob,), origin=ORIGIN)
 
 
@@ -114,15 +116,18 @@ class Sampler:
         return vv, vt
 
 
-def run_loop(plan, links, cfg, controller=None, stop_after_s: float | None = None, hook=None):
-    """Run a LiveLoop to completion in a fresh event loop; returns (report, loop)."""
+def run_loop(plan, links, cfg, controller=None, stop_after_s: float | None = None, hook=None, traffic_links=()):
+    """Run a LiveLoop to completion in a fresh event loop; returns (report, loop).  ``traffic_links``:
+    more links (no vehicle on them) the loop reads traffic from, opened and closed here too."""
     from gcs_planner.live.loop import LiveLoop
 
+    every = list({id(lk): lk for lk in (*links.values(), *traffic_links)}.values())
+
     async def main():
-        for lk in set(links.values()):
+        for lk in every:
             await lk.open(timeout_s=5.0)
         try:
-            loop = LiveLoop(plan, links, cfg, controller=controller)
+            loop = LiveLoop(plan, links, cfg, controller=controller, traffic_links=tuple(traffic_links))
             tasks = []
             if hook is not None:
                 tasks.append(asyncio.create_task(hook(loop)))
@@ -132,7 +137,7 @@ def run_loop(plan, links, cfg, controller=None, stop_after_s: float | None = Non
                 for t in tasks:
                     t.cancel()
         finally:
-            for lk in set(links.values()):
+            for lk in every:
                 await lk.close()
 
     return asyncio.run(main())

@@ -55,7 +55,7 @@ def test_peer_positions_and_adsb_traffic(mock_fleet_factory, tmp_path, from_file
     port = 20590 if from_file else 20530
     with PymavlinkClient(f"udpin://127.0.0.1:{port}") as c:
         fleet = mock_fleet_factory(n_vehicles=2, flavour="px4", base_port=port,
-                                   adsb_rate_hz=5.0, traffic=traffic)
+                                   adsb_rate_hz=5.0, adsb_tslc_s=0.0, traffic=traffic)  # tslc 0: the current state
         v1 = fleet.vehicle(1)
         # the other vehicle's own GLOBAL_POSITION_INT, relayed with its sysid
         gp2 = c.wait("GLOBAL_POSITION_INT", sysid=2)
@@ -155,7 +155,7 @@ def test_traffic_clock_motion_starts_with_the_first_horizontal_flight(mock_fleet
     tree = {"obstacle": [{"icao": 0xABC002, "radius_m": 3.0, "start_m": [0.0, 60.0, 30.0],
                           "velocity_mps": [4.0, 0.0, 0.0]}]}
     with PymavlinkClient("udpin://127.0.0.1:20620") as c:
-        fleet = mock_fleet_factory(n_vehicles=1, flavour="px4", base_port=20620, adsb_rate_hz=10.0,
+        fleet = mock_fleet_factory(n_vehicles=1, flavour="px4", base_port=20620, adsb_rate_hz=10.0, adsb_tslc_s=0.0,
                                    traffic=Traffic.from_dict(tree), traffic_clock="motion", speedup=4.0)
         v = fleet.vehicle(1)
 
