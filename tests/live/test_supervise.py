@@ -46,10 +46,11 @@ def _tel(plan, sysid, enu, now, *, mode=FlightMode.OFFBOARD, pos_age=0.0, hb_age
                             t_heartbeat_s=now - hb_age, t_position_s=now - pos_age)
 
 
-def _following_loop():
+def _following_loop(traffic_links=()):
     plan = lanes_plan(2, length_m=50.0, spacing_m=15.0, alt_m=4.0)
     link = FakeLink()
-    loop = LiveLoop(plan, {1: link, 2: link}, LiveConfig(), controller=object())  # type: ignore[arg-type]
+    loop = LiveLoop(plan, {1: link, 2: link}, LiveConfig(), controller=object(),  # type: ignore[arg-type]
+                    traffic_links=traffic_links)
     for v in loop.runs:
         for s in (VehicleState.CONNECTED, VehicleState.HEALTHY, VehicleState.ARMED, VehicleState.AIRBORNE,
                   VehicleState.OFFBOARD, VehicleState.FOLLOWING):

@@ -13,7 +13,7 @@ import pytest
 from gcs_planner.errors import ConfigError
 from gcs_planner.geo import enu_to_geodetic
 from gcs_planner.link.base import TrafficTrack
-from gcs_planner.live.loop import LiveConfig, LiveLoop
+from gcs_planner.live.loop import LiveConfig
 from gcs_planner.live.state import FailsafeReason, VehicleState
 from gcs_planner.live.tracks import reachable, traffic_tracks
 from .helpers import ORIGIN
@@ -56,18 +56,9 @@ def test_traffic_config_rules():
 
 
 def _loop_with_traffic(tracks):
-    plan, link, loop = _following_loop()
     receiver = FakeLink()
     receiver.traffic = lambda: tuple(tracks)  # a link no vehicle is on
-    loop = LiveLoop(plan, {1: link, 2: link}, LiveConfig(), controller=object(),  # type: ignore[arg-type]
-                    traffic_links=[receiver])
-    for v in loop.runs:
-        for s in (VehicleState.CONNECTED, VehicleState.HEALTHY, VehicleState.ARMED, VehicleState.AIRBORNE,
-                  VehicleState.OFFBOARD, VehicleState.FOLLOWING):
-            v.sm.to(s, 0.0)
-        v.streaming = True
-    loop.started = True
-    return plan, link, loop
+    return _following_loop(traffic_links=[receiver])
 
 
 def test_normal_1hz_traffic_with_tslc_2_and_a_3s_gap_is_no_failsafe_even_when_closing():
