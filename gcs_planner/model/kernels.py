@@ -15,6 +15,9 @@ import numpy as np
 from numba import njit
 
 from gcs_planner.model.costs import CROSSING_PENALTY, HEIGHT_PENALTY, THREAT_MIN_DIST_FRAC, THREAT_SCALE, CostModel
+from gcs_planner.optimize.numba_cache import configure as _configure_numba_cache
+
+_configure_numba_cache()  # before the first @njit: cache in the user's folder, not the package
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=True)

@@ -61,6 +61,7 @@ class ABCSolver(Solver):
 
     method = "abc"
     DEFAULT_OPTIONS = {"food_number": None, "limit": 100}
+    FIXED_OPTIONS = frozenset({"food_number"})  # the number of sources is the state's shape
 
     @classmethod
     def _min_agents(cls) -> int:
@@ -72,12 +73,17 @@ class ABCSolver(Solver):
         if isinstance(sn, bool) or int(sn) != sn or not 2 <= int(sn):
             raise ConfigError(f"food_number must be an integer >= 2, got {sn!r}",
                               field="options.food_number")
-        self.options["food_number"] = int(sn)
-        if not float(self.options["limit"]) >= 0:
-            raise ConfigError("limit must be >= 0", field="options.limit")
+        self._options["food_number"] = int(sn)
         self.sn = int(sn)
         self.trials = np.zeros(self.sn, dtype=np.int64)
         self.scout = -1  # source to re-seed at the start of the next cycle (-1: none)
+
+    def _configure(self) -> None:
+        if not float(self.options["limit"]) >= 0:
+            raise ConfigError("limit must be >= 0", field="options.limit")
+
+    def rows_per_iteration(self) -> int:
+        return 2 * self.sn
 
     def params(self) -> dict:
         return {**super().params(), "rows_per_iteration": 2 * self.sn}

@@ -10,6 +10,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from gcs_planner.optimize.numba_cache import configure as _configure_numba_cache
+
+_configure_numba_cache()  # before the first @njit: cache in the user's folder, not the package
+
 
 @njit(cache=True)
 def _clip_kernel(X, low, high):  # pragma: no cover - compiled

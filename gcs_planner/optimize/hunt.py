@@ -25,6 +25,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, uint64
 
+from gcs_planner.optimize.numba_cache import configure as _configure_numba_cache
+
+_configure_numba_cache()  # before the first @njit: cache in the user's folder, not the package
+
 _TO_UNIT = 1.0 / 9007199254740992.0  # 2**-53
 
 

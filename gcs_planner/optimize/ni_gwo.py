@@ -110,7 +110,7 @@ class NIGWOSolver(Solver):
     def _min_agents(cls) -> int:
         return 4  # three leaders and at least one other wolf
 
-    def _setup(self) -> None:
+    def _configure(self) -> None:
         if self.options["leader_rand"] not in ("scalar", "vector"):
             raise ConfigError(
                 f"leader_rand must be 'scalar' or 'vector', got {self.options['leader_rand']!r}",

@@ -1,22 +1,26 @@
 """`OptimizeResult`: the one result type of every optimizer in :mod:`gcs_planner.optimize`.
 
-Canonical scipy names (``x, fun, nit, nfev, success, message, population``) as a frozen dataclass
-(not a dict with attribute access), plus the convergence histories and the parameters used.
+Canonical scipy names (``x, fun, nit, nfev, success, message, population``) as a frozen dataclass,
+plus the convergence histories and the parameters used.  It also reads like scipy's
+``OptimizeResult`` (a dict): ``res["x"]``, ``res.keys()``, ``"nfev" in res``, ``dict(res)``,
+``res.get("fun")`` (a read-only :class:`collections.abc.Mapping` over the field names).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class OptimizeResult:
+class OptimizeResult(Mapping):
     """Outcome (or intermediate state, in a callback) of one optimizer run.
 
-    Shapes: ``dim`` decision variables, ``P`` population rows (``n_agents`` for the wolf packs
+    Attributes and keys are the same: ``res.fun == res["fun"]``; ``res.keys()`` lists the fields
+    in the order below.  Shapes: ``dim`` decision variables, ``P`` population rows (``n_agents`` for the wolf packs
     and PSO; the ``food_number`` food sources for ABC), ``nit`` iterations done.
     """
 
@@ -48,3 +52,18 @@ class OptimizeResult:
             raise ValueError("OptimizeResult histories must have shape (nit,)")
         if self.nit < 0 or self.nfev < 0:
             raise ValueError("OptimizeResult.nit and nfev must be >= 0")
+
+    # -- scipy's dict interface (read-only) ---------------------------------------------------
+    def __getitem__(self, key: str) -> Any:
+        if key not in _FIELD_NAMES:
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(_FIELD_NAMES)
+
+    def __len__(self) -> int:
+        return len(_FIELD_NAMES)
+
+
+_FIELD_NAMES: tuple[str, ...] = tuple(f.name for f in fields(OptimizeResult))
