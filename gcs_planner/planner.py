@@ -43,8 +43,10 @@ CONSTRUCTION_ORDERS = ("index", "sweep")  # one constructed seed per planning or
 DP_OFFSETS = 81  # lateral offsets in the construction grid
 DP_REACH = 0.35  # grid spans +- this fraction of the track length (capped by the yaw reach)
 DP_SEPARATION = 1.2  # construction prefers this multiple of the safety distance (horizontally)
-DP_PENALTY = 1.0e6  # construction cost of a zone crossing, a conflict or leaving the box [m]
+DP_PENALTY = 1.0e6  # construction cost of a horizontal conflict [m]; the unit of "violations"
+DP_PENALTY_ZONE = 1.0e7  # construction cost of a zone crossing or leaving the box [m] (10 violations)
 DP_PENALTY_SOFT = 1.0e4  # construction cost of a near miss inside DP_SEPARATION [m]
+PROMOTION_ROUNDS = 3  # re-plans with the boxed-in UAVs first (priority promotion)
 POLISH_ITERS = 10
 POLISH_BATCH = 49
 POLISH_SIGMA = (0.01, 0.0005)  # first and last step scale, fraction of each variable's range
@@ -64,7 +66,36 @@ def construct_detour(problem: Problem, order: str = "index") -> np.ndarray:
 
 def _construct(problem: Problem, order: str) -> tuple[np.ndarray, int]:
     """(row (dim,), number of zone crossings / conflicts / box exits the programme could not
-    avoid)."""
+    avoid).
+
+    Prioritised planning with priority promotion: after a pass over ``order``, the UAVs whose
+    programme could not avoid a violation (boxed in by the UAVs planned before them, e.g. near a
+    zone at the start or the goal) move to the front, in their order, and the pass is repeated,
+    at most ``PROMOTION_ROUNDS`` times; the pass with the fewest violations is kept (the first on
+    ties, so a clean first pass costs nothing extra)."""
+    enc = problem.enc
+    M = enc.n_uav
+    if order == "index":
+        sequence = np.arange(M)
+    elif order == "sweep":
+        sequence = np.argsort(enc.starts_m[:, :2] @ enc.lateral_unit.mean(axis=0), kind="stable")
+    else:
+        raise ValueError(f"order must be 'index' or 'sweep', got {order!r}")
+    best_row, best_hard = None, None
+    for _ in range(PROMOTION_ROUNDS + 1):
+        row, hard = _construct_sequence(problem, sequence)
+        if best_hard is None or hard.sum() < best_hard.sum():
+            best_row, best_hard = row, hard
+        if hard.sum() == 0:
+            break
+        failing = hard[sequence] > 0
+        sequence = np.concatenate([sequence[failing], sequence[~failing]])
+    assert best_row is not None and best_hard is not None
+    return best_row, int(best_hard.sum())
+
+
+def _construct_sequence(problem: Problem, sequence: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One prioritised pass in ``sequence``: (row (dim,), unavoidable violations per UAV (M,))."""
     from gcs_planner.model.kernels import lateral_dp_kernel
 
     enc = problem.enc
@@ -75,13 +106,7 @@ def _construct(problem: Problem, order: str) -> tuple[np.ndarray, int]:
     others = np.zeros((0, N, 2))
     xy_all = np.zeros((M, N, 2))
     margin = 2.0 * cell
-    if order == "index":
-        sequence = np.arange(M)
-    elif order == "sweep":
-        sequence = np.argsort(enc.starts_m[:, :2] @ enc.lateral_unit.mean(axis=0), kind="stable")
-    else:
-        raise ValueError(f"order must be 'index' or 'sweep', got {order!r}")
-    hard = 0
+    hard = np.zeros(M, dtype=np.int64)
     for m in sequence:  # prioritised: each UAV avoids the ones planned before it
         step = float(enc.step_x_m[m])
         dy_max = step * math.tan(math.radians(model.yaw_max_deg))
@@ -91,9 +116,9 @@ def _construct(problem: Problem, order: str) -> tuple[np.ndarray, int]:
             ygrid, step, D, dy_max, np.ascontiguousarray(enc.starts_m[m, :2]),
             np.ascontiguousarray(enc.along_unit[m]), np.ascontiguousarray(enc.lateral_unit[m]),
             model.nfz, margin, others, model.safety_distance_m, DP_SEPARATION * model.safety_distance_m,
-            np.asarray(model.box_m, dtype=float), DP_PENALTY, DP_PENALTY_SOFT)
+            np.asarray(model.box_m, dtype=float), DP_PENALTY_ZONE, DP_PENALTY_SOFT, DP_PENALTY)
         lat[m, 1:-1] = y
-        hard += int(cost // DP_PENALTY)
+        hard[m] = int(cost // DP_PENALTY)
         xy = (enc.starts_m[m, None, :2] + np.arange(N)[:, None] * step * enc.along_unit[m]
               + lat[m, :, None] * enc.lateral_unit[m])
         others = np.concatenate([others, xy[None]], axis=0)

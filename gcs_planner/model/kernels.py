@@ -232,16 +232,17 @@ def raw_terms_numba(model: CostModel, X: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others, delta, delta_soft, box, pen,
-                      pen_soft):  # pragma: no cover
+                      pen_soft, pen_pair):  # pragma: no cover
     """Dynamic programme over the lateral offsets of one UAV (the detour construction).
 
     ygrid (K,) candidate lateral offsets [m]; nodes n = 0..D+1 at along-track n * step [m], node 0
     and D+1 at offset 0; a transition may change the offset by at most ``dy_max`` [m] (yaw limit).
     Transition cost: horizontal segment length + ``pen`` for every no-fly zone (radius + margin)
-    the segment passes through (exact 2-D closest distance) + ``pen`` for every already planned UAV
-    (``others`` (J, D+2, 2) ENU) horizontally closer than ``delta`` along the timed segment, or
-    ``pen_soft`` if only closer than ``delta_soft`` + ``pen`` if the end
-    node leaves the box.  Returns the offsets (D,) of the cheapest path and its cost.
+    the segment passes through (exact 2-D closest distance) + ``pen_pair`` for every already planned
+    UAV (``others`` (J, D+2, 2) ENU) horizontally closer than ``delta`` along the timed segment, or
+    ``pen_soft`` if only closer than ``delta_soft`` + ``pen`` if the end node leaves the box.  With
+    ``pen_pair < pen`` the programme prefers a horizontal conflict (which a height difference can
+    still resolve) to a zone crossing (which nothing but a detour resolves).  Returns the offsets (D,) of the cheapest path and its cost.
     """
     K = ygrid.shape[0]
     Z = nfz.shape[0]
@@ -328,7 +329,7 @@ def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others,
                     qy = r0y + u * dry
                     q2 = qx * qx + qy * qy
                     if q2 < delta * delta:
-                        c += pen
+                        c += pen_pair
                     elif q2 < delta_soft * delta_soft:
                         c += pen_soft
                 if bx < box[0] or bx > box[1] or by < box[2] or by > box[3]:
