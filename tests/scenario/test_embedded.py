@@ -20,6 +20,9 @@ EXPECTED = {
     "paper-3uav-v-7nfz": (3, 7),
     "paper-5uav-v-7nfz": (5, 7),
     "copter-3uav-v": (3, 3),
+    "fleet-20uav-v-8nfz": (20, 8),
+    "fleet-50uav-v-8nfz": (50, 8),
+    "fleet-100uav-v-10nfz": (100, 10),
 }
 
 
@@ -54,17 +57,20 @@ def test_embedded_scenario_is_valid(name):
 
 @pytest.mark.parametrize("name", sorted(EXPECTED))
 def test_straight_line_blocked_but_a_way_around_exists(name):
-    """The direct start->goal line crosses several zones, yet free space connects start and goal.
+    """The direct start->goal lines (of the centres, and of each UAV: a fleet spreads wider than
+    its centre line) cross several zones, yet free space connects start and goal.
 
     Free space: the bounds minus every zone inflated by the safety distance, on a 400 x 400 raster.
     """
     s = load_scenario(name)
     z = s.nfz_array()
     a, b = np.array(s.start_m[:2]), np.array(s.goal_m[:2])
-    d = b - a
-    t = np.clip(((z[:, :2] - a) @ d) / (d @ d), 0.0, 1.0)
-    closest = a + t[:, None] * d
-    crossed = np.linalg.norm(closest - z[:, :2], axis=1) < z[:, 2]
+    crossed = np.zeros(len(z), dtype=bool)
+    for p, q in [(a, b), *zip(s.starts_m()[:, :2], s.goals_m()[:, :2])]:
+        d = q - p
+        t = np.clip(((z[:, :2] - p) @ d) / (d @ d), 0.0, 1.0)
+        closest = p + t[:, None] * d
+        crossed |= np.linalg.norm(closest - z[:, :2], axis=1) < z[:, 2]
     assert crossed.sum() >= 3
     bo = s.bounds
     n = 400
