@@ -18,6 +18,10 @@ import math
 import numpy as np
 from numba import njit
 
+from gcs_planner.optimize.numba_cache import configure as _configure_numba_cache
+
+_configure_numba_cache()  # before the first @njit: cache in the user's folder, not the package
+
 
 @njit(cache=True, error_model="numpy")
 def raw_terms_kernel(p0, v0, cmds, a_h, a_z, tau, dt, n, obs_p0, obs_v, r_eff2, soft, zones, ks, ref_pts,

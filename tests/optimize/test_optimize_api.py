@@ -163,7 +163,9 @@ def _env_without_numba_dir(**extra):
 
 
 def test_numba_cache_locator_points_at_the_user_cache(tmp_path):
-    code = ("from gcs_planner.optimize import hunt, fastclip; from gcs_planner.model import kernels; "
+    code = ("from gcs_planner.dwa import kernel as dwa_kernel; "  # first: the DWA alone must configure it too
+            "print(dwa_kernel.raw_terms_kernel._cache._cache_path); "
+            "from gcs_planner.optimize import hunt, fastclip; from gcs_planner.model import kernels; "
             "print(hunt._hunt_kernel._cache._cache_path); "
             "print(fastclip._clip_kernel._cache._cache_path); "
             "print(kernels.lateral_dp_kernel._cache._cache_path)")
