@@ -50,12 +50,19 @@ COUNT_TIMEOUT_S = 1.5  # wait for the first answer (MISSION_COUNT / first reques
 ITEM_TIMEOUT_S = 0.25  # wait per item afterwards [s]
 RETRIES = 5  # resends per step (QGC, MAVSDK)
 HEARTBEAT_TIMEOUT_S = 5.0  # wait for a vehicle's heartbeat before a transfer [s]
+# MAV_MISSION_NO_SPACE right after boot (ArduCopter's first second): retried this long [s]
+BOOT_RETRY_S = 5.0
+BOOT_RETRY_FIRST_S, BOOT_RETRY_MAX_S = 0.25, 1.0  # backoff: first wait, longest wait [s]
+# a NO_SPACE for at most this many items is a store not ready, not a full one: the smallest
+# mission store among the autopilots we know holds several hundred items (the mock: 500)
+BOOT_REFUSAL_MAX_ITEMS = 100
 
 ProgressFn = Callable[[int, int], None]  # (items done, items total)
 
 _ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
 _INVALID_SEQUENCE = mavlink.MAV_MISSION_INVALID_SEQUENCE
 _CANCELLED = mavlink.MAV_MISSION_OPERATION_CANCELLED
+_NO_SPACE = mavlink.MAV_MISSION_NO_SPACE
 _RETRYABLE_RESULTS = frozenset({_INVALID_SEQUENCE, _CANCELLED})
 
 _CAPABILITY = {
@@ -86,8 +93,11 @@ class Timeouts:
     item_s: float = ITEM_TIMEOUT_S  # each item afterwards [s]
     retries: int = RETRIES  # resends per step [count]
     heartbeat_s: float = HEARTBEAT_TIMEOUT_S  # wait for the vehicle's heartbeat [s]
+    boot_retry_s: float = BOOT_RETRY_S  # retry an upload refused with NO_SPACE right after boot [s]
 
     def __post_init__(self) -> None:
+        if self.boot_retry_s < 0:
+            raise ValueError("boot_retry_s must be >= 0")
         if not (self.count_s > 0 and self.item_s > 0 and self.heartbeat_s > 0):
             raise ValueError("timeouts must be positive")
         if self.retries < 0:
@@ -152,6 +162,12 @@ def upload(link: MavConn, sysid: int, items: Sequence[MissionItem],
     """Upload ``items`` (seq 0..n-1) of ``mission_type`` to vehicle ``sysid``; returns when the
     vehicle acknowledged with MAV_MISSION_ACCEPTED.  ``len(items) == 0`` clears that type.
 
+    A refusal of the count itself with MAV_MISSION_NO_SPACE for at most
+    :data:`BOOT_REFUSAL_MAX_ITEMS` items is what ArduCopter answers in its first second after boot
+    (mavlink-live.md): the upload is tried again with backoff (0.25 s doubling to 1 s) for up to
+    ``timeouts.boot_retry_s``, then reported with the ack's name and the vehicle's STATUSTEXT, if
+    it sent any.
+
     Raises :class:`MissionTransferError` (vehicle, type, item, result) on an error ACK or when the
     vehicle stops answering; :class:`LinkTimeout` if no heartbeat from ``sysid`` arrives.
     """
@@ -159,6 +175,32 @@ def upload(link: MavConn, sysid: int, items: Sequence[MissionItem],
     its = _checked_items(items, mt, sysid)
     n = len(its)
     comp = _target_compid(link, sysid, compid, timeouts)
+    said: list[str] = []  # the vehicle's STATUSTEXTs during the attempts
+    t0 = time.monotonic()
+    delay_s, tries = BOOT_RETRY_FIRST_S, 0
+    while True:
+        tries += 1
+        try:
+            return _upload_once(link, sysid, comp, its, mt, timeouts, progress, said)
+        except MissionTransferError as exc:
+            if not getattr(exc, "boot_refusal", False):
+                raise
+            waited = time.monotonic() - t0
+            if waited + delay_s > timeouts.boot_retry_s:
+                words = "; ".join(dict.fromkeys(said))
+                told = f"; the vehicle said: {words!r}" if words else "; the vehicle sent no STATUSTEXT"
+                raise _fail(f"vehicle refused the upload of {n} items {tries} times over {waited:.1f} s: "
+                            f"{exc.result}{told}", sysid=sysid, mt=mt, result=mavlink.MAV_MISSION_NO_SPACE) from None
+            log.info("sysid %d %s: %s (right after boot?); trying again in %.2f s", sysid, mt.label,
+                     exc.result, delay_s)
+            time.sleep(delay_s)
+            delay_s = min(2 * delay_s, BOOT_RETRY_MAX_S)
+
+
+def _upload_once(link: MavConn, sysid: int, comp: int, its: list[MissionItem], mt: MissionType, timeouts: Timeouts,
+                 progress: ProgressFn | None, said: list[str]) -> None:
+    """One upload attempt (see :func:`upload`); STATUSTEXTs the vehicle sends are added to ``said``."""
+    n = len(its)
     count_msg = link.mav.mission_count_encode(sysid, comp, n, int(mt))
     with link.mailbox(sysid) as box:
         link.send(count_msg)
@@ -198,6 +240,9 @@ def upload(link: MavConn, sysid: int, items: Sequence[MissionItem],
                             f"({span}item {nxt} never requested){why}",
                             sysid=sysid, mt=mt, seq=nxt, retryable=True)
             mtype = msg.get_type()
+            if mtype == "STATUSTEXT":
+                said.append(str(msg.text).rstrip("\x00"))
+                continue
             if mtype in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
                 if _mt_of(msg) != mt:
                     continue
@@ -233,8 +278,11 @@ def upload(link: MavConn, sysid: int, items: Sequence[MissionItem],
                     continue
                 where = f"item {last_sent}" if last_sent is not None else "MISSION_COUNT"
                 _cancel(link, sysid, comp, mt)  # an ArduPilot NACK may not end its side of the transfer
-                raise _fail(f"vehicle rejected the upload of {n} items at {where}: {result_text(code)}",
+                exc = _fail(f"vehicle rejected the upload of {n} items at {where}: {result_text(code)}",
                             sysid=sysid, mt=mt, seq=last_sent, result=code, retryable=code in _RETRYABLE_RESULTS)
+                exc.boot_refusal = (code == _NO_SPACE and not requested_any  # type: ignore[attr-defined]
+                                    and n <= BOOT_REFUSAL_MAX_ITEMS)
+                raise exc
 
 
 def _cancel(link: MavConn, sysid: int, compid: int, mt: MissionType) -> None:

@@ -1,13 +1,18 @@
 """Verified uploads: upload, read back, compare; one vehicle's mission, fence and rally; a fleet.
 
-:func:`upload_verified` uploads, downloads and compares with :meth:`MissionItem.same_as`.  On
-ArduPilot, mission item 0 is home and the vehicle overwrites it with its real home, so the
-comparison starts at seq 1 there (the report says so).  A vehicle sends its final ACK once: when
-every item went out but that ACK was lost, the read-back decides (a lost ACK costs no re-upload).
-Transfers that fail from loss (timeouts, ``INVALID_SEQUENCE``, ``OPERATION_CANCELLED``) are repeated
-as a whole, up to ``attempts`` times; an error ACK about an item's content or a mismatch is not.  A
-failed upload says which vehicle, type and item failed and what the vehicle holds afterwards
-(ArduPilot uploads are not atomic).  The protocol itself is :mod:`mission_io.transfer`.
+:func:`upload_verified` uploads, downloads and compares what the vehicle holds with what its
+autopilot keeps of what was sent (:mod:`mission_io.storage`: ArduCopter truncates altitudes to
+the centimetre, drops the waypoint radii and yaw, ...; PX4 keeps what it is sent).  A real
+difference (another position, command, count, or a value off by more than the storage precision)
+fails; a sent field the vehicle does not keep is a warning in the result, once per kind.  On
+ArduPilot, mission item 0 is home and the vehicle overwrites it with its real home (all zeros
+until it has one), so the comparison starts at seq 1 there (the report says so).  A vehicle
+sends its final ACK once: when every item went out but that ACK was lost, the read-back decides
+(a lost ACK costs no re-upload).  Transfers that fail from loss (timeouts, ``INVALID_SEQUENCE``,
+``OPERATION_CANCELLED``) are repeated as a whole, up to ``attempts`` times; an error ACK about an
+item's content or a mismatch is not.  A failed upload says which vehicle, type and item failed and
+what the vehicle holds afterwards (ArduPilot uploads are not atomic).  The protocol itself
+(including the retry of an upload refused right after boot) is :mod:`mission_io.transfer`.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from gcs_planner.errors import GcsPlannerError, MissionTransferError
 from mission_io.items import MissionItem, MissionType
 from mission_io.mavconn import MavConn, mavlink
 from mission_io.mission import VehicleMission
+from mission_io.storage import flavour_label, held_mismatch, storage_notes, stored_form
 from mission_io.transfer import (DEFAULT_TIMEOUTS, ProgressFn, Timeouts, _checked_items, _fail, _FRAME_CANON,
                                  download, require_capability, upload)
 
@@ -40,24 +46,35 @@ def canonical_frame(it: MissionItem) -> MissionItem:
     return replace(it, frame=_FRAME_CANON.get(it.frame, it.frame), current=0)
 
 
-_canon = canonical_frame
-
 
 def compare_items(sent: Sequence[MissionItem], held: Sequence[MissionItem], *, sysid: int,
-                  mission_type: MissionType | int, skip_home: bool = False) -> None:
-    """Raise MissionTransferError naming the first item the vehicle holds differently.
+                  mission_type: MissionType | int, skip_home: bool = False,
+                  flavour: int | None = None) -> tuple[str, ...]:
+    """Raise MissionTransferError naming the first item the vehicle holds differently from what a
+    vehicle of ``flavour`` (MAV_AUTOPILOT; None: keeps everything as sent) keeps of ``sent``;
+    return the warnings: one line per kind of sent field the vehicle does not keep, and a note
+    when an ArduPilot home row (item 0) reads all zeros.
 
     ``skip_home``: do not compare item 0 (ArduPilot replaces the mission's item 0 with its home).
     Frames 5/6/11 compare equal to 0/3/10 (the INT spellings of the same frame)."""
     mt = MissionType(mission_type)
     if len(held) != len(sent):
         raise _fail(f"vehicle holds {len(held)} items after an upload of {len(sent)}", sysid=sysid, mt=mt)
+    label = flavour_label(flavour)
     for a, b in zip(sent, held):
         if skip_home and a.seq == 0:
             continue
-        if not _canon(a).same_as(_canon(b)):
-            raise _fail(f"vehicle holds a different item: sent {_short(a)}, holds {_short(b)}",
+        why = held_mismatch(a, b, flavour, home_at_seq0=skip_home)
+        if why is not None:
+            k = stored_form(a, flavour, home_at_seq0=skip_home)
+            kept = "" if k == canonical_frame(a) else f" ({label} keeps it as {_short(k)})"
+            raise _fail(f"vehicle holds a different item: sent {_short(a)}{kept}, holds {_short(b)}: {why}",
                         sysid=sysid, mt=mt, seq=a.seq)
+    warnings = [str(n) for n in storage_notes(sent, flavour, home_at_seq0=skip_home)]
+    if skip_home and held and held[0].x == 0 and held[0].y == 0 and held[0].z == 0:
+        warnings.append(f"item 0 (home) reads all zeros: {label} has not set its home yet (it does once its "
+                        "EKF has a position, 30-40 s after boot); the mission is stored")
+    return tuple(warnings)
 
 
 def _short(it: MissionItem) -> str:
@@ -75,17 +92,19 @@ class VerifiedUpload:
     attempts: int  # whole-transfer attempts used [count]
     home_skipped: bool  # item 0 not compared (ArduPilot home)
     elapsed_s: float  # wall time [s]
+    warnings: tuple[str, ...] = ()  # sent fields the vehicle does not keep, one line per kind
 
 
 def upload_verified(link: MavConn, sysid: int, items: Sequence[MissionItem],
                     mission_type: MissionType | int = MissionType.MISSION, *, compid: int | None = None,
-                    home_at_seq0: bool | None = None, attempts: int = 3,
+                    home_at_seq0: bool | None = None, flavour: int | None = None, attempts: int = 3,
                     timeouts: Timeouts = DEFAULT_TIMEOUTS,
                     progress: ProgressFn | None = None) -> VerifiedUpload:
     """Upload, download and compare; repeat the whole transfer after a loss-type failure.
 
     ``home_at_seq0``: item 0 is home and the vehicle may overwrite it (ArduPilot); None decides from
     the vehicle's heartbeat (MAV_AUTOPILOT_ARDUPILOTMEGA).  Only the MISSION type has a home item.
+    ``flavour``: the storage model to compare with (MAV_AUTOPILOT); None: from the heartbeat.
     ``progress(done, total)`` counts upload then read-back items (total = 2 n).
 
     On failure the MissionTransferError names the vehicle, type and item, and tells what the
@@ -95,10 +114,11 @@ def upload_verified(link: MavConn, sysid: int, items: Sequence[MissionItem],
     its = _checked_items(items, mt, sysid)
     n = len(its)
     t0 = time.monotonic()
-    if compid is None or home_at_seq0 is None:
+    if compid is None or home_at_seq0 is None or flavour is None:
         info = link.wait_autopilot(sysid, timeout_s=timeouts.heartbeat_s)
         compid = info.compid if compid is None else compid
         home_at_seq0 = info.is_ardupilot if home_at_seq0 is None else home_at_seq0
+        flavour = info.autopilot if flavour is None else flavour
     skip_home = bool(home_at_seq0) and mt is MissionType.MISSION and n > 0
     up = (lambda d, _t: progress(d, 2 * n)) if progress is not None else None
     down = (lambda d, _t: progress(n + d, 2 * n)) if progress is not None else None
@@ -125,13 +145,15 @@ def upload_verified(link: MavConn, sysid: int, items: Sequence[MissionItem],
                 new.retryable = getattr(exc, "retryable", False)  # type: ignore[attr-defined]
                 raise new from None
             try:
-                compare_items(its, held, sysid=sysid, mission_type=mt, skip_home=skip_home)
+                warnings = compare_items(its, held, sysid=sysid, mission_type=mt, skip_home=skip_home,
+                                         flavour=flavour)
             except MissionTransferError as exc:
                 if ack_missing:  # the upload had not completed after all: worth another attempt
                     exc.retryable = True  # type: ignore[attr-defined]
                 raise
             return VerifiedUpload(sysid=sysid, mission_type=mt, n_items=n, attempts=attempt,
-                                  home_skipped=skip_home, elapsed_s=time.monotonic() - t0)
+                                  home_skipped=skip_home, elapsed_s=time.monotonic() - t0,
+                                  warnings=warnings)
         except MissionTransferError as exc:
             history.append(exc)
             if getattr(exc, "retryable", False) and attempt < attempts:
@@ -202,6 +224,7 @@ class VehicleResult:
     error: GcsPlannerError | None = None
     exit_code: int = 0  # the error's exit code (0 if ok)
     elapsed_s: float = 0.0  # [s]
+    warnings: tuple[str, ...] = ()  # fields the vehicle does not keep ("mission: ArduCopter does not keep ...")
 
 
 FleetProgressFn = Callable[[int, str, int, int], None]  # (sysid, mission-type label, done, total)
@@ -233,7 +256,8 @@ def upload_vehicle(link: MavConn, job: VehicleUpload, *, attempts: int = 3, time
                     require_capability(link, job.sysid, mt, timeouts=timeouts)
             cb = (lambda d, tot, _mt=mt: progress(job.sysid, _mt.label, d, tot)) if progress else None
             done.append(upload_verified(link, job.sysid, items, mt, home_at_seq0=home_at_seq0,
-                                        attempts=attempts, timeouts=timeouts, progress=cb))
+                                        flavour=info.autopilot, attempts=attempts, timeouts=timeouts,
+                                        progress=cb))
     except GcsPlannerError as exc:
         ok_part = ", ".join(f"{d.mission_type.label} {d.n_items}" for d in done)
         tail = f" (verified before the failure: {ok_part})" if ok_part else ""
@@ -242,8 +266,11 @@ def upload_vehicle(link: MavConn, job: VehicleUpload, *, attempts: int = 3, time
     detail = ", ".join(f"{d.mission_type.label} {d.n_items}" for d in done) + " verified"
     if any(d.home_skipped for d in done):
         detail += " (item 0 = home not compared)"
+    warnings = tuple(f"{d.mission_type.label}: {w}" for d in done for w in d.warnings)
+    if warnings:
+        detail += f", {len(warnings)} warning{'s' if len(warnings) > 1 else ''}"
     return VehicleResult(sysid=job.sysid, ok=True, detail=detail, done=tuple(done),
-                         elapsed_s=time.monotonic() - t0)
+                         elapsed_s=time.monotonic() - t0, warnings=warnings)
 
 
 def _autopilot_name(code: int) -> str:

@@ -4,9 +4,24 @@ Upload: MISSION_COUNT -> MISSION_REQUEST_INT (PX4) / MISSION_REQUEST (ArduPilot)
 every 0.25 s, given up after 5 s without progress -> MISSION_ACK with a MAV_MISSION_RESULT.
 Download: MISSION_REQUEST_LIST -> MISSION_COUNT -> items on request (MISSION_ITEM_INT for
 MISSION_REQUEST_INT, MISSION_ITEM for the deprecated MISSION_REQUEST).  PX4 uploads are atomic
-(the old mission survives a failed upload); ArduPilot truncates and overwrites as items arrive,
-and keeps item 0 as home (overwritten with the real home).  Faults (item rejection, QGC MockLink
-failure modes) come from the vehicle's :class:`~sitl_mock.faults.Faults`.
+(the old mission survives a failed upload) and PX4 keeps what it is sent.  ArduPilot truncates and
+overwrites as items arrive, and, as a real ArduCopter does (mavlink-live.md, "What a real
+ArduCopter does"):
+
+* stores each item as :func:`sitl_mock.ap_storage.ap_stored` says (cm-truncated altitudes,
+  whole-second holds, dropped waypoint radii and yaw, NaN params, DO_CHANGE_SPEED's frame,
+  whole-metre rally altitudes);
+* holds its own home at mission item 0, whatever was sent there, and all zeros until its home is
+  set: :attr:`MissionServer.home_set_s` after boot (real: 30-40 s, until the EKF has a position;
+  default 0 s, home at boot, so that tests need not wait half a minute);
+* refuses a mission upload with MAV_MISSION_NO_SPACE for its first :attr:`MissionServer.
+  refuse_uploads_s` after boot (real: "the first second or so"; default 1 s).  No STATUSTEXT
+  goes with it: the reference does not record one.  Fence and rally uploads are not refused (not
+  measured).
+
+Both figures are per vehicle (``fleet.vehicles[i].missions.home_set_s = 35``) and count from the
+fleet's start (the vehicle's ``boot_s``).  Faults (item rejection, QGC MockLink failure modes)
+come from the vehicle's :class:`~sitl_mock.faults.Faults`.
 """
 
 from __future__ import annotations
@@ -17,6 +32,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from mission_io.items import MissionItem, MissionType
+from sitl_mock.ap_storage import ap_stored
 from sitl_mock.faults import MissionFailure
 from sitl_mock.modes import Flavour
 
@@ -34,6 +50,8 @@ RETRY_S = 0.25  # re-request an item after this long without it
 GIVE_UP_S = 5.0  # abandon an upload after this long without progress
 
 MAX_ITEMS = {MissionType.MISSION: 500, MissionType.FENCE: 64, MissionType.RALLY: 20}
+AP_REFUSE_UPLOADS_S = 1.0  # ArduCopter refuses mission uploads (NO_SPACE) this long after boot [s]
+AP_HOME_SET_S = 0.0  # ArduCopter's home (mission item 0) reads zeros until this long after boot [s]
 
 FENCE_CMDS = {5001, 5002, 5003, 5004}
 RALLY_CMDS = {5100}
@@ -67,11 +85,16 @@ class MissionServer:
         self._upload: _Upload | None = None
         self._last_done: tuple[Any, int, int, float] | None = None  # (link, type, last seq, t)
         self._count_seen: int = 0
+        self.refuse_uploads_s: float = AP_REFUSE_UPLOADS_S  # ArduPilot only [s after boot]
+        self.home_set_s: float = AP_HOME_SET_S  # ArduPilot only [s after boot]
         if vehicle.flavour is Flavour.ARDUPILOT:
             self.held[0] = [self._home_item()]
 
     # -- helpers --------------------------------------------------------------------------------
     def _home_item(self) -> MissionItem:
+        """ArduPilot's item 0: its home, all zeros until the home is set."""
+        if self.v.uptime_s() < self.home_set_s:
+            return MissionItem(seq=0, frame=0, command=16, mission_type=0)
         lat, lon, alt = self.v.home
         return MissionItem(seq=0, frame=0, command=16, current=0, autocontinue=1,
                            x=int(round(lat * 1e7)), y=int(round(lon * 1e7)), z=float(alt),
@@ -130,6 +153,9 @@ class MissionServer:
             return
         if mtype not in (0, 1, 2):
             self._ack(link, peer, mtype, UNSUPPORTED)
+            return
+        if self._ap_home(mtype) and self.v.uptime_s() < self.refuse_uploads_s:
+            self._ack(link, peer, mtype, NO_SPACE)  # ArduCopter's first second after boot
             return
         limit = MAX_ITEMS[MissionType(mtype)] + (1 if self._ap_home(mtype) else 0)
         if count > limit:
@@ -205,7 +231,7 @@ class MissionServer:
         up.items.append(item)
         if self.v.flavour is Flavour.ARDUPILOT:
             lst = self.held[mtype]
-            stored = self._home_item() if (mtype == 0 and seq == 0) else item
+            stored = self._home_item() if (mtype == 0 and seq == 0) else ap_stored(item)
             if seq < len(lst):
                 lst[seq] = stored
             else:

@@ -3,7 +3,9 @@
 ``upload MISSIONS_DIR --connect URL [--connect URL2 ...] [--sysid N ...]`` reads ``fleet.json`` and
 each vehicle's files, finds every vehicle by its heartbeat on one of the links (one link may carry
 several system ids), uploads mission, fence and rally to all of them at once, reads each back and
-compares, and prints a per-vehicle table.  Exit 0 if every vehicle holds its mission, else the
+compares with what that autopilot keeps of what it was sent (:mod:`mission_io.storage`), and
+prints a per-vehicle table, then one ``warning:`` line per vehicle and kind of sent field the
+vehicle does not keep (ArduCopter drops the waypoint radii and yaw, ...).  Exit 0 if every vehicle holds its mission, else the
 worst error's code (6 transfer, 5 link).
 
 ``download --connect URL --sysid N -o FILE`` reads a vehicle's mission (+ fence + rally) into a
@@ -142,6 +144,9 @@ def _upload(missions: Path, connect: list[str], sysids: list[int], no_fence: boo
         table.add_row(str(vm.sysid), vm.name, link_of.get(vm.sysid, "-"), "ok" if r.ok else "FAILED", r.detail,
                       f"{r.elapsed_s:.1f}")
     out.print(table)
+    for vm in chosen:  # what each vehicle does not keep of what it was sent (mission_io.storage)
+        for w in results[vm.sysid].warnings:
+            out.print(f"warning: sysid {vm.sysid} {vm.name}: {w}", soft_wrap=True, highlight=False, markup=False)
     failed = [results[vm.sysid] for vm in chosen if not results[vm.sysid].ok]
     if failed:
         typer.echo(f"error: {len(failed)} of {len(chosen)} vehicle(s) failed: "

@@ -55,14 +55,21 @@ def test_ardupilot_one_link_per_vehicle_and_waypoints_download(tmp_path):
         r = runner.invoke(app, ["upload", str(out), "-c", fleet.url(1), "-c", fleet.url(2), "--timeout", "5"])
         assert r.exit_code == 0, r.output + r.stderr
         assert "home not compared" in r.stdout
+        # the exported waypoints carry an acceptance radius ArduCopter does not keep: one line per vehicle
+        radius = [ln for ln in r.stdout.splitlines() if "does not keep the acceptance radius (param2)" in ln]
+        assert [ln.split()[2] for ln in radius] == ["1", "2"], r.stdout
         dest = tmp_path / "uav1.waypoints"
         r = runner.invoke(app, ["download", "--connect", fleet.url(1), "-o", str(dest)])
         assert r.exit_code == 0, r.output + r.stderr
         assert (tmp_path / "uav1.fence.waypoints").exists()
     back = read_wpl_mission(dest, flavour="ardupilot", sysid=1, fence_path=tmp_path / "uav1.fence.waypoints")
-    # item 0 is the vehicle's own home (overwritten); the rest must be what was exported
-    compare_items(missions[0].items, back.items, sysid=1, mission_type=0, skip_home=True)
-    compare_items(missions[0].fence_items, back.fence_items, sysid=1, mission_type=1)
+    # item 0 is the vehicle's own home (overwritten); the rest is what ArduCopter keeps of the export,
+    # and the file holds what the vehicle holds (no acceptance radius)
+    warnings = compare_items(missions[0].items, back.items, sysid=1, mission_type=0, skip_home=True, flavour=3)
+    assert any("acceptance radius (param2)" in w for w in warnings)
+    assert all(it.param2 == 0 for it in back.items if it.command == 16)
+    assert any(it.param2 > 0 for it in missions[0].items if it.command == 16)
+    compare_items(missions[0].fence_items, back.fence_items, sysid=1, mission_type=1, flavour=3)
 
 
 def test_failed_vehicle_gives_table_row_stderr_line_and_exit_6(tmp_path):

@@ -60,9 +60,14 @@ def test_mission_fence_rally_verified_on_both_flavours(flavour, base):
             assert r.detail.startswith("mission 32, fence 2, rally 1 verified")
             assert ("item 0 = home not compared" in r.detail) == ap
             veh = fleet.vehicle(job.sysid)  # what the mock itself holds
-            compare_items(job.mission, veh.mission(0), sysid=job.sysid, mission_type=0, skip_home=ap)
-            compare_items(FENCE, veh.mission(1), sysid=job.sysid, mission_type=1)
-            compare_items(RALLY, veh.mission(2), sysid=job.sysid, mission_type=2)
+            fl = job.flavour  # what that autopilot keeps (ArduCopter: DO_CHANGE_SPEED in frame 0, NaN -> 0)
+            compare_items(job.mission, veh.mission(0), sysid=job.sysid, mission_type=0, skip_home=ap, flavour=fl)
+            compare_items(FENCE, veh.mission(1), sysid=job.sysid, mission_type=1, flavour=fl)
+            compare_items(RALLY, veh.mission(2), sysid=job.sysid, mission_type=2, flavour=fl)
+            if ap:  # the mock stores as ArduCopter does: not what it was sent
+                assert veh.mission(0)[4].frame == 0 and job.mission[4].frame == 2
+                with pytest.raises(MissionTransferError, match="item 4: vehicle holds a different item"):
+                    compare_items(job.mission, veh.mission(0), sysid=job.sysid, mission_type=0, skip_home=True)
 
 
 def test_error_ack_at_item_k_names_vehicle_item_meaning_and_partial_state():

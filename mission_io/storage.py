@@ -1,0 +1,244 @@
+"""What an autopilot keeps of a mission item it was sent: the storage model per flavour.
+
+A vehicle that takes a mission does not always hand back what it was sent.  Measured on
+ArduCopter (master, 2025) software-in-the-loop by uploading and reading back MISSION_ITEM_INT
+(``/work/shared/reference/mavlink-live.md``, "What a real ArduCopter does"):
+
+================================  =====================================================  =======
+field                             what ArduCopter keeps                                  warned
+================================  =====================================================  =======
+z, every mission item             truncated toward zero to whole cm (19.851 -> 19.85)    yes
+NAV_WAYPOINT param1 (hold)        truncated to whole seconds (2.5 -> 2)                  yes
+NAV_WAYPOINT param2/3/4           0 (acceptance radius, pass radius, yaw)                yes
+NaN param, NAV_TAKEOFF/WAYPOINT   0                                                      no
+NAV_LAND param4 NaN               1                                                      no
+DO_CHANGE_SPEED frame 2           frame 0 (params exact)                                 no
+mission item 0 (home)             the vehicle's own home; all zeros until home is set    note
+fence circle 5003/5004            exact                                                  -
+rally point z                     truncated to whole metres (15.55 -> 15)                yes
+lat/lon degE7                     exact                                                  -
+================================  =====================================================  =======
+
+Anything the reference does not list (other commands, fence polygons, other params) is assumed
+kept as sent: a difference there fails the verification, which is what a sitl run will show if
+the assumption is wrong.  PX4 (and generic) keep what they are sent (measured on PX4 SITL).
+
+:func:`stored_form` gives the item as the vehicle will hold it; :func:`held_mismatch` compares
+that with what the vehicle holds at the precision it keeps (altitudes to within one storage step
+of 1 cm, because ArduPilot converts a float32 metre value to integer centimetres and the float
+rounding may land on either neighbour: a value off by more than that fails; whole-second holds
+and whole-metre rally altitudes come from an integer cast and compare exactly);
+:func:`storage_notes` lists, once per kind, the sent fields the vehicle will not keep and what it
+does instead.  The mock (:mod:`sitl_mock.ap_storage`) models the same facts independently, from
+ArduPilot's integer storage, and a test holds the two against each other.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass, replace
+from typing import Iterable, Sequence
+
+from mission_io.items import Autopilot, Cmd, Frame, MissionItem, MissionType
+
+__all__ = ["StorageNote", "flavour_label", "held_mismatch", "keeps_exactly", "merge_notes", "storage_notes",
+           "stored_form"]
+
+_FRAME_CANON = {5: 0, 6: 3, 11: 10}  # INT spellings of the same frame
+_XY_TOL_E7 = 1  # rounding vs truncation of degE7 by another client [degE7]
+_Z_TOL_EXACT_M = 1e-3  # float32 on the wire [m]
+_Z_STEP_AP_M = 0.01  # ArduPilot's altitude storage step [m]
+_PARAM_TOL = 1e-4  # relative, float32 on the wire
+_CHANGED = 1e-6  # a sent value differing from its stored form by more than this was not kept
+
+
+def _flavour(flavour: Autopilot | int | None) -> Autopilot:
+    try:
+        return Autopilot(int(flavour)) if flavour is not None else Autopilot.GENERIC
+    except ValueError:
+        return Autopilot.GENERIC
+
+
+def flavour_label(flavour: Autopilot | int | None) -> str:
+    """The autopilot the model was measured on ("ArduCopter", "PX4", "the vehicle")."""
+    f = _flavour(flavour)
+    return {Autopilot.ARDUPILOTMEGA: "ArduCopter", Autopilot.PX4: "PX4"}.get(f, "the vehicle")
+
+
+def keeps_exactly(flavour: Autopilot | int | None) -> bool:
+    """True if the flavour keeps every item as sent (PX4, generic)."""
+    return _flavour(flavour) is not Autopilot.ARDUPILOTMEGA
+
+
+def _f32(x: float) -> float:
+    """``x`` as the float32 it travels as on the wire."""
+    if not math.isfinite(x) or abs(x) > 3.4e38:
+        return x
+    return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+def _trunc_cm(z: float) -> float:
+    """ArduPilot's ``int32 alt_cm = packet.z * 100.0f`` and back, in metres."""
+    z32 = _f32(z)
+    if not math.isfinite(z32):
+        return z
+    return math.trunc(_f32(z32 * 100.0)) / 100.0
+
+
+def _trunc(v: float) -> float:
+    """A float32 param cast to an integer (NaN -> 0), as ArduPilot stores hold times and rally
+    altitudes."""
+    v32 = _f32(v)
+    return 0.0 if not math.isfinite(v32) else float(math.trunc(v32))
+
+
+def _nan0(v: float) -> float:
+    return 0.0 if math.isnan(v) else v
+
+
+def stored_form(item: MissionItem, flavour: Autopilot | int | None, *, home_at_seq0: bool = False) -> MissionItem:
+    """The item as a vehicle of ``flavour`` holds it after an upload (frame canonical, current 0).
+
+    ``home_at_seq0``: mission item 0 is home (ArduPilot) and not modelled (the vehicle writes its
+    own home there); the item comes back unchanged.  Shapes: one item in, one item out."""
+    it = replace(item, frame=_FRAME_CANON.get(item.frame, item.frame), current=0)
+    if keeps_exactly(flavour):
+        return it
+    mt = it.mission_type
+    if mt == MissionType.MISSION:
+        if home_at_seq0 and it.seq == 0:
+            return it
+        cmd = it.command
+        if cmd == Cmd.NAV_WAYPOINT:
+            it = replace(it, param1=_trunc(it.param1), param2=0.0, param3=0.0, param4=0.0)
+        elif cmd == Cmd.NAV_TAKEOFF:
+            it = replace(it, param1=_nan0(it.param1), param2=_nan0(it.param2), param3=_nan0(it.param3),
+                         param4=_nan0(it.param4))
+        elif cmd == Cmd.NAV_LAND and math.isnan(it.param4):
+            it = replace(it, param4=1.0)
+        elif cmd == Cmd.DO_CHANGE_SPEED and it.frame == Frame.MISSION:
+            it = replace(it, frame=int(Frame.GLOBAL))
+        return replace(it, z=_trunc_cm(it.z))
+    if mt == MissionType.RALLY and it.command == Cmd.NAV_RALLY_POINT:
+        return replace(it, z=_trunc(it.z))
+    return it  # fence: exact
+
+
+def _close(a: float, b: float, tol_rel: float) -> bool:
+    if math.isnan(a) or math.isnan(b):
+        # an unset (NaN) param may come back as 0 from any autopilot
+        return (math.isnan(a) and math.isnan(b)) or (math.isnan(a) and b == 0) or (math.isnan(b) and a == 0)
+    return abs(a - b) <= tol_rel * max(1.0, abs(a), abs(b))
+
+
+def held_mismatch(sent: MissionItem, held: MissionItem, flavour: Autopilot | int | None, *,
+                  home_at_seq0: bool = False) -> str | None:
+    """None if ``held`` is what a vehicle of ``flavour`` keeps of ``sent``; else what differs
+    ("z 19.83 m, kept form 19.85 m").  Both items are compared in canonical form."""
+    want = stored_form(sent, flavour, home_at_seq0=home_at_seq0)
+    got = replace(held, frame=_FRAME_CANON.get(held.frame, held.frame), current=0)
+    diffs: list[str] = []
+    for name in ("seq", "mission_type", "command", "frame"):
+        if getattr(want, name) != getattr(got, name):
+            diffs.append(f"{name} {getattr(got, name)}, kept form {getattr(want, name)}")
+    if int(bool(want.autocontinue)) != int(bool(got.autocontinue)):
+        diffs.append(f"autocontinue {got.autocontinue}, kept form {want.autocontinue}")
+    if abs(want.x - got.x) > _XY_TOL_E7 or abs(want.y - got.y) > _XY_TOL_E7:
+        diffs.append(f"position ({got.x}, {got.y}) degE7, kept form ({want.x}, {want.y})")
+    ap_mission = not keeps_exactly(flavour) and want.mission_type == MissionType.MISSION
+    z_tol = _Z_STEP_AP_M + _Z_TOL_EXACT_M / 10 if ap_mission else _Z_TOL_EXACT_M
+    if not abs(want.z - got.z) <= z_tol:
+        diffs.append(f"z {got.z:.4g} m, kept form {want.z:.4g} m")
+    for k, (a, b) in enumerate(zip(want.params, got.params), start=1):
+        if not _close(a, b, _PARAM_TOL):
+            diffs.append(f"param{k} {b:g}, kept form {a:g}")
+    return "; ".join(diffs) if diffs else None
+
+
+# ------------------------------------------------------------------------------------- notes
+@dataclass(frozen=True, slots=True, kw_only=True)
+class StorageNote:
+    """One kind of sent field a vehicle does not keep as sent, over a list of items."""
+
+    kind: str  # stable key, e.g. "NAV_WAYPOINT.param2"
+    text: str  # what is not kept and what the vehicle does instead
+    n_items: int  # items affected [count]
+    example: str  # "item 3: 2.5 -> 0"
+
+    def __str__(self) -> str:
+        s = "s" if self.n_items != 1 else ""
+        return f"{self.text} ({self.n_items} item{s}, e.g. {self.example})"
+
+
+# (kind, field) -> text; {label} is the autopilot's name
+_AP_NOTES: dict[str, tuple[str, str]] = {
+    "NAV_WAYPOINT.param1": ("param1", "{label} keeps the hold time (param1) of NAV_WAYPOINT in whole seconds, "
+                                      "truncated: the vehicle leaves that waypoint up to 1 s early"),
+    "NAV_WAYPOINT.param2": ("param2", "{label} does not keep the acceptance radius (param2) of NAV_WAYPOINT: "
+                                      "WPNAV_RADIUS applies"),
+    "NAV_WAYPOINT.param3": ("param3", "{label} does not keep the pass radius (param3) of NAV_WAYPOINT: "
+                                      "a copter flies through its waypoints (WPNAV_* settings apply)"),
+    "NAV_WAYPOINT.param4": ("param4", "{label} does not keep the yaw (param4) of NAV_WAYPOINT: "
+                                      "WP_YAW_BEHAVIOR applies"),
+    "mission.z": ("z", "{label} keeps mission altitudes in whole centimetres, truncated toward zero"),
+    "rally.z": ("z", "{label} keeps rally point altitudes in whole metres, truncated: the vehicle "
+                     "returns to the lower altitude"),
+}
+
+
+def _note_kind(it: MissionItem, field: str) -> str | None:
+    if field == "z":
+        return {MissionType.MISSION: "mission.z", MissionType.RALLY: "rally.z"}.get(MissionType(it.mission_type))
+    if it.mission_type == MissionType.MISSION and it.command == Cmd.NAV_WAYPOINT:
+        return f"NAV_WAYPOINT.{field}"
+    return None  # NaN -> 0, frame spellings: same meaning, not warned
+
+
+def _lost(a: float, b: float) -> bool:
+    """True if sent value ``a`` is not what the vehicle keeps (``b``); NaN -> 0 is no loss."""
+    if math.isnan(a):
+        return False
+    return abs(_f32(a) - b) > _CHANGED * max(1.0, abs(a))
+
+
+def storage_notes(items: Iterable[MissionItem], flavour: Autopilot | int | None, *,
+                  home_at_seq0: bool = False, label: str | None = None) -> tuple[StorageNote, ...]:
+    """One :class:`StorageNote` per kind of sent field that a vehicle of ``flavour`` will not keep
+    (empty for PX4).  ``items``: any mix of mission, fence and rally items; ``label`` names the
+    vehicle in the note (default: :func:`flavour_label`)."""
+    if keeps_exactly(flavour):
+        return ()
+    name = label or flavour_label(flavour)
+    seen: dict[str, list] = {}
+    for it in items:
+        kept = stored_form(it, flavour, home_at_seq0=home_at_seq0)
+        if home_at_seq0 and it.mission_type == MissionType.MISSION and it.seq == 0:
+            continue
+        for field in ("param1", "param2", "param3", "param4", "z"):
+            a, b = getattr(it, field), getattr(kept, field)
+            if not _lost(a, b):
+                continue
+            kind = _note_kind(it, field)
+            if kind is None:
+                continue
+            entry = seen.setdefault(kind, [0, f"{MissionType(it.mission_type).label} item {it.seq}: "
+                                              f"{field} {a:g} -> {b:g}"])
+            entry[0] += 1
+    order = list(_AP_NOTES)
+    return tuple(StorageNote(kind=k, text=_AP_NOTES[k][1].format(label=name), n_items=n, example=ex)
+                 for k, (n, ex) in sorted(seen.items(), key=lambda kv: order.index(kv[0])))
+
+
+def merge_notes(groups: Sequence[Sequence[StorageNote]]) -> tuple[StorageNote, ...]:
+    """Notes of several item lists (vehicles, mission types) -> one note per kind, counts added."""
+    out: dict[str, StorageNote] = {}
+    for notes in groups:
+        for n in notes:
+            if n.kind in out:
+                o = out[n.kind]
+                out[n.kind] = replace(o, n_items=o.n_items + n.n_items)
+            else:
+                out[n.kind] = n
+    return tuple(out.values())
+
