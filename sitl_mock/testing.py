@@ -53,6 +53,18 @@ except ImportError:  # pragma: no cover
     pass
 
 
+def wait_mission_store_ready(fleet: MockFleet) -> None:
+    """Sleep until every vehicle of ``fleet`` takes mission uploads: a mock ArduCopter refuses them
+    with MAV_MISSION_NO_SPACE for ``missions.refuse_uploads_s`` after boot, as a real one does in
+    its first second (``sitl_mock.mission_server``).  Bounded by that window; PX4: no wait."""
+    import time
+
+    for v in fleet.vehicles:
+        left = v.missions.refuse_uploads_s - v.uptime_s() if v.flavour.value == "ardupilot" else 0.0
+        if left > 0:
+            time.sleep(left + 0.05)
+
+
 class PymavlinkClient:
     """A minimal, deadline-bounded pymavlink ground station for tests against the mock.
 

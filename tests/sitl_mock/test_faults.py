@@ -6,7 +6,7 @@ import pytest
 
 from mission_io.items import MissionItem
 from sitl_mock import MissionFailure
-from sitl_mock.testing import PymavlinkClient
+from sitl_mock.testing import PymavlinkClient, wait_mission_store_ready
 
 ACCEPTED, ERROR, UNSUPPORTED_FRAME, UNSUPPORTED, NO_SPACE = 0, 1, 2, 3, 4
 INVALID_PARAM1, INVALID_SEQUENCE = 6, 13
@@ -47,6 +47,7 @@ def test_reject_item_gives_error_ack_at_that_seq(mock_fleet_factory, flavour, po
         v = fleet.vehicle(1)
         c.heartbeat()
         old = waypoints(v.home, 5, ardupilot=ap)
+        wait_mission_store_ready(fleet)  # a mock ArduCopter refuses uploads in its first second
         assert c.upload(old) == ACCEPTED
         v.faults.reject_item(2, 0, INVALID_PARAM1)
         new = waypoints((v.home[0] + 1e-3, v.home[1], 0), 5, ardupilot=ap)

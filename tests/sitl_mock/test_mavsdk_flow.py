@@ -16,6 +16,7 @@ from mavsdk.asyncio.plugins.telemetry import TelemetryAsync  # noqa: E402
 from mavsdk.plugins.mission_raw import MissionItem as RawItem  # noqa: E402
 
 from sitl_mock import ApMode, Px4Mode  # noqa: E402
+from sitl_mock.testing import wait_mission_store_ready  # noqa: E402
 
 T = 5.0  # deadline of every single await [s]
 
@@ -80,6 +81,7 @@ def test_mavsdk_full_flow(mock_fleet_factory, flavour, port):
             assert health.is_global_position_ok and health.is_home_position_ok and health.is_armable
 
             items = raw_mission(v.home, ap)
+            wait_mission_store_ready(fleet)  # a mock ArduCopter refuses uploads in its first second
             await w(mr.upload_mission(items), 10)
             held = v.mission()
             assert len(held) == len(items)

@@ -6,7 +6,7 @@ import pytest
 
 from mission_io.items import MissionItem
 from sitl_mock import ApMode, Px4Mode
-from sitl_mock.testing import PymavlinkClient
+from sitl_mock.testing import PymavlinkClient, wait_mission_store_ready
 
 ACCEPTED, TEMP_REJECTED, FAILED = 0, 1, 4
 
@@ -97,6 +97,7 @@ def test_auto_mission_flown_with_speeds(mock_fleet_factory, flavour, port):
                 MissionItem(seq=0, frame=3, command=21, x=round((lat + 2 * dlat) * 1e7),
                             y=round(lon * 1e7), z=0.0)]
         items = [it.with_seq(i) for i, it in enumerate(items + body)]
+        wait_mission_store_ready(fleet)  # a mock ArduCopter refuses uploads in its first second
         assert c.upload(items) == ACCEPTED
         if ap:
             for mid in (42, 33):

@@ -6,8 +6,9 @@ import math
 import pytest
 
 from mission_io.items import MissionItem
+from mission_io.storage import held_mismatch
 from sitl_mock import ApMode, Px4Mode
-from sitl_mock.testing import PymavlinkClient
+from sitl_mock.testing import PymavlinkClient, wait_mission_store_ready
 
 ACCEPTED, TEMP_REJECTED, FAILED = 0, 1, 4
 
@@ -51,6 +52,7 @@ def test_pymavlink_full_flow(mock_fleet_factory, flavour, port):
 
         # mission upload: ArduPilot asks with MISSION_REQUEST, PX4 with MISSION_REQUEST_INT
         items = mission_for(fleet, 1, ap)
+        wait_mission_store_ready(fleet)  # a mock ArduCopter refuses uploads in its first second
         assert c.upload(items) == ACCEPTED
         kinds = {m.get_type() for m in v.received_of("MISSION_ITEM_INT")}
         assert kinds == {"MISSION_ITEM_INT"}
@@ -58,11 +60,13 @@ def test_pymavlink_full_flow(mock_fleet_factory, flavour, port):
         assert len(held) == len(items)
         if ap:  # item 0 is overwritten with the real home
             assert held[0].x == int(round(v.home[0] * 1e7)) and held[0].z == pytest.approx(v.home[2])
+        # what that autopilot keeps of what it was sent (ArduCopter: no waypoint radius, ...)
+        fl = 3 if ap else 12
         for a, b in zip(held[1 if ap else 0:], items[1 if ap else 0:]):
-            assert a.same_as(b)
+            assert held_mismatch(b, a, fl) is None
         down = c.download()
         assert len(down) == len(items)
-        assert all(a.same_as(b) for a, b in zip(down[1 if ap else 0:], items[1 if ap else 0:]))
+        assert all(held_mismatch(b, a, fl) is None for a, b in zip(down[1 if ap else 0:], items[1 if ap else 0:]))
 
         # arming (ArduPilot: once the position estimate settled)
         if ap:
