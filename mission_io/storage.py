@@ -38,12 +38,11 @@ from __future__ import annotations
 import math
 import struct
 from dataclasses import dataclass, replace
-from typing import Iterable, Sequence
+from typing import Iterable
 
 from mission_io.items import Autopilot, Cmd, Frame, MissionItem, MissionType
 
-__all__ = ["StorageNote", "flavour_label", "held_mismatch", "keeps_exactly", "merge_notes", "storage_notes",
-           "stored_form"]
+__all__ = ["StorageNote", "flavour_label", "held_mismatch", "keeps_exactly", "storage_notes", "stored_form"]
 
 _FRAME_CANON = {5: 0, 6: 3, 11: 10}  # INT spellings of the same frame
 _XY_TOL_E7 = 1  # rounding vs truncation of degE7 by another client [degE7]
@@ -228,17 +227,3 @@ def storage_notes(items: Iterable[MissionItem], flavour: Autopilot | int | None,
     order = list(_AP_NOTES)
     return tuple(StorageNote(kind=k, text=_AP_NOTES[k][1].format(label=name), n_items=n, example=ex)
                  for k, (n, ex) in sorted(seen.items(), key=lambda kv: order.index(kv[0])))
-
-
-def merge_notes(groups: Sequence[Sequence[StorageNote]]) -> tuple[StorageNote, ...]:
-    """Notes of several item lists (vehicles, mission types) -> one note per kind, counts added."""
-    out: dict[str, StorageNote] = {}
-    for notes in groups:
-        for n in notes:
-            if n.kind in out:
-                o = out[n.kind]
-                out[n.kind] = replace(o, n_items=o.n_items + n.n_items)
-            else:
-                out[n.kind] = n
-    return tuple(out.values())
-

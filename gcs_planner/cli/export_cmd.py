@@ -73,6 +73,27 @@ def _load_for_show(path: Path, flavour: str | None):
     return str(path), sections, [VehicleMission(sysid=1, flavour="px4", home=home, items=(), **{kind: w.items})]
 
 
+def kept_warnings(out_dir: Path) -> list[str]:
+    """One line per kind of field the exported files set and their autopilot will not keep
+    (:mod:`mission_io.storage`; none for PX4), over every vehicle, read back from the files as
+    written: "ArduCopter does not keep the acceptance radius (param2) of NAV_WAYPOINT: WPNAV_RADIUS
+    applies (93 items in uav1, uav2, uav3, e.g. ...)"."""
+    from mission_io.fleet import load_fleet_missions
+    from mission_io.mission import has_home_item
+    from mission_io.storage import storage_notes
+
+    _m, vms = load_fleet_missions(out_dir)
+    by_kind: dict[str, list] = {}
+    for vm in vms:
+        items = list(vm.items) + list(vm.fence_items) + list(vm.rally_items)
+        for n in storage_notes(items, vm.flavour, home_at_seq0=has_home_item(vm.flavour)):
+            entry = by_kind.setdefault(n.kind, [n, 0, []])
+            entry[1] += n.n_items
+            entry[2].append(vm.name)
+    return [f"{n.text} ({k} item{'s' if k != 1 else ''} in {', '.join(names)}, e.g. {names[0]} {n.example})"
+            for n, k, names in by_kind.values()]
+
+
 def register(app: typer.Typer) -> None:
     """Add ``export`` and ``show`` to ``app``."""
 
@@ -112,6 +133,8 @@ def register(app: typer.Typer) -> None:
                 files = ", ".join(v.files.values())
                 typer.echo(f"{v.name} sysid {v.sysid}: {v.n_items} items, {v.n_fence_items} fence, "
                            f"{v.n_rally_items} rally -> {files}")
+            for note in kept_warnings(out_dir):
+                typer.echo(f"warning: {note}", err=True)
             typer.echo(f"wrote {out_dir / 'fleet.json'} ({len(manifest.vehicles)} vehicles, "
                        f"arrival {manifest.arrival_time_s:.1f} s)")
 

@@ -51,6 +51,9 @@ class ScriptedVehicle:
         self.answer_capabilities = "512"  # "512" (REQUEST_MESSAGE), "520" (old command only) or "none"
         self.answer_downloads = True
         self.mangle_seq: int | None = None  # store this item with z + 5 m (a vehicle that alters it)
+        self.no_space: float = 0  # answer this many MISSION_COUNTs with NO_SPACE (a store not ready)
+        self.no_space_text: str | None = None  # and say this in a STATUSTEXT first
+        self.counts = 0  # MISSION_COUNTs received
         self._up: dict | None = None
         self._stop = threading.Event()
         self._t = threading.Thread(target=self._run, daemon=True)
@@ -98,7 +101,13 @@ class ScriptedVehicle:
               and self.answer_capabilities == "520"):
             self._send(self.conn.mav.autopilot_version_encode(self.capabilities, 0, 0, 0, 0, [0] * 8,
                                                               [0] * 8, [0] * 8, 0, 0, 0))
+        elif t == "MISSION_COUNT" and self.counts < self.no_space:
+            self.counts += 1
+            if self.no_space_text:
+                self._send(self.conn.mav.statustext_encode(m.MAV_SEVERITY_WARNING, self.no_space_text.encode()))
+            self._send(self.conn.mav.mission_ack_encode(255, 190, m.MAV_MISSION_NO_SPACE, msg.mission_type))
         elif t == "MISSION_COUNT":
+            self.counts += 1
             order = list(self.order) if self.order is not None else list(range(msg.count))
             self._up = {"mt": msg.mission_type, "n": msg.count, "order": order, "k": 0, "got": {}, "t": now,
                         "muted": False}
@@ -322,3 +331,36 @@ def test_capabilities_fall_back_to_520_and_silence_refuses_the_fence(pair):
         require_capability(link, 3, MissionType.RALLY, timeouts=FAST)  # remembered: no second wait
     assert time.monotonic() - t0 < 4 * FAST.count_s + 1.0
     assert veh.store[1] == []
+
+
+@pytest.mark.parametrize("pair", [21030], indirect=True)
+def test_no_space_right_after_boot_is_retried_with_backoff(pair):
+    link, veh = pair
+    veh.no_space = 3  # a store that is not ready for the first three counts
+    items = _items(6)
+    upload(link, 3, items, timeouts=FAST)
+    assert veh.counts == 4 and len(veh.store[0]) == 6
+    assert all(a.same_as(b) for a, b in zip(veh.store[0], items))
+
+
+@pytest.mark.parametrize("pair", [21031], indirect=True)
+def test_no_space_that_persists_is_reported_in_the_vehicles_words(pair):
+    link, veh = pair
+    veh.no_space = math.inf
+    veh.no_space_text = "Mission storage not ready"
+    t = Timeouts(count_s=0.5, item_s=0.1, retries=3, heartbeat_s=3.0, boot_retry_s=1.0)
+    with pytest.raises(MissionTransferError) as ei:
+        upload(link, 3, _items(6), timeouts=t)
+    text = str(ei.value)
+    assert text.startswith("vehicle sysid 3, mission: vehicle refused the upload of 6 items ")
+    assert "MAV_MISSION_NO_SPACE" in text and "the vehicle said: 'Mission storage not ready'" in text
+    assert 2 <= veh.counts <= 4  # 0.25 + 0.5 s of backoff inside the 1 s window: retried, bounded
+
+
+@pytest.mark.parametrize("pair", [21032], indirect=True)
+def test_no_space_for_a_big_mission_is_not_retried(pair):
+    link, veh = pair
+    veh.no_space = math.inf
+    with pytest.raises(MissionTransferError, match="at MISSION_COUNT: MAV_MISSION_NO_SPACE"):
+        upload(link, 3, _items(150), timeouts=FAST)
+    assert veh.counts == 1
