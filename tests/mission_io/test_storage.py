@@ -1,0 +1,137 @@
+"""The storage model (mission_io.storage) on the values measured on ArduCopter SITL
+(mavlink-live.md), both directions of the comparison, the notes, and the mock's independent
+model (sitl_mock.ap_storage) held against it.  No network."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mission_io.items import MissionItem
+from mission_io.storage import held_mismatch, storage_notes, stored_form
+from sitl_mock.ap_storage import ap_stored
+
+AP, PX4 = 3, 12
+LAT, LON = 473977418, 85455939
+NAN = math.nan
+
+
+def wp(seq=1, **kw) -> MissionItem:
+    base = dict(seq=seq, frame=3, command=16, x=LAT + seq, y=LON - seq, z=20.0)
+    return MissionItem(**{**base, **kw})
+
+
+# (sent item, what ArduCopter hands back), straight from mavlink-live.md
+MEASURED = [
+    (wp(z=19.851), wp(z=19.85)),
+    (wp(z=12.6449), wp(z=12.64)),
+    (wp(z=-0.148), wp(z=-0.14)),
+    (wp(frame=0, z=612.3456), wp(frame=0, z=612.34)),
+    (wp(param1=2.5, param2=3.0, param3=1.5, param4=90.0), wp(param1=2.0)),
+    (wp(param1=NAN, param4=NAN), wp()),
+    (MissionItem(seq=1, frame=3, command=22, param4=NAN, x=LAT, y=LON, z=15.0),
+     MissionItem(seq=1, frame=3, command=22, x=LAT, y=LON, z=15.0)),
+    (MissionItem(seq=5, frame=3, command=21, param4=NAN, x=LAT, y=LON), MissionItem(seq=5, frame=3, command=21,
+                                                                                      param4=1.0, x=LAT, y=LON)),
+    (MissionItem(seq=2, frame=2, command=178, param1=1.0, param2=6.1, param3=-1.0),
+     MissionItem(seq=2, frame=0, command=178, param1=1.0, param2=6.1, param3=-1.0)),
+    (MissionItem(seq=0, frame=0, command=5004, param1=25.0, x=LAT, y=LON, mission_type=1),
+     MissionItem(seq=0, frame=0, command=5004, param1=25.0, x=LAT, y=LON, mission_type=1)),
+    (MissionItem(seq=0, frame=3, command=5100, x=LAT, y=LON, z=15.55, mission_type=2),
+     MissionItem(seq=0, frame=3, command=5100, x=LAT, y=LON, z=15.0, mission_type=2)),
+]
+
+
+def _same(a: MissionItem, b: MissionItem) -> bool:
+    return a.same_as(b, xy_tol_e7=0, z_tol_m=1e-4, param_tol=1e-6)  # z: float32 on the wire
+
+
+@pytest.mark.parametrize("sent, back", MEASURED)
+def test_both_models_give_what_arducopter_measured(sent, back):
+    assert _same(stored_form(sent, AP), back), stored_form(sent, AP)
+    assert _same(ap_stored(sent), back), ap_stored(sent)
+    assert held_mismatch(sent, back, AP) is None
+
+
+@pytest.mark.parametrize("sent, _back", MEASURED)
+def test_px4_keeps_what_it_is_sent(sent, _back):
+    assert stored_form(sent, PX4) == replace(sent, current=0)
+    assert held_mismatch(sent, sent, PX4) is None
+
+
+def test_a_real_difference_is_never_ok():
+    sent = wp(z=19.851, param1=2.0, param2=3.0)
+    held = stored_form(sent, AP)
+    assert held_mismatch(sent, held, AP) is None
+    assert "z 19.83" in held_mismatch(sent, replace(held, z=held.z - 0.02), AP)  # 2 cm: beyond the 1-cm step
+    assert "z 19.87" in held_mismatch(sent, replace(held, z=held.z + 0.02), AP)
+    assert "position" in held_mismatch(sent, replace(held, x=held.x + 2), AP)  # another coordinate
+    assert "command" in held_mismatch(sent, replace(held, command=17), AP)  # another command
+    assert "param1 3" in held_mismatch(sent, replace(held, param1=3.0), AP)  # whole-second hold: exact
+    assert "frame" in held_mismatch(sent, replace(held, frame=0), AP)
+    rally = MissionItem(seq=0, frame=3, command=5100, x=LAT, y=LON, z=15.55, mission_type=2)
+    assert "z 16" in held_mismatch(rally, replace(rally, z=16.0), AP)  # whole metres: exact
+    fence = MissionItem(seq=0, frame=0, command=5004, param1=25.0, x=LAT, y=LON, mission_type=1)
+    assert "param1 24" in held_mismatch(fence, replace(fence, param1=24.0), AP)
+    # PX4 keeps everything: a dropped radius or a truncated altitude there is a real difference
+    assert "param2 0" in held_mismatch(sent, replace(sent, param2=0.0), PX4)
+    assert "z 19.84" in held_mismatch(sent, replace(sent, z=19.84), PX4)
+
+
+def test_within_one_centimetre_step_is_the_storage_precision():
+    sent = wp(z=19.851)
+    assert held_mismatch(sent, wp(z=19.84), AP) is None  # float32 -> integer cm may land either side
+    assert held_mismatch(sent, wp(z=19.83), AP) is not None
+
+
+def test_notes_once_per_kind_with_counts():
+    items = [MissionItem(seq=0, frame=0, command=16, x=LAT, y=LON, z=488.123)]  # home row: not noted
+    items += [wp(seq=k, z=20.0 + k, param2=2.5, param4=0.0) for k in range(1, 11)]
+    items += [wp(seq=11, param1=2.5, z=19.851)]
+    items += [MissionItem(seq=12, frame=2, command=178, param1=1.0, param2=6.0, param3=-1.0)]
+    notes = storage_notes(items, AP, home_at_seq0=True)
+    by = {n.kind: n for n in notes}
+    assert set(by) == {"NAV_WAYPOINT.param1", "NAV_WAYPOINT.param2", "mission.z"}
+    assert by["NAV_WAYPOINT.param2"].n_items == 10
+    assert str(by["NAV_WAYPOINT.param2"]).startswith(
+        "ArduCopter does not keep the acceptance radius (param2) of NAV_WAYPOINT: WPNAV_RADIUS applies (10 items")
+    assert by["NAV_WAYPOINT.param1"].n_items == 1 and "2.5 -> 2" in by["NAV_WAYPOINT.param1"].example
+    assert by["mission.z"].n_items == 1 and "19.851 -> 19.85" in by["mission.z"].example
+    assert storage_notes(items, PX4) == ()
+    yaw = storage_notes([wp(param4=90.0), wp(seq=2, param3=4.0)], AP)
+    assert {n.kind for n in yaw} == {"NAV_WAYPOINT.param3", "NAV_WAYPOINT.param4"}
+    assert any("WP_YAW_BEHAVIOR applies" in str(n) for n in yaw)
+
+
+_finite = st.floats(min_value=-1000.0, max_value=1000.0, allow_nan=False)
+_param = st.one_of(_finite, st.just(NAN))
+
+
+@st.composite
+def items(draw):
+    mt = draw(st.sampled_from([0, 0, 0, 1, 2]))
+    cmd = {0: draw(st.sampled_from([16, 16, 21, 22, 178, 20, 17])), 1: draw(st.sampled_from([5003, 5004, 5001])),
+           2: 5100}[mt]
+    return MissionItem(seq=draw(st.integers(1, 50)), frame=draw(st.sampled_from([0, 2, 3, 5, 6, 10])), command=cmd,
+                       param1=draw(_param), param2=draw(_param), param3=draw(_param), param4=draw(_param),
+                       x=draw(st.integers(-900_000_000, 900_000_000)), y=draw(st.integers(-1_800_000_000, 1_800_000_000)),
+                       z=draw(_finite), mission_type=mt)
+
+
+@settings(max_examples=400, deadline=None)
+@given(items())
+def test_the_mock_and_the_client_model_agree_exactly(it):
+    """Two implementations (integer storage in the mock, an outcome table in the client) of one set
+    of facts: they must agree to float32 precision on every item, not just within the tolerance."""
+    mock, client = ap_stored(it), stored_form(it, AP)
+    assert held_mismatch(it, mock, AP) is None
+    assert abs(mock.z - client.z) < 1e-4 * max(1.0, abs(client.z))
+    assert (mock.command, mock.x, mock.y, mock.mission_type) == (client.command, client.x, client.y,
+                                                                 client.mission_type)
+    assert {5: 0, 6: 3}.get(mock.frame, mock.frame) == client.frame
+    for a, b in zip(mock.params, client.params):
+        assert (math.isnan(a) and math.isnan(b)) or a == pytest.approx(b, rel=1e-6, abs=1e-6)
