@@ -1,4 +1,5 @@
-"""Suite-wide: the ``slow`` and ``sitl`` markers run only when GCS_SLOW=1 / GCS_SITL=1."""
+"""Suite-wide: the ``slow`` and ``sitl`` markers run only when GCS_SLOW=1 / GCS_SITL=1; ``sitl``
+tests also run when an autopilot is named (GCS_SITL_ARDUPILOT / GCS_SITL_PX4, see tests/sitl)."""
 
 from __future__ import annotations
 
@@ -9,11 +10,12 @@ os.environ.setdefault("MAVLINK20", "1")  # before anything imports pymavlink
 import pytest
 
 _GATES = {"slow": "GCS_SLOW", "sitl": "GCS_SITL"}
+_NAMED = {"sitl": ("GCS_SITL_ARDUPILOT", "GCS_SITL_PX4")}  # naming an autopilot opens the gate too
 
 
 def pytest_collection_modifyitems(config, items):
     for name, env in _GATES.items():
-        if os.environ.get(env) == "1":
+        if os.environ.get(env) == "1" or any(os.environ.get(e) for e in _NAMED.get(name, ())):
             continue
         skip = pytest.mark.skip(reason=f"{name} test: set {env}=1 to run it")
         for item in items:
