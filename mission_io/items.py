@@ -33,6 +33,10 @@ class Frame(IntEnum):
     GLOBAL_TERRAIN_ALT_INT = 11
 
 
+# INT-frame spellings a vehicle may hand back for the frame we sent (PX4 stores 6 for 3, ...)
+FRAME_CANON = {5: 0, 6: 3, 11: 10}
+
+
 class Cmd(IntEnum):
     NAV_WAYPOINT = 16
     NAV_LOITER_UNLIM = 17

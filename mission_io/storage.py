@@ -40,11 +40,11 @@ import struct
 from dataclasses import dataclass, replace
 from typing import Iterable
 
+from mission_io.items import FRAME_CANON as _FRAME_CANON
 from mission_io.items import Autopilot, Cmd, Frame, MissionItem, MissionType
 
 __all__ = ["StorageNote", "flavour_label", "held_mismatch", "keeps_exactly", "storage_notes", "stored_form"]
 
-_FRAME_CANON = {5: 0, 6: 3, 11: 10}  # INT spellings of the same frame
 _XY_TOL_E7 = 1  # rounding vs truncation of degE7 by another client [degE7]
 _Z_TOL_EXACT_M = 1e-3  # float32 on the wire [m]
 _Z_STEP_AP_M = 0.01  # ArduPilot's altitude storage step [m]

@@ -41,7 +41,7 @@ from dataclasses import dataclass, replace
 from typing import Callable, Iterator, Sequence
 
 from gcs_planner.errors import LinkError, LinkTimeout, MissionTransferError
-from mission_io.items import MissionItem, MissionType
+from mission_io.items import FRAME_CANON, MissionItem, MissionType
 from mission_io.mavconn import MavConn, Mailbox, mavlink
 
 log = logging.getLogger(__name__)
@@ -70,8 +70,7 @@ _CAPABILITY = {
     MissionType.RALLY: ("MAV_PROTOCOL_CAPABILITY_MISSION_RALLY", mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY),
 }
 
-# INT-frame spellings a vehicle may hand back for the frame we sent (PX4 stores 6 for 3, ...)
-_FRAME_CANON = {5: 0, 6: 3, 11: 10}
+_FRAME_CANON = FRAME_CANON
 _GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
 
 
