@@ -22,11 +22,6 @@ import time
 import numpy as np
 import pytest
 
-try:
-    from . import sitl_env
-except ImportError:  # tests/sitl is no package
-    import sitl_env  # type: ignore[no-redef]
-
 from gcs_planner.geo import geodetic_to_enu
 from gcs_planner.link.base import open_link
 from gcs_planner.plan import GeoOrigin, Plan
@@ -74,8 +69,8 @@ def _plan(homes: dict[int, tuple[float, float, float]]) -> Plan:
 @pytest.mark.sitl
 @pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
 @pytest.mark.parametrize("backend", ["pymavlink", "mavsdk"])
-def test_fly_reaches_every_goal_on_real_autopilots(tmp_path, flavour, backend):
-    urls = sitl_env.require(flavour)
+def test_fly_reaches_every_goal_on_real_autopilots(tmp_path, flavour, backend, sitl_urls):
+    urls = sitl_urls(flavour)
     homes = asyncio.run(_homes(urls, backend))
     assert homes, f"no autopilot with a home on {urls}"
     plan = _plan(homes)
