@@ -40,6 +40,18 @@ class DwaController:
         self.decide(0, plan.waypoints_m[0, 0], np.zeros(3), 0.0, _empty_tracks())
         self._prev.clear()
 
+    def set_plan(self, plan: Plan) -> None:
+        """Follow ``plan`` from the next decision on (a replan: the same DWA parameters, new paths,
+        timestamps and zones); one assignment each, safe while a decision runs in another thread."""
+        self._refs = [self._dwa.Reference(path_m=plan.waypoints_m[i], times_s=plan.times_s)
+                      for i in range(plan.n_vehicles)]
+        self.set_zones(plan.nfz)
+        self._plan = plan
+
+    def set_zones(self, zones) -> None:
+        """The no-fly zones the DWA keeps out of (a sequence of NoFlyZoneM), from the next decision on."""
+        self._nfz = np.array([[z.x_m, z.y_m, z.radius_m, z.height_m] for z in zones], dtype=float).reshape(-1, 4)
+
     @property
     def horizon_s(self) -> float:
         """The DWA's rollout horizon [s]."""

@@ -37,6 +37,7 @@ import logging
 import math
 import time
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
@@ -46,10 +47,11 @@ from gcs_planner.link.base import Flavour, FlightMode, Link, TrafficTrack, Vehic
 from gcs_planner.live.guard import Setpoint, SetpointLimits, guard_setpoint
 from gcs_planner.live.state import AIRBORNE_STATES, FailsafeReason, VehicleState, VehicleStateMachine
 from gcs_planner.live.tracks import TrackKind, TrackSet, fleet_tracks, reachable, traffic_tracks, vehicle_enu
-from gcs_planner.plan import Plan
+from gcs_planner.plan import NoFlyZoneM, Plan
 
 from gcs_planner.live.config import AVOIDANCE_PARAM, ArrivalAction, FlavourChoice, LiveConfig, OnboardAvoidance
 from gcs_planner.live.controller import ControlOutput, Controller, DwaController, default_horizon_s
+from gcs_planner.live.replanning import EventFn, LiveReplanner, ReplanConfig
 from gcs_planner.live.run import FlightReport, VehicleReport, VehicleRun
 
 __all__ = [
@@ -74,7 +76,9 @@ class LiveLoop:
 
     def __init__(self, plan: Plan, links: Mapping[int, Link], cfg: LiveConfig = LiveConfig(), *,
                  controller: Controller | None = None, status: StatusCallback | None = None,
-                 traffic_links: Sequence[Link] = ()):
+                 traffic_links: Sequence[Link] = (), zones_file: str | Path | None = None,
+                 replan_dir: str | Path | None = None, on_event: EventFn | None = None,
+                 replan_cfg: ReplanConfig = ReplanConfig()):
         missing = [s for s in plan.vehicle_sysids if s not in links]
         if missing:
             raise ConfigError(f"no link for vehicle sysid(s) {missing}", field="connect")
@@ -97,6 +101,8 @@ class LiveLoop:
         self.started = False
         self._stop = asyncio.Event()
         self._t_last_tick = 0.0
+        self.replanner = LiveReplanner(self, zones_file=zones_file, out_dir=replan_dir, on_event=on_event,
+                                       cfg=replan_cfg)
 
     # ------------------------------------------------------------------ public
     def request_stop(self) -> None:
@@ -107,6 +113,23 @@ class LiveLoop:
     def stopping(self) -> bool:
         return self._stop.is_set()
 
+    def add_zone(self, x_m: float, y_m: float, radius_m: float, height_m: float | None = None) -> None:
+        """A new no-fly zone in the plan's frame (``height_m`` None: the scenario's ``alt_max_m``, else
+        1 km): the DWA keeps out of it at once, the remaining formation is replanned in a worker and
+        every vehicle switches to the new plan at one instant.  Call on the loop's event-loop thread."""
+        top = height_m if height_m is not None else (self.replanner._height_default or 1000.0)
+        self.replanner.add_zone(NoFlyZoneM(x_m=float(x_m), y_m=float(y_m), radius_m=float(radius_m),
+                                           height_m=float(top)))
+
+    def switch_plan(self, plan: Plan) -> None:
+        """Every vehicle follows ``plan`` from now on (same vehicles, same goals; the plan clock goes on)."""
+        if plan.vehicle_sysids != self.plan.vehicle_sysids:
+            raise ConfigError("a new plan must fly the same vehicles", field="sysids")
+        setter = getattr(self.controller, "set_plan", None)
+        if setter is not None:
+            setter(plan)
+        self.plan = plan
+
     async def run(self) -> FlightReport:
         """Prepare every vehicle, fly, end; returns the report.  FlightError if preparation fails."""
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="live-controller")
@@ -116,6 +139,7 @@ class LiveLoop:
         status_task = asyncio.create_task(self._status_task(), name="live status")
         sender = asyncio.create_task(self._sender(), name="live sender")
         planner: asyncio.Task | None = None
+        replans: asyncio.Task | None = None
         interrupted = False
         try:
             prep = [asyncio.create_task(self._prepare(v), name=f"prepare sysid {v.sysid}") for v in self.runs]
@@ -144,8 +168,10 @@ class LiveLoop:
             self.t_plan_s = 0.0
             log.info("all %d vehicles in offboard: synchronized start", len(self.runs))
             planner = asyncio.create_task(self._planner(), name="live planner")
-            deadline = now + (self.cfg.flight_timeout_s or 2.0 * self.plan.arrival_time_s + 60.0)
+            replans = asyncio.create_task(self.replanner.run(), name="live replanner")
             while not all(v.sm.state in (VehicleState.DONE, VehicleState.ABORTED) for v in self.runs):
+                # a replan may move the arrival: the timeout follows the current plan
+                deadline = now + (self.cfg.flight_timeout_s or 2.0 * self.plan.arrival_time_s + 60.0)
                 if self._stop.is_set():
                     interrupted = True
                     await self._end_all(self.cfg.on_stop)
@@ -157,10 +183,10 @@ class LiveLoop:
                 await asyncio.sleep(0.05)
             return self._report(interrupted=interrupted)
         finally:
-            for t in (planner, sender, status_task):
+            for t in (replans, planner, sender, status_task):
                 if t is not None:
                     t.cancel()
-            for t in (planner, sender, status_task):
+            for t in (replans, planner, sender, status_task):
                 if t is not None:
                     try:
                         await t
