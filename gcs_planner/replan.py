@@ -150,6 +150,30 @@ def escape_points(pos_m: np.ndarray, zones: np.ndarray, *, margin_m: float, alt_
     return p, inside0
 
 
+def _clear_exit(p: np.ndarray, exit0: np.ndarray, others: np.ndarray, zones: np.ndarray, margin_m: float,
+                safety_m: float) -> np.ndarray:
+    """The shortest way out of the zone around ``p`` (3,) whose exit point also keeps 1.2 x
+    ``safety_m`` from ``others`` (K, 3) and is in no zone: the nearest exit ``exit0`` if it does,
+    else the exit through the wall in the closest direction that does (every 15 deg around)."""
+    def ok(q: np.ndarray) -> bool:
+        far = others.shape[0] == 0 or np.linalg.norm(others - q, axis=1).min() >= 1.2 * safety_m
+        return bool(far and vehicles_in_zones(q, zones)[0] < 0)
+
+    if ok(exit0):
+        return exit0
+    k = int(vehicles_in_zones(p, zones)[0])
+    zx, zy, zr, _ = zones[k]
+    base = math.atan2(exit0[1] - zy, exit0[0] - zx)
+    best, best_d = exit0, math.inf
+    for a in base + np.radians(np.arange(15.0, 181.0, 15.0))[:, None] * np.array([1.0, -1.0]):
+        for ang in a:
+            q = np.array([zx + (zr + margin_m) * math.cos(ang), zy + (zr + margin_m) * math.sin(ang), p[2]])
+            d = float(np.linalg.norm(q - p))
+            if d < best_d and ok(q):
+                best, best_d = q, d
+    return best
+
+
 class _World:
     """What the planning model needs of a scenario (``SCENARIO_API``) for a plan without one:
     flat terrain at z = 0, a box around the plan with room for detours, the plan's speeds and
@@ -287,7 +311,8 @@ def replan(plan: Plan, state: ReplanState, zones: Sequence[NoFlyZoneM] | np.ndar
         starts = state.pos_m + state.vel_mps * t_esc
         into = vehicles_in_zones(starts, zarr, margin) >= 0
         starts[into | ~active] = state.pos_m[into | ~active]  # hold rather than fly into a zone
-        starts[inside] = exit_p[inside]
+        for i in np.nonzero(inside)[0]:  # out the nearest wall unless a neighbour is there: the next nearest
+            starts[i] = _clear_exit(state.pos_m[i], exit_p[i], np.delete(starts, i, axis=0), zarr, margin, safety)
 
     # 2. remaining problem
     idx = np.nonzero(active)[0]

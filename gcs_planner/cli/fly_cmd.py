@@ -8,7 +8,7 @@ from __future__ import annotations
 import asyncio
 import signal
 from pathlib import Path
-from typing import List
+from typing import List, Optional
 
 import typer
 
@@ -33,6 +33,11 @@ def fly(
     timeout_s: float = typer.Option(0.0, "--timeout", help="Flight timeout after the start (s) (0: 2 x plan + 60)."),
     connect_timeout_s: float = typer.Option(15.0, "--connect-timeout", help="Wait for every heartbeat (s)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No status table / lines."),
+    zones_updates: Optional[Path] = typer.Option(None, "--zones-updates", metavar="FILE",
+                                       help="Watch FILE for new no-fly zones ([[nfz]] tables as in the scenario TOML, "
+                                            "plan frame, appended while flying): the DWA avoids each at once and the "
+                                            "remaining formation is replanned; each new plan is written next to the "
+                                            "result as replan-<n>.json."),
 ) -> None:
     """Connect, arm, take off, switch to OFFBOARD (PX4) / GUIDED (ArduPilot) and fly the plan with DWA
     velocity setpoints around traffic (ADSB_VEHICLE) and the other vehicles, until each reaches its goal."""
@@ -51,7 +56,13 @@ def fly(
 
             raise ConfigError(f"unknown backend {backend!r} (mavsdk, pymavlink)", field="backend")
         plan = read_plan(result)
-        report = asyncio.run(_fly(plan, list(connect), backend, cfg, quiet))
+        replans: list[dict] = []
+        report = asyncio.run(_fly(plan, list(connect), backend, cfg, quiet, zones_updates, result.parent, replans))
+        for r in replans:
+            typer.echo(f"replan {r['n']} ({r['reason']}) at t = {r.get('t_start_s', 0.0):.1f} s: "
+                       + (f"failed: {r['error']}" if r.get("error") else
+                          f"{r['runtime_s']:.3f} s, fitness {r['fitness']:.4g}, "
+                          f"{'feasible' if r['feasible'] else 'INFEASIBLE'}, wrote {r['plan_file']}"))
         for v in report.vehicles:
             typer.echo(f"sysid {v.sysid}: {v.state.value}, goal {'reached' if v.reached_goal else 'NOT reached'} "
                        f"({v.dist_goal_m:.1f} m), min separation traffic {v.min_sep_traffic_m:.1f} m / fleet "
@@ -68,7 +79,8 @@ def fly(
             raise FlightError("not every vehicle reached its goal")
 
 
-async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool):
+async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool, zones_file=None, replan_dir=None,
+               replans: list | None = None):
     from gcs_planner.link.base import open_link
     from gcs_planner.live.loop import LiveLoop, assign_links
     from gcs_planner.live.status import StatusDisplay
@@ -82,7 +94,8 @@ async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool):
         mapping = await assign_links(links, plan.vehicle_sysids, cfg.heartbeat_timeout_s)
         with StatusDisplay(quiet=quiet) as display:
             # traffic is read from every link opened, also those no vehicle is on (a ground ADS-B receiver)
-            loop = LiveLoop(plan, mapping, cfg, status=display, traffic_links=opened)
+            loop = LiveLoop(plan, mapping, cfg, status=display, traffic_links=opened, zones_file=zones_file,
+                            replan_dir=replan_dir)
             aio = asyncio.get_running_loop()
             try:
                 aio.add_signal_handler(signal.SIGINT, loop.request_stop)
@@ -92,6 +105,8 @@ async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool):
             try:
                 return await loop.run()
             finally:
+                if replans is not None:
+                    replans.extend(loop.replanner.replans)
                 for sig in (signal.SIGINT, signal.SIGTERM):
                     try:
                         aio.remove_signal_handler(sig)

@@ -67,6 +67,9 @@ def simulate_command(
     t_max: Optional[float] = typer.Option(None, "--t-max", help="stop time in seconds (default 2 x planned arrival + 10)"),
     plot: bool = typer.Option(True, "--plot/--no-plot", help="write sim.png"),
     strict: bool = typer.Option(False, "--strict", help="exit 8 on any collision or no-fly-zone entry"),
+    zone_events: Optional[Path] = typer.Option(None, "--zone-events",
+                                               help="zones appearing at plan times ([[event]] t_s, [[event.nfz]]): "
+                                                    "replanned in flight as `fly` does"),
 ) -> None:
     """Fly the plan in a closed-loop simulation: each vehicle driven by the DWA local planner around
     its planned path, against moving obstacles (--traffic file, or --encounters N random crossers).
@@ -83,6 +86,11 @@ def simulate_command(
             raise ConfigError("must be > 0", field="--t-max")
         plan = read_plan(result)
         cfg = DwaConfig.from_plan(plan)
+        events: tuple = ()
+        if zone_events is not None:
+            from gcs_planner.scenario.zones import load_zone_events, zone_top_default
+
+            events = load_zone_events(zone_events, height_default_m=zone_top_default(plan))
         if together and not encounters:
             raise ConfigError("needs --encounters N", field="--together")
         if encounters:
@@ -97,12 +105,13 @@ def simulate_command(
         runs = []
         results = []
         for tr in scenes:
-            res = simulate(plan, tr, cfg=cfg, t_max_s=t_max, static_obstacles=static)
+            res = simulate(plan, tr, cfg=cfg, t_max_s=t_max, static_obstacles=static, zone_events=events)
             runs.append(res.metrics)
             results.append(res)
         doc: dict[str, Any] = {
             "format": SIM_FORMAT, "version": SIM_VERSION, "plan": str(result), "scenario": plan.scenario_name,
             "traffic": source, "static_obstacles": static, "dwa": dataclasses.asdict(cfg),
+            "zone_events": str(zone_events) if zone_events is not None else None,
         }
         multi = bool(encounters) and not together
         if multi:
@@ -123,7 +132,7 @@ def simulate_command(
             label = (f"encounter {worst} of {encounters} (closest)" if multi else
                      f"{encounters} crossing obstacles (seed {seed})" if encounters else
                      (traffic.name if traffic else "no traffic"))
-            draw_simulation(results[worst], out / "sim.png", nfz=plan.nfz,
+            draw_simulation(results[worst], out / "sim.png", nfz=plan.nfz + tuple(z for e in events for z in e.zones),
                             title=f"{plan.scenario_name}: {label}" + (" [static obstacles]" if static else ""))
         if multi:
             s = doc["summary"]
@@ -151,6 +160,11 @@ def simulate_command(
                     ("planned arrival", _fmt(m["planned_arrival_s"], " s")),
                     ("arrival delay per vehicle", ", ".join(_fmt(d, " s") for d in m["arrival_delay_s"])),
                     ("DWA modes", ", ".join(f"{k} {v}" for k, v in m["modes"].items()))]
+            for r in m.get("replans", []):
+                rows.append((f"replan {r['n']} at {_fmt(r['t_start_s'], ' s')}",
+                             f"error: {r['error']}" if r.get("error") else
+                             f"{_fmt(r['runtime_s'], ' s')}, fitness {_fmt(r['fitness'])}, "
+                             f"{'feasible' if r['feasible'] else 'INFEASIBLE'}, switched at {_fmt(r['t_switch_s'], ' s')}"))
             bad = m["collisions_obstacle"] + m["collisions_vehicle"] + m["nfz_entries"]
         _render(f"simulate {plan.scenario_name}", rows)
         typer.echo(f"wrote {out / 'sim.json'}" + (f" and {out / 'sim.png'}" if plot else ""))

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -99,6 +99,9 @@ def simulate(
     static_obstacles: bool = False,
     obs_noise_m: float = 0.0,
     seed: int | np.random.Generator | None = None,
+    zone_events: Sequence[Any] = (),
+    replan_delay_s: float | None = None,
+    replan_budget: tuple[int, int] | None = None,
 ) -> SimResult:
     """Fly ``plan`` in closed loop with DWA against ``traffic``.
 
@@ -112,6 +115,14 @@ def simulate(
         static_obstacles: give DWA the traffic with zero velocity (what prediction buys).
         obs_noise_m: std of Gaussian noise on the observed obstacle positions [m] (0 = exact).
         seed: seed or Generator for the observation noise (unused when ``obs_noise_m`` is 0).
+        zone_events: zones appearing at plan times (objects with ``t_s`` and ``zones``, e.g.
+            :class:`gcs_planner.scenario.zones.ZoneEvent`), replanned as the live loop does: the DWA
+            keeps out of a new zone from the step it appears, the remaining formation is replanned
+            (:func:`gcs_planner.replan.replan`) from the vehicles' state at that step, and every
+            vehicle switches to the new plan ``replan_delay_s`` later (None: the replan's measured
+            wall time, rounded up to a step, as the live loop's worker takes).  A replan that fails
+            keeps the current plan (the DWA still avoids the zone).  ``metrics["replans"]`` lists them.
+        replan_budget: NI-GWO agents x iterations of a replan (None: ``REPLAN_BUDGET``).
     """
     if not dt_s > 0:
         raise ValueError("simulate: dt_s must be > 0")
@@ -143,9 +154,27 @@ def simulate(
     done = np.linalg.norm(pos[:, 0] - goals, axis=1) < tol
     arrival[done] = 0.0
     prev: list[np.ndarray | None] = [None] * m_n
+    events = sorted(zone_events, key=lambda e: e.t_s)
+    zone_t = np.zeros(nfz.shape[0])  # (Z,) time each zone appeared [s]
+    plans = [(0.0, plan)]  # (switch time, plan in force from then)
+    replans: list[dict[str, Any]] = []
+    pending: tuple[float, Any, dict[str, Any]] | None = None  # (switch time, new plan, event)
+    world = None
     last = n_steps
     for k in range(n_steps):  # loop over time steps; vehicles are a short loop (one DWA each)
         t = k * dt_s
+        if pending is not None and t >= pending[0] - 1e-9:  # the switch: every vehicle at once
+            plans.append((t, pending[1]))
+            refs = [Reference.from_plan(pending[1], i) for i in range(m_n)]
+            pending[2]["t_switch_s"] = t
+            pending = None
+        while events and events[0].t_s <= t + 1e-9:
+            ev = events.pop(0)
+            new_z = np.array([[z.x_m, z.y_m, z.radius_m, z.height_m] for z in ev.zones]).reshape(-1, 4)
+            nfz = np.vstack([nfz, new_z])  # the DWA keeps out of it from now on
+            zone_t = np.concatenate([zone_t, np.full(new_z.shape[0], t)])
+            world, pending = _replan_in_sim(plans[-1][1], pos[:, k], vel[:, k], t, nfz, ~done, world, dt_s,
+                                            replan_delay_s, replan_budget, len(replans) + 1, replans)
         p_now, v_now = pos[:, k], vel[:, k]
         o_pos = traffic.positions_m(t)
         o_vel = np.zeros((k_n, 3)) if static_obstacles else traffic.velocities_mps(t)
@@ -175,14 +204,57 @@ def simulate(
     pos, vel, cmd, modes = pos[:, : last + 1], vel[:, : last + 1], cmd[:, :last], modes[:, :last]
     times = dt_s * np.arange(last + 1)
     o_track = traffic.positions_m(times) if k_n else np.zeros((last + 1, 0, 3))
-    metrics = _metrics(plan, cfg, pos, times, o_track, r_obs, nfz, arrival, modes, t_plan)
+    metrics = _metrics(plans, cfg, pos, times, o_track, r_obs, nfz, arrival, modes, zone_t)
+    metrics["replans"] = replans
+    if replans:
+        sw = [r["t_switch_s"] for r in replans if r.get("t_switch_s") is not None]
+        metrics["nfz_entries_after_switch"] = _zone_entries(pos, times, nfz, zone_t, min(sw)) if sw else None
     return SimResult(times_s=times, pos_m=pos, vel_mps=vel, cmd_mps=cmd, modes=modes, obstacle_pos_m=o_track,
                      obstacle_radius_m=r_obs, obstacle_ids=traffic.ids, planned_m=plan.waypoints_m,
                      planned_times_s=plan.times_s, arrival_time_s=arrival, metrics=metrics)
 
 
-def _metrics(plan: Plan, cfg: DwaConfig, pos: np.ndarray, times: np.ndarray, o_track: np.ndarray, r_obs: np.ndarray,
-             nfz: np.ndarray, arrival: np.ndarray, modes: np.ndarray, t_plan: float) -> dict[str, Any]:
+def _replan_in_sim(plan: Plan, pos: np.ndarray, vel: np.ndarray, t: float, nfz: np.ndarray, active: np.ndarray,
+                   world: Any, dt_s: float, delay_s: float | None, budget: tuple[int, int] | None, n: int,
+                   log: list[dict[str, Any]]) -> tuple[Any, tuple[float, Plan, dict[str, Any]] | None]:
+    """One replan of the simulation, the live loop's way: (world, (switch time, plan, event) or None)."""
+    from gcs_planner.errors import GcsPlannerError
+    from gcs_planner.replan import ReplanState, plan_world, replan, replan_event
+
+    if world is None:
+        world = plan_world(plan)  # the first replan's plan is the flight's: its terrain and limits
+    try:
+        rp = replan(plan, ReplanState(pos_m=pos, vel_mps=vel, t_plan_s=t, active=active), nfz, reason="zone event",
+                    world=world, seed=n, n_agents=budget[0] if budget else None, n_iter=budget[1] if budget else None)
+    except GcsPlannerError as exc:
+        log.append({"n": n, "reason": "zone event", "t_start_s": t, "error": str(exc), "t_switch_s": None})
+        return world, None
+    ev = replan_event(rp, n=n)
+    ev["t_switch_s"] = None
+    log.append(ev)
+    lag = rp.runtime_s if delay_s is None else float(delay_s)
+    return world, (t + math.ceil(lag / dt_s - 1e-9) * dt_s, rp.plan, ev)
+
+
+def _inside_zones(pos: np.ndarray, times: np.ndarray, nfz: np.ndarray, zone_t: np.ndarray) -> np.ndarray:
+    """(T, M, Z) bool: a vehicle's centre inside a zone cylinder that has appeared."""
+    p_t = pos.transpose(1, 0, 2)
+    inside = (np.hypot(p_t[..., None, 0] - nfz[:, 0], p_t[..., None, 1] - nfz[:, 1]) < nfz[:, 2]) & (
+        p_t[..., None, 2] < nfz[:, 3])
+    return inside & (times[:, None, None] >= zone_t[None, None, :] - 1e-9)
+
+
+def _zone_entries(pos: np.ndarray, times: np.ndarray, nfz: np.ndarray, zone_t: np.ndarray, t_from: float) -> int:
+    """Zone entries (False -> True, the first instant counts) from ``t_from`` on."""
+    keep = times >= t_from - 1e-9
+    return _events(_inside_zones(pos, times, nfz, zone_t)[keep]) if nfz.shape[0] else 0
+
+
+def _metrics(plans: list[tuple[float, Plan]], cfg: DwaConfig, pos: np.ndarray, times: np.ndarray, o_track: np.ndarray,
+             r_obs: np.ndarray, nfz: np.ndarray, arrival: np.ndarray, modes: np.ndarray,
+             zone_t: np.ndarray) -> dict[str, Any]:
+    plan = plans[-1][1]
+    t_plan = plan.arrival_time_s
     m_n, t_n = pos.shape[0], pos.shape[1]
     dt = float(times[1] - times[0]) if t_n > 1 else 0.0
     p_t = pos.transpose(1, 0, 2)  # (T, M, 3)
@@ -206,15 +278,19 @@ def _metrics(plan: Plan, cfg: DwaConfig, pos: np.ndarray, times: np.ndarray, o_t
         coll_v, sep_v, min_sep = 0, 0, math.inf
     # no-fly zones (centre inside the cylinder)
     if nfz.shape[0]:
-        inside = (np.hypot(p_t[..., None, 0] - nfz[:, 0], p_t[..., None, 1] - nfz[:, 1]) < nfz[:, 2]) & (
-            p_t[..., None, 2] < nfz[:, 3])  # (T, M, Z)
+        inside = _inside_zones(pos, times, nfz, zone_t)  # (T, M, Z), each zone once it has appeared
         nfz_entries = _events(inside)
         nfz_time = float(np.any(inside, axis=2).sum() * dt)
     else:
         nfz_entries, nfz_time = 0, 0.0
-    # deviation from the plan
-    xt = np.stack([_polyline_distance(pos[i], plan.waypoints_m[i]) for i in range(m_n)])  # (M, T)
-    sync = np.linalg.norm(pos - plan.position_at(times), axis=2)  # (M, T)
+    # deviation from the plan in force at each instant (a replan switches it)
+    xt = np.empty((m_n, t_n))
+    sync = np.empty((m_n, t_n))
+    for j, (t_on, pl) in enumerate(plans):
+        t_off = plans[j + 1][0] if j + 1 < len(plans) else math.inf
+        sel = (times >= t_on - 1e-9) & (times < t_off - 1e-9)
+        xt[:, sel] = np.stack([_polyline_distance(pos[i, sel], pl.waypoints_m[i]) for i in range(m_n)])
+        sync[:, sel] = np.linalg.norm(pos[:, sel] - pl.position_at(times[sel]), axis=2)
     delay = arrival - t_plan
     counts = {str(m): int(np.sum(modes == c)) for c, m in enumerate(MODES)}
 
@@ -238,6 +314,7 @@ def _metrics(plan: Plan, cfg: DwaConfig, pos: np.ndarray, times: np.ndarray, o_t
         "max_cross_track_m": float(xt.max()), "mean_cross_track_m": float(xt.mean()),
         "max_sync_error_m": float(sync.max()), "mean_sync_error_m": float(sync.mean()),
         "n_arrived": int(ok.sum()), "planned_arrival_s": float(t_plan),
+        "arrival_spread_s": _f(float(np.ptp(arrival))) if ok.all() and m_n else None,
         "arrival_time_s": [_f(a) for a in arrival], "arrival_delay_s": [_f(d) for d in delay],
         "max_arrival_delay_s": _f(float(delay[ok].max())) if ok.any() else None,
         "mean_arrival_delay_s": _f(float(delay[ok].mean())) if ok.any() else None,

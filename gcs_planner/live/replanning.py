@@ -32,6 +32,7 @@ import numpy as np
 from gcs_planner.errors import ConfigError, GcsPlannerError
 from gcs_planner.live.state import VehicleState
 from gcs_planner.plan import NoFlyZoneM, Plan
+from gcs_planner.scenario.zones import zone_top_default
 
 if TYPE_CHECKING:  # pragma: no cover
     from gcs_planner.live.loop import LiveLoop
@@ -97,7 +98,7 @@ class LiveReplanner:
         self._pool: ThreadPoolExecutor | None = None
         safety = loop.plan.safety_distance_m if loop.plan.safety_distance_m > 0 else 5.0
         self._blocked_dist_m = cfg.blocked_dist_m or 2.0 * safety
-        self._height_default = _alt_max(loop.plan)
+        self._height_default = zone_top_default(loop.plan)
 
     # ------------------------------------------------------------------ inputs
     def add_zone(self, zone: NoFlyZoneM, *, source: str = "api") -> None:
@@ -248,7 +249,8 @@ class LiveReplanner:
             msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             log.warning("replan %d (%s) failed: %s; keeping the current plan (the DWA avoids the zones)", n, reason,
                         msg)
-            ev = {"n": n, "reason": reason, "error": msg, "runtime_s": round(time.perf_counter() - t_wall, 4)}
+            ev = {"n": n, "reason": reason, "t_start_s": state.t_plan_s, "error": msg,
+                  "runtime_s": round(time.perf_counter() - t_wall, 4)}
             self.replans.append(ev)
             self._emit("replan_failed", state.t_plan_s, **ev)
             return
@@ -276,11 +278,3 @@ class LiveReplanner:
             self.on_event(kind, self.loop.t_plan_s if t_plan_s is None else t_plan_s, sysid, **fields)
         except Exception as exc:  # a broken recorder must not stop the flight
             log.warning("event callback failed on %s: %s", kind, exc)
-
-
-def _alt_max(plan: Plan) -> float | None:
-    """The plan's scenario ``limits.alt_max_m`` (a zone's default top), or None (then required)."""
-    try:
-        return float(plan.scenario["limits"]["alt_max_m"])
-    except (KeyError, TypeError, ValueError):
-        return None

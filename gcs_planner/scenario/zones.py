@@ -32,7 +32,16 @@ from gcs_planner.plan import NoFlyZoneM
 from gcs_planner.scenario.reader import _Table, parse_toml
 from gcs_planner.scenario.schema import NoFlyZone
 
-__all__ = ["ZoneEvent", "load_zone_events", "parse_zone_events", "parse_zones", "read_zones"]
+__all__ = ["ZoneEvent", "load_zone_events", "parse_zone_events", "parse_zones", "read_zones", "zone_top_default"]
+
+
+def zone_top_default(plan: object) -> float | None:
+    """A zone's default ``height_m`` for ``plan``: its scenario's ``limits.alt_max_m`` (as in a
+    scenario TOML), or None when the plan carries no scenario (then ``height_m`` is required)."""
+    try:
+        return float(plan.scenario["limits"]["alt_max_m"])  # type: ignore[attr-defined]
+    except (AttributeError, KeyError, TypeError, ValueError):
+        return None
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
