@@ -71,12 +71,7 @@ def parse_zones(text: str, source: str, *, height_default_m: float | None = None
 
 def read_zones(path: str | Path, *, height_default_m: float | None = None) -> tuple[NoFlyZoneM, ...]:
     """:func:`parse_zones` of a file; PlanFileError if it cannot be read."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise PlanFileError(f"cannot read zones file: {exc}", path=p) from None
-    return parse_zones(text, str(p), height_default_m=height_default_m)
+    return parse_zones(_read(path, "zones file"), str(path), height_default_m=height_default_m)
 
 
 def parse_zone_events(text: str, source: str, *, height_default_m: float | None = None) -> tuple[ZoneEvent, ...]:
@@ -98,10 +93,12 @@ def parse_zone_events(text: str, source: str, *, height_default_m: float | None 
 
 def load_zone_events(path: str | Path, *, height_default_m: float | None = None) -> tuple[ZoneEvent, ...]:
     """:func:`parse_zone_events` of a file; PlanFileError if it cannot be read."""
-    p = Path(path)
+    return parse_zone_events(_read(path, "zone-events file"), str(path), height_default_m=height_default_m)
+
+
+def _read(path: str | Path, what: str) -> str:
     try:
-        text = p.read_text(encoding="utf-8")
+        return Path(path).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
-        raise PlanFileError(f"cannot read zone-events file: {exc}", path=p) from None
-    return parse_zone_events(text, str(p), height_default_m=height_default_m)
+        raise PlanFileError(f"cannot read {what}: {exc}", path=Path(path)) from None
 

@@ -205,3 +205,24 @@ def test_simulation_replans_on_a_zone_event_and_keeps_out():
     without = simulate(plan)  # the same flight without the event flies through where the zone would be
     p = without.pos_m
     assert np.hypot(p[..., 0] - 38.0, p[..., 1] + 7.5).min() < 8.0
+
+
+def test_simulate_cli_zone_events(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from gcs_planner.cli.app import app
+    from tests.live.helpers import lanes_plan
+
+    res_path = write_plan(lanes_plan(3, length_m=60.0, speed_mps=6.0), tmp_path / "result.json")
+    ev = tmp_path / "events.toml"
+    ev.write_text("[[event]]\nt_s = 2.0\n[[event.nfz]]\nx_m = 38.0\ny_m = -7.5\nradius_m = 8.0\nheight_m = 100.0\n")
+    r = CliRunner().invoke(app, ["simulate", str(res_path), "--zone-events", str(ev), "--out", str(tmp_path / "o"),
+                                 "--no-plot", "--strict"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads((tmp_path / "o" / "sim.json").read_text())
+    assert len(doc["metrics"]["replans"]) == 1 and doc["metrics"]["nfz_entries"] == 0
+    ev.write_text("[[event]]\nt_s = 2.0\n")
+    r = CliRunner().invoke(app, ["simulate", str(res_path), "--zone-events", str(ev), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 3 and "event[0].nfz" in r.output and "Traceback" not in r.output
