@@ -46,7 +46,7 @@ class Plan:
     scenario_name: str
     origin: GeoOrigin
     waypoints_m: np.ndarray  # (M, N, 3) ENU positions [m]; [:, 0] starts, [:, -1] goals
-    times_s: np.ndarray  # (N,) shared node times from take-off [s]; times_s[0] == 0
+    times_s: np.ndarray  # (N,) shared node times on the plan clock [s]; 0 at take-off (a replan starts at its time)
     nfz: tuple[NoFlyZoneM, ...] = ()
     safety_distance_m: float = 0.0  # minimum separation between vehicles [m]
     speed_min_mps: float = 0.0  # vehicle airspeed range [m/s]
