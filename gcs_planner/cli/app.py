@@ -25,6 +25,7 @@ _COMMAND_MODULES = (
     "fly_cmd",  # fly
     "mock_cmd",  # mock
     "bench_cmd",  # bench
+    "view_cmd",  # view
 )
 
 for _name in _COMMAND_MODULES:
