@@ -32,9 +32,9 @@ TRAFFIC_COLOUR = "#444444"
 MAX_INFO_ROWS = 12  # vehicles listed in the instant box (the closest first beyond that)
 
 # subplot domains in paper coordinates
-SCENE_X, SCENE_Y = (0.0, 0.54), (0.0, 1.0)
-TOP_X, TOP_Y = (0.60, 1.0), (0.47, 1.0)
-ALT_X, ALT_Y = (0.60, 1.0), (0.10, 0.37)
+SCENE_X, SCENE_Y = (0.08, 0.58), (0.0, 1.0)
+TOP_X, TOP_Y = (0.62, 1.0), (0.47, 1.0)
+ALT_X, ALT_Y = (0.62, 1.0), (0.10, 0.37)
 
 
 def _colour(i: int) -> str:
@@ -174,7 +174,7 @@ class _Builder:
             self.add(go.Surface(x=np.vstack([cx, cx]), y=np.vstack([cy, cy]),
                                 z=np.vstack([np.full_like(th, z_floor), np.full_like(th, z.height_m)]),
                                 colorscale=[[0, ZONE_COLOUR], [1, ZONE_COLOUR]], showscale=False, opacity=0.28,
-                                hovertemplate=text + "<extra></extra>", name=f"Z{k + 1}", showlegend=k == 0,
+                                hovertemplate=text + "<extra></extra>", name="no-fly zones", showlegend=k == 0,
                                 legendgroup="zones", legendgrouptitle_text=None), "zone", index=k)
             self.add(go.Scatter(x=cx, y=cy, fill="toself", fillcolor="rgba(192,57,43,0.25)", mode="lines",
                                 line={"color": ZONE_COLOUR, "width": 1}, hoveron="fills", text=text,
@@ -319,7 +319,7 @@ class _Builder:
 
     def _lag_now(self, t_s: float, flown: np.ndarray) -> np.ndarray:
         """(M,) lag [s]: plan time now minus the plan time whose planned position is nearest the flown one."""
-        grid = np.linspace(self.plan.times_s[0], self.plan.times_s[-1], 400)
+        grid = np.linspace(self.plan.times_s[0], self.plan.times_s[-1], 1500)
         planned = self.plan.position_at(grid)  # (M, G, 3)
         d = np.linalg.norm(planned - flown[:, None, :], axis=2)
         lag = t_s - grid[np.argmin(np.where(np.isfinite(d), d, np.inf), axis=1)]
@@ -459,7 +459,7 @@ def build_view_figure(vi: ViewInput, *, n_frames: int = 121) -> go.Figure:
     fig.update_layout(
         sliders=[{"active": 0, "x": TOP_X[0], "len": TOP_X[1] - TOP_X[0], "y": 0.0, "yanchor": "top",
                   "pad": {"t": 30, "b": 0}, "currentvalue": {"prefix": "plan time ", "suffix": " s",
-                                                           "font": {"size": 12}},
+                                                           "font": {"size": 12, "color": "#222"}},
                   "ticklen": 3, "font": {"size": 9, "color": "rgba(0,0,0,0)"},  # one label per step: hidden
                   "steps": [{"method": "animate", "label": f"{t:.1f}",
                              "value": f"{t:.2f}", "args": [[f"{t:.2f}"], anim]} for t in times]}],

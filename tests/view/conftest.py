@@ -17,9 +17,10 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
 
 
 def chromium_path() -> str | None:
-    """The system Chromium (Debian's package) or None; GCS_CHROMIUM overrides the search."""
-    for cand in (os.environ.get("GCS_CHROMIUM"), "/usr/bin/chromium", shutil.which("chromium"),
-                 shutil.which("chromium-browser")):
+    """The system Chromium (Debian's package) or None; GCS_CHROMIUM names another one (empty: none)."""
+    cands = ([os.environ["GCS_CHROMIUM"]] if "GCS_CHROMIUM" in os.environ
+             else ["/usr/bin/chromium", shutil.which("chromium"), shutil.which("chromium-browser")])
+    for cand in cands:
         if cand and os.path.isfile(cand) and os.access(cand, os.X_OK):
             return cand
     return None
