@@ -73,6 +73,19 @@ def _load_for_show(path: Path, flavour: str | None):
     return str(path), sections, [VehicleMission(sysid=1, flavour="px4", home=home, items=(), **{kind: w.items})]
 
 
+def _show_record(folder: Path, draw: Path | None) -> None:
+    """Print a flight record's summary and draw its picture again (``folder/flight.png`` or ``draw``)."""
+    from gcs_planner.figures.flight import draw_flight
+    from gcs_planner.live.record import load_record, summary_lines
+
+    rec = load_record(folder)
+    for line in summary_lines(rec):
+        typer.echo(line)
+    out = draw if draw is not None else folder / "flight.png"
+    draw_flight(rec.plan, rec.tracks, rec.traffic, out)
+    typer.echo(f"drew {out}")
+
+
 def register(app: typer.Typer) -> None:
     """Add ``export`` and ``show`` to ``app``."""
 
@@ -117,14 +130,22 @@ def register(app: typer.Typer) -> None:
 
     @app.command("show")
     def show(
-        path: Path = typer.Argument(..., help=".plan, .waypoints, fleet.json or an export folder"),
+        path: Path = typer.Argument(..., help=".plan, .waypoints, fleet.json, an export folder or a flight record "
+                                              "folder (`fly` writes one per flight)"),
         draw: Optional[Path] = typer.Option(None, "--draw", help="also write a top-view PNG here"),
         flavour: Optional[str] = typer.Option(None, "--flavour",
                                               help="read as px4 | ardupilot (default: from the file)"),
     ) -> None:
-        """Print the items of a mission file as a table (and draw them)."""
+        """Print the items of a mission file as a table (and draw them); of a flight record, its summary
+        (and draw its flight.png again, or to --draw)."""
         with user_errors():
             from rich.console import Console
+
+            from gcs_planner.live.record import is_record_dir
+
+            if path.is_dir() and is_record_dir(path):
+                _show_record(path, draw)
+                return
 
             title, sections, missions = _load_for_show(path, flavour)
             console = Console(width=160)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import asyncio
 import signal
 from pathlib import Path
-from typing import List
+from typing import List, Optional
 
 import typer
 
@@ -33,6 +33,10 @@ def fly(
     timeout_s: float = typer.Option(0.0, "--timeout", help="Flight timeout after the start (s) (0: 2 x plan + 60)."),
     connect_timeout_s: float = typer.Option(15.0, "--connect-timeout", help="Wait for every heartbeat (s)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No status table / lines."),
+    record: Optional[Path] = typer.Option(None, "--record", metavar="DIR",
+                                          help="Write the flight record to a new folder DIR/<UTC time>/ "
+                                               "(default: flights/ next to the result)."),
+    no_record: bool = typer.Option(False, "--no-record", help="Write no flight record."),
 ) -> None:
     """Connect, arm, take off, switch to OFFBOARD (PX4) / GUIDED (ArduPilot) and fly the plan with DWA
     velocity setpoints around traffic (ADSB_VEHICLE) and the other vehicles, until each reaches its goal."""
@@ -50,13 +54,24 @@ def fly(
             from gcs_planner.errors import ConfigError
 
             raise ConfigError(f"unknown backend {backend!r} (mavsdk, pymavlink)", field="backend")
+        from gcs_planner.live.record import report_summary, summary_line
+
         plan = read_plan(result)
-        report = asyncio.run(_fly(plan, list(connect), backend, cfg, quiet))
-        for v in report.vehicles:
-            typer.echo(f"sysid {v.sysid}: {v.state.value}, goal {'reached' if v.reached_goal else 'NOT reached'} "
-                       f"({v.dist_goal_m:.1f} m), min separation traffic {v.min_sep_traffic_m:.1f} m / fleet "
-                       f"{v.min_sep_fleet_m:.1f} m, {v.setpoints_sent} setpoints, failsafes {len(v.failsafes)}"
-                       + (f", error: {v.error}" if v.error else ""))
+        rec = None
+        if not no_record:
+            rec = _open_record(record if record is not None else result.parent / "flights", plan, result,
+                               list(connect), backend)
+        held: dict = {}
+        try:
+            report = asyncio.run(_fly(plan, list(connect), backend, cfg, quiet, rec, held))
+        except BaseException as exc:
+            if rec is not None:
+                _close_record(rec, plan, held.get("loop"), None, exc)
+            raise
+        if rec is not None:
+            _close_record(rec, plan, None, report, None)
+        for v, line in zip(report.vehicles, report_summary(report)["vehicles"]):
+            typer.echo(summary_line(line))
             for w in v.warnings:
                 typer.echo(f"sysid {v.sysid}: warning: {w}", err=True)
         if report.interrupted:
@@ -68,12 +83,52 @@ def fly(
             raise FlightError("not every vehicle reached its goal")
 
 
-async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool):
+def _open_record(parent: Path, plan, result: Path, urls: list[str], backend: str):
+    from gcs_planner.errors import PlanFileError
+    from gcs_planner.live.record import open_recorder
+
+    meta = {"result": str(result), "backend": backend, "links": {f"link{k + 1}": u for k, u in enumerate(urls)}}
+    try:
+        return open_recorder(parent, plan, meta=meta)
+    except OSError as exc:
+        raise PlanFileError(f"cannot create the flight record folder ({exc.strerror or exc})", path=parent) from None
+
+
+def _close_record(rec, plan, loop, report, exc: BaseException | None) -> None:
+    """End the record: summary.json (from the report, else from the loop's vehicles and the error),
+    then flight.png.  A failure here is a warning: the flight's outcome stands."""
+    from gcs_planner.live.record import read_tracks, read_traffic, report_summary
+
+    try:
+        if report is None and loop is not None:
+            report = loop._report(interrupted=isinstance(exc, KeyboardInterrupt))
+        extra = {"error": str(exc) if exc is not None else ""}
+        if report is not None:
+            rec.event("end", report.duration_s, None, all_arrived=report.all_arrived,
+                      interrupted=report.interrupted, **extra)
+            s = report_summary(report)
+            rec.close(vehicles=s.pop("vehicles"), **s, **extra)
+        else:
+            rec.close(vehicles=[], **extra)
+        from gcs_planner.figures.flight import draw_flight
+
+        draw_flight(plan, read_tracks(rec.folder), read_traffic(rec.folder), rec.folder / "flight.png")
+        typer.echo(f"flight record: {rec.folder}" + (f" ({rec.dropped} items dropped)" if rec.dropped else ""),
+                   err=True)
+    except (OSError, ValueError) as err:
+        rec.close()
+        typer.echo(f"warning: flight record {rec.folder}: {err}", err=True)
+
+
+async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool, rec=None, held: dict | None = None):
     from gcs_planner.link.base import open_link
     from gcs_planner.live.loop import LiveLoop, assign_links
     from gcs_planner.live.status import StatusDisplay
 
     links = [open_link(u, backend) for u in urls]
+    if rec is not None:
+        for k, link in enumerate(links):
+            link.set_raw_tap(rec.tlog_tap(f"link{k + 1}"))
     opened = []
     try:
         for link in links:
@@ -82,7 +137,9 @@ async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool):
         mapping = await assign_links(links, plan.vehicle_sysids, cfg.heartbeat_timeout_s)
         with StatusDisplay(quiet=quiet) as display:
             # traffic is read from every link opened, also those no vehicle is on (a ground ADS-B receiver)
-            loop = LiveLoop(plan, mapping, cfg, status=display, traffic_links=opened)
+            loop = LiveLoop(plan, mapping, cfg, status=display, traffic_links=opened, recorder=rec)
+            if held is not None:
+                held["loop"] = loop
             aio = asyncio.get_running_loop()
             try:
                 aio.add_signal_handler(signal.SIGINT, loop.request_stop)

@@ -19,7 +19,7 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Awaitable, TypeVar
+from typing import Any, Awaitable, Callable, TypeVar
 
 from gcs_planner.errors import LinkTimeout
 
@@ -180,6 +180,16 @@ class Link(abc.ABC):
     # per ICAO address the latest TrafficTrack.  The three readers below serve every backend.
     _records: dict[int, VehicleRecord]
     _traffic: dict[int, TrafficTrack]
+
+    # A raw-MAVLink tap (a flight record's .tlog): called as tap(unix_s, frame) for every packet the
+    # backend sees, ``frame`` being the packet's bytes or a callable returning them (to be called off
+    # the event loop's thread).  Set it before ``open``.  What a backend can give: see set_raw_tap.
+    _raw_tap: Callable[[float, Any], None] | None = None
+
+    def set_raw_tap(self, tap: Callable[[float, Any], None] | None) -> None:
+        """Tap this link's MAVLink (None: stop).  The tap must not block (it runs on the event loop's
+        thread, or on the backend's); what it receives depends on the backend (docs/live.md)."""
+        self._raw_tap = tap
 
     def vehicles(self) -> tuple[int, ...]:
         """Sysids of the autopilots heard on this link so far."""

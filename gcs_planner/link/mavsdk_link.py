@@ -11,6 +11,14 @@ ArduCopter (GUIDED needed for a take-off, no setpoint stream yet) GUIDED is set 
 DO_SET_MODE through MavlinkDirect.  HEARTBEAT receive times come from MavlinkDirect as well (for
 the link-lost failsafe), velocity setpoints from ``offboard.set_velocity_ned(VelocityNedYaw)`` with
 the course as yaw (MAVSDK then resends the last one at 20 Hz by itself).
+
+Raw tap (a flight record's .tlog): MAVSDK 4 gives no raw bytes of a UDP/TCP/serial connection (raw
+bytes only with a ``raw://`` connection, where the caller runs the transport itself).  So the tap
+subscribes MavlinkDirect to every message (``subscribe_message("")``) of each vehicle's system (and
+of each traffic source's) and hands over a callable that re-encodes the message with pymavlink from
+MavlinkDirect's JSON fields: every message received from those systems, decoded content equal,
+but not the bytes on the wire (sequence numbers, signature and MAVLink 1 framing are not kept; the
+time stamp is when MAVSDK's callback ran); nothing this ground station sent.
 """
 
 from __future__ import annotations
@@ -111,6 +119,8 @@ class MavsdkLink(Link):
         self._tasks: list[asyncio.Task] = []
         self._candidates: dict[int, asyncio.Task] = {}  # sysid -> HEARTBEAT watch of a system not yet known as an autopilot
         self.n_setpoints_sent = 0
+        self._direct_subs: list[tuple[Any, Any]] = []  # (sync MavlinkDirect plugin, handle) of the raw tap
+        self._encoder: _DirectEncoder | None = None
 
     # ----------------------------------------------------------------- lifecycle
     async def open(self, timeout_s: float = 5.0) -> None:
@@ -152,6 +162,12 @@ class MavsdkLink(Link):
                 pass
         self._tasks.clear()
         self._candidates.clear()
+        for plugin, handle in self._direct_subs:
+            try:
+                plugin.unsubscribe_message(handle)
+            except Exception as exc:  # pragma: no cover - MAVSDK tearing down
+                log.debug("%s: raw tap unsubscribe failed: %s", self.url, exc)
+        self._direct_subs.clear()
         for s in self._records.values():
             s.tasks.clear()
         self._records.clear()
@@ -216,6 +232,7 @@ class MavsdkLink(Link):
                  direct=MavlinkDirectAsync(system))
         s.t_hb = time.monotonic()
         self._records[sysid] = s
+        self._tap_system(s.direct)
         modes, landed = _modes(), _landed()
         tel = s.tel
 
@@ -304,6 +321,10 @@ class MavsdkLink(Link):
             return
         tra = TransponderAsync(system)
         self._traffic_sources[sysid] = tra
+        if self._raw_tap is not None:
+            from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
+
+            self._tap_system(MavlinkDirectAsync(system))
         self._tasks.append(asyncio.create_task(self._guarded(lambda: self._read_transponder(tra), sysid),
                                                name=f"mavsdk traffic sysid {sysid}"))
 
@@ -318,6 +339,22 @@ class MavsdkLink(Link):
                 icao=int(a.icao_address), lat_deg=a.latitude_deg, lon_deg=a.longitude_deg,
                 alt_amsl_m=a.absolute_altitude_m, vel_ned_mps=(vn, ve, vd), tslc_s=float(a.tslc_s),
                 t_s=time.monotonic(), callsign=a.callsign)
+
+    def _tap_system(self, direct: Any) -> None:
+        """Every message MAVSDK receives from this system -> the raw tap (re-encoded on its caller's
+        thread: the callable handed over does it)."""
+        tap = self._raw_tap
+        if tap is None:
+            return
+        if self._encoder is None:
+            self._encoder = _DirectEncoder()
+        enc = self._encoder
+
+        def on_message(m: Any, _ud: Any) -> None:  # on MAVSDK's thread: hand over, do not encode here
+            tap(time.time(), lambda: enc(m))
+
+        plugin = direct._plugin  # the sync plugin: its callback runs on MAVSDK's thread, no event-loop hop
+        self._direct_subs.append((plugin, plugin.subscribe_message("", on_message)))
 
     async def _guarded(self, fn: Any, sysid: int) -> None:
         try:
@@ -520,3 +557,43 @@ def _autopilot_heartbeat(msg: Any) -> tuple[bool, Flavour]:
     if mav_type == _MAV_TYPE_GCS or autopilot == _MAV_AUTOPILOT_INVALID:
         return False, Flavour.UNKNOWN
     return True, _FLAVOUR_OF_AUTOPILOT.get(autopilot, Flavour.UNKNOWN)
+
+
+class _DirectEncoder:
+    """A MavlinkDirect message (name, sender ids, JSON fields) -> MAVLink 2 bytes by pymavlink's
+    current dialect; None for a message the dialect does not know.  Fields missing from the JSON
+    (extensions MAVSDK left out) are 0; one sequence counter per sender.  Not thread-safe: one
+    caller (the flight record's writer thread)."""
+
+    def __init__(self) -> None:
+        import os
+
+        os.environ.setdefault("MAVLINK20", "1")
+        from pymavlink import mavutil
+
+        self._mod = mavutil.mavlink
+        self._packers: dict[tuple[int, int], Any] = {}
+
+    def __call__(self, m: Any) -> bytes | None:
+        cls = getattr(self._mod, f"MAVLink_{m.message_name.lower()}_message", None)
+        if cls is None:
+            return None
+        fields = json.loads(m.fields_json)
+        args = []
+        lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths))  # both in wire order
+        for name, ftype in zip(cls.fieldnames, cls.fieldtypes):  # the constructor's (XML) order
+            v, n = fields.get(name), lengths.get(name, 0)
+            if ftype == "char":
+                args.append((v or "").encode("utf-8", errors="replace"))
+            elif n:
+                vals = list(v or [])[:n]
+                args.append(vals + [0] * (n - len(vals)))
+            else:
+                args.append(0 if v is None else v)
+        key = (int(m.system_id), int(m.component_id))
+        mav = self._packers.get(key)
+        if mav is None:
+            mav = self._packers[key] = self._mod.MAVLink(None, srcSystem=key[0], srcComponent=key[1])
+        buf = cls(*args).pack(mav)
+        mav.seq = (mav.seq + 1) % 256
+        return bytes(buf)

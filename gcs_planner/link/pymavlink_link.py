@@ -127,6 +127,10 @@ class PymavlinkLink(Link):
         except ImportError as exc:  # pymavlink's serial ports need pyserial (a dependency of ours)
             raise LinkError(f"{self.url}: cannot open ({exc}; pip install pyserial)") from None
         self._conn = conn
+        # the raw tap sees every packet as parsed (received: its bytes as they came, signature included)
+        # and as packed for sending; mavutil keeps both callbacks across its MAVLink 1 -> 2 switch
+        conn.mav.set_callback(self._tap_rx)
+        conn.mav.set_send_callback(self._tap_rx)
         self._loop = asyncio.get_running_loop()
         fd = getattr(conn, "fd", None)
         if isinstance(fd, int) and fd >= 0 and u.transport is not Transport.SERIAL:
@@ -161,6 +165,13 @@ class PymavlinkLink(Link):
         self._conn = None
 
     # ----------------------------------------------------------------- receive
+    def _tap_rx(self, msg: Any) -> None:
+        tap = self._raw_tap
+        if tap is not None and msg.get_type() != "BAD_DATA":
+            buf = msg.get_msgbuf()
+            if buf:
+                tap(time.time(), bytes(buf))
+
     def _drain(self) -> None:
         conn = self._conn
         if conn is None:

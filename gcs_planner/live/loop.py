@@ -28,6 +28,10 @@ Sending and deciding are decoupled, so a slow decision never lowers the setpoint
 decision, over ``cmd_max_age_s``, is replaced by a stop).  The plan clock pauses while every
 vehicle is in failsafe.  :meth:`LiveLoop.request_stop` (Ctrl-C) holds (or lands) every vehicle and
 ends the run cleanly.
+
+With a ``recorder`` (:class:`gcs_planner.live.record.FlightRecorder`) a :class:`~gcs_planner.live.record.LoopSampler`
+task feeds it the tracks, the traffic and the events while the loop runs (off the sender's and the
+planner's way: it only reads); ``loop.recorder.event(kind, t_plan_s, sysid, **fields)`` adds any event.
 """
 
 from __future__ import annotations
@@ -50,6 +54,7 @@ from gcs_planner.plan import Plan
 
 from gcs_planner.live.config import AVOIDANCE_PARAM, ArrivalAction, FlavourChoice, LiveConfig, OnboardAvoidance
 from gcs_planner.live.controller import ControlOutput, Controller, DwaController, default_horizon_s
+from gcs_planner.live.record import FlightRecorder, LoopSampler
 from gcs_planner.live.run import FlightReport, VehicleReport, VehicleRun
 
 __all__ = [
@@ -74,7 +79,7 @@ class LiveLoop:
 
     def __init__(self, plan: Plan, links: Mapping[int, Link], cfg: LiveConfig = LiveConfig(), *,
                  controller: Controller | None = None, status: StatusCallback | None = None,
-                 traffic_links: Sequence[Link] = ()):
+                 traffic_links: Sequence[Link] = (), recorder: "FlightRecorder | None" = None):
         missing = [s for s in plan.vehicle_sysids if s not in links]
         if missing:
             raise ConfigError(f"no link for vehicle sysid(s) {missing}", field="connect")
@@ -82,6 +87,7 @@ class LiveLoop:
         self.cfg = cfg
         self.controller = controller
         self.status = status
+        self.recorder = recorder
         self.links = dict(links)
         self.traffic_links = tuple({id(lk): lk for lk in (*links.values(), *traffic_links)}.values())
         self.runs = [VehicleRun(index=i, sysid=s, link=links[s], sm=VehicleStateMachine(sysid=s),
@@ -114,6 +120,8 @@ class LiveLoop:
         if self.controller is None:  # built (and warmed up) off the event loop, while the vehicles get ready
             build = asyncio.get_running_loop().run_in_executor(self._pool, DwaController, self.plan)
         status_task = asyncio.create_task(self._status_task(), name="live status")
+        record_task = (asyncio.create_task(LoopSampler(self, self.recorder).run(), name="live record")
+                       if self.recorder is not None else None)
         sender = asyncio.create_task(self._sender(), name="live sender")
         planner: asyncio.Task | None = None
         interrupted = False
@@ -157,10 +165,10 @@ class LiveLoop:
                 await asyncio.sleep(0.05)
             return self._report(interrupted=interrupted)
         finally:
-            for t in (planner, sender, status_task):
+            for t in (planner, sender, status_task, record_task):
                 if t is not None:
                     t.cancel()
-            for t in (planner, sender, status_task):
+            for t in (planner, sender, status_task, record_task):
                 if t is not None:
                     try:
                         await t
