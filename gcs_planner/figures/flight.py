@@ -15,7 +15,7 @@ from typing import Mapping
 
 import numpy as np
 
-from gcs_planner.figures.plan import _COLORS, plt, save_figure
+from gcs_planner.figures.plan import _COLORS, frame_top_view, plt, save_figure
 from gcs_planner.plan import Plan
 
 
@@ -56,13 +56,7 @@ def draw_flight(plan: Plan, tracks: Mapping[int, Mapping[str, np.ndarray]],
     # frame the flight (traffic may come from far away)
     p = np.vstack(pts)
     lo, hi = p.min(axis=0), p.max(axis=0)
-    pad = 0.1 * max(float(np.max(hi - lo)), 1.0)
-    ax.set_xlim(lo[0] - pad, hi[0] + pad)
-    ax.set_ylim(lo[1] - pad, hi[1] + pad)
-    ax.set_aspect("equal")
-    ax.set_xlabel("east [m]")
-    ax.set_ylabel("north [m]")
-    ax.grid(alpha=0.3)
+    frame_top_view(ax, lo, hi, 0.1 * max(float(np.max(hi - lo)), 1.0))
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="best", fontsize=8)
     ax.set_title(title or f"{plan.scenario_name}: planned (dashed) vs flown (solid)")

@@ -41,6 +41,17 @@ def save_figure(fig: Any, path: str | Path, *, dpi: int = 110, **savefig_kw: Any
 _save = save_figure
 
 
+def frame_top_view(ax: Any, lo: np.ndarray, hi: np.ndarray, pad_m: float) -> None:
+    """A top view's frame: east/north limits ``lo``..``hi`` (2+,) [m] padded by ``pad_m``, equal
+    aspect, axis labels, a light grid."""
+    ax.set_xlim(lo[0] - pad_m, hi[0] + pad_m)
+    ax.set_ylim(lo[1] - pad_m, hi[1] + pad_m)
+    ax.set_aspect("equal")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.grid(alpha=0.3)
+
+
 def _terrain_grid(terrain: Any, extent: tuple[float, float, float, float], n: int = 80):
     x0, x1, y0, y1 = extent
     gx, gy = np.meshgrid(np.linspace(x0, x1, n), np.linspace(y0, y1, n))

@@ -61,13 +61,9 @@ def draw_simulation(
         if (lo[0] - 0.3 * span < z.x_m < hi[0] + 0.3 * span) and (lo[1] - 0.3 * span < z.y_m < hi[1] + 0.3 * span):
             lo[:2] = np.minimum(lo[:2], [z.x_m - z.radius_m, z.y_m - z.radius_m])
             hi[:2] = np.maximum(hi[:2], [z.x_m + z.radius_m, z.y_m + z.radius_m])
-    pad = 0.08 * max(hi[0] - lo[0], hi[1] - lo[1], 1.0)
-    ax.set_xlim(lo[0] - pad, hi[0] + pad)
-    ax.set_ylim(lo[1] - pad, hi[1] + pad)
-    ax.set_aspect("equal")
-    ax.set_xlabel("east [m]")
-    ax.set_ylabel("north [m]")
-    ax.grid(alpha=0.3)
+    from gcs_planner.figures.plan import frame_top_view
+
+    frame_top_view(ax, lo, hi, 0.08 * max(hi[0] - lo[0], hi[1] - lo[1], 1.0))
     ax.legend(loc="best", fontsize=8)
     ax.set_title(title or "planned (dashed) vs flown (solid)")
     m_n = result.pos_m.shape[0]

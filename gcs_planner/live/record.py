@@ -12,10 +12,10 @@ through five calls, all non-blocking and safe from the event loop's thread:
 * ``close(vehicles=..., **summary)``: drain, close the files, write ``summary.json`` atomically.
 
 Each call puts one item on a bounded queue (``queue_size``; an item that does not fit is counted
-in ``dropped`` and left out, never waited for); one writer thread turns the items into files and
-flushes every file at least every ``flush_s`` (<= 1 s), so a crash or Ctrl-C leaves a readable
-record (the last line of a CSV may be cut).  The ENU position of a sample and the plan's position
-at its plan time are computed on the writer thread.
+in ``dropped`` and left out, never waited for); one writer thread wakes every ``flush_s`` (<= 1 s),
+writes everything queued and flushes every file, so a crash or Ctrl-C leaves a readable record
+(the last line of a CSV may be cut).  The ENU position of a sample and the plan's position at its
+plan time are computed on the writer thread, vectorized per batch.
 
 Layout of a record folder (docs/live.md has the columns with their units)::
 
@@ -126,6 +126,7 @@ class FlightRecorder:
         self._t0_mono = time.monotonic()
         self._t0_unix = time.time()
         self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
         self._closed = False
         self._files: dict[str, Any] = {}
         self._writers: dict[str, Any] = {}
@@ -201,10 +202,7 @@ class FlightRecorder:
         returns the summary's path (None without one)."""
         if self._thread is not None and not self._closed:
             self._closed = True
-            try:
-                self._q.put(None, timeout=5.0)
-            except queue.Full:  # pragma: no cover - the writer is stuck
-                log.warning("flight record: the writer did not take the end mark")
+            self._stop.set()
             self._thread.join(timeout=30.0)
         self._closed = True
         if vehicles is None:
@@ -213,33 +211,25 @@ class FlightRecorder:
 
     # ------------------------------------------------------------------ the writer thread
     def _run(self) -> None:
-        next_flush = time.monotonic() + self.flush_s
+        """Every ``flush_s``: take everything queued (in chunks), write it, flush every file.  Items
+        are written in batches, not one by one: the ENU conversion is vectorized per batch."""
         try:
             while True:
-                timeout = max(0.0, next_flush - time.monotonic())
-                try:
-                    item = self._q.get(timeout=timeout)
-                except queue.Empty:
-                    item = ()
-                if item is None:
-                    break
-                if item:
-                    self._write(item)
-                    # a burst: take what is there without waiting, then flush on time
-                    for _ in range(1000):
-                        try:
-                            nxt = self._q.get_nowait()
-                        except queue.Empty:
-                            break
-                        if nxt is None:
-                            item = None
-                            break
-                        self._write(nxt)
-                    if item is None:
+                stopping = self._stop.wait(self.flush_s)
+                while True:
+                    batch: list[tuple] = []
+                    try:
+                        while len(batch) < 5000:
+                            batch.append(self._q.get_nowait())
+                    except queue.Empty:
+                        pass
+                    if batch:
+                        self._write_batch(batch)
+                    if len(batch) < 5000:
                         break
-                if time.monotonic() >= next_flush:
-                    self._flush()
-                    next_flush = time.monotonic() + self.flush_s
+                self._flush()
+                if stopping:
+                    break
         except Exception as exc:  # an I/O error must not take the flight down: it stops the record
             self.error = f"{type(exc).__name__}: {exc}"
             log.warning("flight record %s: writer stopped: %s", self.folder, self.error)
@@ -269,50 +259,66 @@ class FlightRecorder:
     def _count(self, name: str) -> None:
         self.counts[name] = self.counts.get(name, 0) + 1
 
-    def _write(self, item: tuple) -> None:
-        kind = item[0]
-        if kind == "track":
-            self._write_track(item[1])
-        elif kind == "traffic":
-            self._write_traffic(*item[1:])
-        elif kind == "event":
-            fh = self._files.get("events.jsonl")
-            if fh is None:
-                fh = self._files["events.jsonl"] = open(self.folder / "events.jsonl", "w", encoding="utf-8")
-            fh.write(json.dumps(json_ready(item[1]), allow_nan=False) + "\n")
-            self._count("events.jsonl")
-        elif kind == "tlog":
-            _, name, unix_s, frame = item
-            if callable(frame):
-                try:
-                    frame = frame()
-                except Exception as exc:  # a message the encoder does not know: leave it out
-                    log.debug("flight record: tlog frame not encoded: %s", exc)
-                    frame = None
-            if not frame:
-                return
-            fname = f"{name}.tlog"
-            fh = self._files.get(fname)
-            if fh is None:
-                fh = self._files[fname] = open(self.folder / fname, "wb")
-            fh.write(struct.pack(">Q", int(unix_s * 1e6)) + bytes(frame))
-            self._count(fname)
+    def _write_batch(self, batch: list[tuple]) -> None:
+        """Write a batch of items in queue order; the geodetic -> ENU conversion and the plan's
+        positions of all its samples are computed at once (vectorized: per row they would cost ~1 ms)."""
+        geo = np.array([(it[1].lat_deg, it[1].lon_deg, it[1].alt_amsl_m) for it in batch
+                        if it[0] in ("track", "traffic")], dtype=float).reshape(-1, 3)
+        enu = np.full_like(geo, np.nan)
+        ok = np.all(np.isfinite(geo), axis=1)
+        if ok.any():
+            enu[ok] = geodetic_to_enu(geo[ok], self.plan.origin).reshape(-1, 3)
+        sysids = self.plan.vehicle_sysids
+        tracks = [it[1] for it in batch if it[0] == "track"]
+        t_plan = np.array([s.plan_t_s for s in tracks], dtype=float)
+        fin = np.isfinite(t_plan)
+        planned = np.full((len(tracks), 3), np.nan)
+        if fin.any():
+            p = self.plan.position_at(t_plan[fin])  # (M, T', 3)
+            rows = np.flatnonzero(fin)
+            for j, r in enumerate(rows):
+                if tracks[r].sysid in sysids:
+                    planned[r] = p[sysids.index(tracks[r].sysid), j]
+        k = kt = 0
+        for it in batch:
+            kind = it[0]
+            if kind == "track":
+                self._write_track(it[1], enu[k], planned[kt])
+                k += 1
+                kt += 1
+            elif kind == "traffic":
+                self._write_traffic(it[1], it[2], it[3], enu[k])
+                k += 1
+            elif kind == "event":
+                fh = self._files.get("events.jsonl")
+                if fh is None:
+                    fh = self._files["events.jsonl"] = open(self.folder / "events.jsonl", "w", encoding="utf-8")
+                fh.write(json.dumps(json_ready(it[1]), allow_nan=False) + "\n")
+                self._count("events.jsonl")
+            elif kind == "tlog":
+                self._write_tlog(*it[1:])
 
-    def _enu(self, lat: float, lon: float, alt: float) -> tuple[float, float, float]:
-        if not (math.isfinite(lat) and math.isfinite(lon) and math.isfinite(alt)):
-            return (math.nan, math.nan, math.nan)
-        p = geodetic_to_enu(np.array([lat, lon, alt]), self.plan.origin).reshape(3)
-        return (float(p[0]), float(p[1]), float(p[2]))
+    def _write_tlog(self, name: str, unix_s: float, frame: Any) -> None:
+        if callable(frame):
+            try:
+                frame = frame()
+            except Exception as exc:  # a message the encoder does not know: leave it out
+                log.debug("flight record: tlog frame not encoded: %s", exc)
+                frame = None
+        if not frame:
+            return
+        fname = f"{name}.tlog"
+        fh = self._files.get(fname)
+        if fh is None:
+            fh = self._files[fname] = open(self.folder / fname, "wb")
+        fh.write(struct.pack(">Q", int(unix_s * 1e6)) + bytes(frame))
+        self._count(fname)
 
-    def _write_track(self, s: TrackSample) -> None:
+    def _write_track(self, s: TrackSample, enu: np.ndarray, planned: np.ndarray) -> None:
         name = f"vehicle_{s.sysid}.csv"
         w = self._csv(name, TRACK_COLUMNS)
-        x, y, z = self._enu(s.lat_deg, s.lon_deg, s.alt_amsl_m)
-        if math.isfinite(s.plan_t_s) and s.sysid in self.plan.vehicle_sysids:
-            i = self.plan.vehicle_sysids.index(s.sysid)
-            px, py, pz = (float(c) for c in self.plan.position_at(s.plan_t_s)[i])
-        else:
-            px = py = pz = math.nan
+        x, y, z = (float(c) for c in enu)
+        px, py, pz = (float(c) for c in planned)
         cmd = s.cmd_vel_ned_mps or (math.nan, math.nan, math.nan)
         w.writerow((_f(self.t_s(s.t_mono_s)), _f(s.plan_t_s), _f(x), _f(y), _f(z), _f(s.lat_deg, 8),
                     _f(s.lon_deg, 8), _f(s.alt_amsl_m), _f(s.rel_alt_m), _f(s.vel_ned_mps[0]), _f(s.vel_ned_mps[1]),
@@ -321,9 +327,9 @@ class FlightRecorder:
                     _f(px), _f(py), _f(pz)))
         self._count(name)
 
-    def _write_traffic(self, tr: TrafficTrack, link: str, plan_t_s: float) -> None:
+    def _write_traffic(self, tr: TrafficTrack, link: str, plan_t_s: float, enu: np.ndarray) -> None:
         w = self._csv("traffic.csv", TRAFFIC_COLUMNS)
-        x, y, z = self._enu(tr.lat_deg, tr.lon_deg, tr.alt_amsl_m)
+        x, y, z = (float(c) for c in enu)
         w.writerow((_f(self.t_s(tr.t_s)), _f(plan_t_s), f"{tr.icao:06X}", tr.callsign, link, _f(tr.lat_deg, 8),
                     _f(tr.lon_deg, 8), _f(tr.alt_amsl_m), _f(x), _f(y), _f(z), _f(tr.vel_ned_mps[0]),
                     _f(tr.vel_ned_mps[1]), _f(tr.vel_ned_mps[2]), _f(tr.tslc_s)))

@@ -148,3 +148,28 @@ def ensure_avoidance_param(fleet, flavour: str, value: float) -> None:
     name = "NAV_TRAFF_AVOID" if flavour == "px4" else "AVD_ENABLE"
     for v in fleet.vehicles:
         v.set_param(name, value)
+
+
+class StandInLink:
+    """A link stand-in for the record's sampler: one fixed position (``geo`` lat, lon, alt AMSL) for
+    any sysid, its position time ``t`` moved by the caller, no traffic, no STATUSTEXT."""
+
+    url = "udpin://stand-in"
+
+    def __init__(self, geo: tuple[float, float, float], t: float = 1.0):
+        self.geo, self.t = geo, t
+
+    def telemetry(self, sysid: int):
+        from gcs_planner.link.base import Flavour, FlightMode, LandedState, VehicleTelemetry
+
+        return VehicleTelemetry(sysid=sysid, flavour=Flavour.PX4, mode=FlightMode.OFFBOARD, armed=True,
+                                landed=LandedState.IN_AIR, lat_deg=self.geo[0], lon_deg=self.geo[1],
+                                alt_amsl_m=self.geo[2], rel_alt_m=5.0, vel_ned_mps=(0.0, 1.0, 0.0),
+                                pos_local_ned_m=None, home_lat_deg=0.0, home_lon_deg=0.0, home_alt_amsl_m=0.0,
+                                position_ok=True, home_ok=True, t_heartbeat_s=self.t, t_position_s=self.t)
+
+    def traffic(self):
+        return ()
+
+    def status_texts(self, sysid: int):
+        return ()

@@ -28,7 +28,7 @@ from gcs_planner.live.record import (TRACK_COLUMNS, FlightRecorder, TrackSample,
 from gcs_planner.plan_file import write_plan
 from sitl_mock.fleet import MockFleet
 from sitl_mock.modes import Px4Mode
-from .helpers import ensure_avoidance_param, homes_for, lanes_plan
+from .helpers import StandInLink, crossing_traffic, ensure_avoidance_param, homes_for, lanes_plan
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -80,8 +80,9 @@ def test_a_flight_writes_its_record_folder(tmp_path, flavour, backend, port):
     plan = lanes_plan(2, length_m=30.0, speed_mps=6.0, spacing_m=12.0, alt_m=4.0)
     result = write_plan(plan, tmp_path / "result.json")
     parent = tmp_path / "records"
+    far = crossing_traffic(200.0, y0_m=-30.0, speed_mps=3.0)  # reported, far from the lanes
     with MockFleet(n_vehicles=2, flavour=flavour, base_port=port, gcs_port=port + 5, homes=homes_for(plan),
-                   arm_delay_s=0.5) as fleet:
+                   arm_delay_s=0.5, traffic=far) as fleet:
         ensure_avoidance_param(fleet, flavour, 0.0)
         for v in fleet.vehicles:
             v.faults.refuse_arm = True
@@ -122,6 +123,11 @@ def test_a_flight_writes_its_record_folder(tmp_path, flavour, backend, port):
         t_lo, t_hi = t0 + tr["t_s"][0], t0 + tr["t_s"][-1]
         n_gpi = _tlog_counts(tlog, t_lo, t_hi)[("GLOBAL_POSITION_INT", s)]
         assert n_gpi > 20 and len(tr["t_s"]) >= 0.6 * n_gpi, (len(tr["t_s"]), n_gpi)
+
+    # traffic as received: the intruder's reports in the plan's frame, moving north along x = 200
+    (icao, tr), = rec.traffic.items()
+    assert icao == "ABC001" and len(tr["t_s"]) >= 3
+    assert np.allclose(tr["x_m"], 200.0, atol=1.0) and tr["y_m"][-1] > tr["y_m"][0]
 
     # events: every state change of each vehicle, in order, and the refusals with their STATUSTEXT
     for s in (1, 2):
@@ -276,3 +282,44 @@ def test_the_queue_is_bounded_and_a_torn_last_line_is_left_out(tmp_path):
     assert json.loads((rec.folder / "summary.json").read_text())["vehicles"][0]["track_rows"] == 5
     with pytest.raises(FileExistsError):  # never overwritten
         FlightRecorder(rec.folder, plan).open()
+
+
+def test_the_loop_sampler_records_failsafes_with_their_reason_and_rows_per_update(tmp_path):
+    """The LiveLoop adapter on a stand-in loop: a row per new position time, the state changes and
+    the failsafe with its reason as events."""
+    from gcs_planner.live.record import LoopSampler
+    from gcs_planner.live.run import VehicleRun
+    from gcs_planner.live.state import FailsafeReason, VehicleState, VehicleStateMachine
+
+    plan = lanes_plan(1)
+
+    link = StandInLink((plan.origin.lat_deg, plan.origin.lon_deg, plan.origin.alt_m + 5.0))
+    run = VehicleRun(index=0, sysid=1, link=link, sm=VehicleStateMachine(sysid=1), goal_m=plan.waypoints_m[0, -1])
+
+    class Loop:
+        runs, t_plan_s, started, traffic_links = [run], 0.0, False, (link,)
+
+    rec = FlightRecorder(tmp_path / "r", plan).open()
+    smp = LoopSampler(Loop, rec)
+    for st in (VehicleState.CONNECTED, VehicleState.HEALTHY, VehicleState.ARMED, VehicleState.AIRBORNE,
+               VehicleState.OFFBOARD):
+        run.sm.to(st, time.monotonic())
+    smp.poll()
+    smp.poll()  # no new position time: no new row
+    Loop.started = True
+    run.sm.to(VehicleState.FOLLOWING, time.monotonic())
+    link.t = 2.0
+    Loop.t_plan_s = 3.0
+    run.failsafes.append((3.0, FailsafeReason.STALE_OWN.value))
+    run.sm.to(VehicleState.FAILSAFE, time.monotonic(), reason=FailsafeReason.STALE_OWN)
+    smp.poll()
+    rec.close()
+    ev = read_events(rec.folder)
+    tr = read_tracks(rec.folder)[1]
+    assert len(tr["t_s"]) == 2 and math.isnan(tr["plan_t_s"][0]) and tr["plan_t_s"][1] == 3.0
+    assert tr["state"].tolist() == ["offboard", "failsafe"] and tr["reason"][1] == "own telemetry stale"
+    fs = [e for e in ev if e["kind"] == "failsafe"]
+    assert fs == [dict(fs[0], t_plan_s=3.0, sysid=1, reason="own telemetry stale")]
+    st = [(e["state"], e.get("reason")) for e in ev if e["kind"] == "state"]
+    assert st[-2:] == [("following", None), ("failsafe", "own telemetry stale")]
+    assert [e["kind"] for e in ev].count("start") == 1
