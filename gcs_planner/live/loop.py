@@ -28,6 +28,10 @@ Sending and deciding are decoupled, so a slow decision never lowers the setpoint
 decision, over ``cmd_max_age_s``, is replaced by a stop).  The plan clock pauses while every
 vehicle is in failsafe.  :meth:`LiveLoop.request_stop` (Ctrl-C) holds (or lands) every vehicle and
 ends the run cleanly.
+
+With a ``recorder`` (:class:`gcs_planner.live.record.FlightRecorder`) a :class:`~gcs_planner.live.record.LoopSampler`
+task feeds it the tracks, the traffic and the events while the loop runs (off the sender's and the
+planner's way: it only reads); ``loop.recorder.event(kind, t_plan_s, sysid, **fields)`` adds any event.
 """
 
 from __future__ import annotations
@@ -52,6 +56,7 @@ from gcs_planner.plan import NoFlyZoneM, Plan
 from gcs_planner.live.config import AVOIDANCE_PARAM, ArrivalAction, FlavourChoice, LiveConfig, OnboardAvoidance
 from gcs_planner.live.controller import ControlOutput, Controller, DwaController, default_horizon_s
 from gcs_planner.live.replanning import EventFn, LiveReplanner, ReplanConfig
+from gcs_planner.live.record import FlightRecorder, LoopSampler
 from gcs_planner.live.run import FlightReport, VehicleReport, VehicleRun
 
 __all__ = [
@@ -78,7 +83,8 @@ class LiveLoop:
                  controller: Controller | None = None, status: StatusCallback | None = None,
                  traffic_links: Sequence[Link] = (), zones_file: str | Path | None = None,
                  replan_dir: str | Path | None = None, on_event: EventFn | None = None,
-                 replan_cfg: ReplanConfig = ReplanConfig()):
+                 replan_cfg: ReplanConfig = ReplanConfig(),
+                 recorder: "FlightRecorder | None" = None):
         missing = [s for s in plan.vehicle_sysids if s not in links]
         if missing:
             raise ConfigError(f"no link for vehicle sysid(s) {missing}", field="connect")
@@ -86,6 +92,7 @@ class LiveLoop:
         self.cfg = cfg
         self.controller = controller
         self.status = status
+        self.recorder = recorder
         self.links = dict(links)
         self.traffic_links = tuple({id(lk): lk for lk in (*links.values(), *traffic_links)}.values())
         self.runs = [VehicleRun(index=i, sysid=s, link=links[s], sm=VehicleStateMachine(sysid=s),
@@ -101,6 +108,14 @@ class LiveLoop:
         self.started = False
         self._stop = asyncio.Event()
         self._t_last_tick = 0.0
+        if on_event is None and recorder is not None:  # replans and zone events go into the flight record
+            on_event = recorder.event
+        elif on_event is not None and recorder is not None:
+            user_fn, rec_fn = on_event, recorder.event
+
+            def on_event(kind, t_plan_s, sysid, **fields):  # both: the record and the caller's callback
+                rec_fn(kind, t_plan_s, sysid, **fields)
+                user_fn(kind, t_plan_s, sysid, **fields)
         self.replanner = LiveReplanner(self, zones_file=zones_file, out_dir=replan_dir, on_event=on_event,
                                        cfg=replan_cfg)
 
@@ -137,6 +152,8 @@ class LiveLoop:
         if self.controller is None:  # built (and warmed up) off the event loop, while the vehicles get ready
             build = asyncio.get_running_loop().run_in_executor(self._pool, DwaController, self.plan)
         status_task = asyncio.create_task(self._status_task(), name="live status")
+        record_task = (asyncio.create_task(LoopSampler(self, self.recorder).run(), name="live record")
+                       if self.recorder is not None else None)
         sender = asyncio.create_task(self._sender(), name="live sender")
         planner: asyncio.Task | None = None
         replans: asyncio.Task | None = None
@@ -183,10 +200,10 @@ class LiveLoop:
                 await asyncio.sleep(0.05)
             return self._report(interrupted=interrupted)
         finally:
-            for t in (replans, planner, sender, status_task):
+            for t in (replans, planner, sender, status_task, record_task):
                 if t is not None:
                     t.cancel()
-            for t in (replans, planner, sender, status_task):
+            for t in (replans, planner, sender, status_task, record_task):
                 if t is not None:
                     try:
                         await t
