@@ -36,8 +36,8 @@ def fly(
     zones_updates: Optional[Path] = typer.Option(None, "--zones-updates", metavar="FILE",
                                        help="Watch FILE for new no-fly zones ([[nfz]] tables as in the scenario TOML, "
                                             "plan frame, appended while flying): the DWA avoids each at once and the "
-                                            "remaining formation is replanned; each new plan is written next to the "
-                                            "result as replan-<n>.json."),
+                                            "remaining formation is replanned; each new plan is written into the "
+                                            "flight record (or next to the result with --no-record) as replan-<n>.json."),
     record: Optional[Path] = typer.Option(None, "--record", metavar="DIR",
                                           help="Write the flight record to a new folder DIR/<UTC time>/ "
                                                "(default: flights/ next to the result)."),
