@@ -14,6 +14,7 @@ import numpy as np
 
 from gcs_planner.link.base import open_link
 from gcs_planner.live.loop import LiveConfig, LiveLoop
+from gcs_planner.live.record import open_recorder, read_events
 from gcs_planner.plan_file import read_plan
 from sitl_mock.fleet import MockFleet
 from .helpers import Sampler, homes_for, lanes_plan
@@ -48,8 +49,9 @@ def test_zone_from_the_watched_file_is_replanned_around(tmp_path):
             link = open_link(fleet.gcs_url(), "pymavlink")
             await link.open(timeout_s=5.0)
             try:
+                rec = open_recorder(tmp_path / "flights", plan, meta={"test": "replan"})
                 loop = LiveLoop(plan, {s: link for s in plan.vehicle_sysids}, LiveConfig(), zones_file=zones,
-                                replan_dir=tmp_path, on_event=on_event)
+                                replan_dir=tmp_path, on_event=on_event, recorder=rec)
 
                 async def drop_zone():
                     while loop.t_plan_s < 1.5:
@@ -65,11 +67,15 @@ def test_zone_from_the_watched_file_is_replanned_around(tmp_path):
                         report = await asyncio.wait_for(loop.run(), timeout=90.0)
                     finally:
                         task.cancel()
-                return report, loop, smp
+                        rec.close(vehicles=[])
+                return report, loop, smp, rec.folder
             finally:
                 await link.close()
 
-    report, loop, smp = asyncio.run(main())
+    report, loop, smp, folder = asyncio.run(main())
+    # the flight record got the zone and the replan too (the loop feeds the recorder and the callback)
+    recorded = [e["kind"] for e in read_events(folder)]
+    assert "zone_added" in recorded and "replan" in recorded, recorded
     assert report.all_arrived and not report.interrupted
     kinds = [k for k, *_ in events]
     assert "zone_added" in kinds and "replan" in kinds, kinds
