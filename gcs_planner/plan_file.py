@@ -222,8 +222,12 @@ def plan_from_dict(tree: Any, path: str | Path = "<dict>") -> Plan:
             message=_get(head, "message", str, path, "plan.", ""),
             scenario=_get(head, "scenario", dict, path, "plan.", {}),
         )
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise PlanFileError(f"malformed value: {exc}", path=path) from None
+    except PlanFileError as exc:  # raised by Plan itself, which does not know the file
+        if exc.path is not None:
+            raise
+        raise PlanFileError(str(exc), path=path) from None
 
 
 def read_json_file(path: str | Path) -> Any:
@@ -242,6 +246,10 @@ def read_json_file(path: str | Path) -> Any:
         return json.loads(text)
     except json.JSONDecodeError as exc:
         raise PlanFileError(f"invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}", path=path) from None
+    except RecursionError:
+        raise PlanFileError("invalid JSON: nested too deeply", path=path) from None
+    except ValueError as exc:  # an integer longer than Python's digit limit
+        raise PlanFileError(f"invalid JSON: {exc}", path=path) from None
 
 
 def read_plan(path: str | Path) -> Plan:

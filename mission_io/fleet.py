@@ -127,7 +127,10 @@ def _req(tree: dict, key: str, kind, path, where: str):
         raise PlanFileError("missing", path=path, key=f"{where}{key}")
     v = tree[key]
     if kind is float and isinstance(v, int) and not isinstance(v, bool):
-        v = float(v)
+        try:
+            v = float(v)
+        except OverflowError:
+            raise PlanFileError(f"an integer of {len(str(abs(v)))} digits is too large", path=path, key=f"{where}{key}") from None
     if not isinstance(v, kind) or (kind in (int, float) and isinstance(v, bool)):
         raise PlanFileError(f"expected {kind.__name__}, got {type(v).__name__}", path=path, key=f"{where}{key}")
     return v
@@ -164,8 +167,12 @@ def manifest_from_dict(tree: Any, path: str | Path = "<dict>") -> FleetManifest:
                        else _req(leg, name, float, path, lw))
                 for name in LegTiming.__slots__
             }))
+        sysid = _req(v, "sysid", int, path, w)
+        if not 1 <= sysid <= 255:
+            raise PlanFileError(f"must be 1..255, got {sysid}" if sysid < 10 ** 6 else "must be 1..255",
+                                path=path, key=f"{w}sysid")
         vehicles.append(FleetVehicle(
-            index=_req(v, "index", int, path, w), sysid=_req(v, "sysid", int, path, w),
+            index=_req(v, "index", int, path, w), sysid=sysid,
             name=_req(v, "name", str, path, w), flavour=flavour, home=home, files=dict(files),
             takeoff_offset_s=_req(v, "takeoff_offset_s", float, path, w),
             arrival_time_s=_req(v, "arrival_time_s", float, path, w),
@@ -179,7 +186,8 @@ def manifest_from_dict(tree: Any, path: str | Path = "<dict>") -> FleetManifest:
         scenario_name=_req(tree, "scenario_name", str, path, ""),
         origin=_req(tree, "origin", dict, path, ""),
         options=_req(tree, "options", dict, path, ""),
-        times_s=tuple(float(t) for t in _req(tree, "times_s", list, path, "")),
+        times_s=tuple(_req({"t": t}, "t", float, path, f"times_s[{k}].")
+                      for k, t in enumerate(_req(tree, "times_s", list, path, ""))),
         arrival_time_s=_req(tree, "arrival_time_s", float, path, ""),
         source=_req(tree, "source", dict, path, ""),
         vehicles=tuple(vehicles),
@@ -197,7 +205,7 @@ def read_fleet(path: str | Path) -> FleetManifest:
     return manifest_from_dict(tree, path)
 
 
-def load_vehicle_mission(v: FleetVehicle, base_dir: str | Path) -> VehicleMission:
+def load_vehicle_mission(v: FleetVehicle, base_dir: str | Path, *, manifest: str | Path | None = None) -> VehicleMission:
     """The :class:`VehicleMission` of one manifest entry, from its ``.plan`` if there is one,
     else from its ``.waypoints`` (+ fence / rally files); sysid and flavour from the manifest."""
     base = Path(base_dir)
@@ -213,7 +221,7 @@ def load_vehicle_mission(v: FleetVehicle, base_dir: str | Path) -> VehicleMissio
             fence_path=base / v.files["fence"] if "fence" in v.files else None,
             rally_path=base / v.files["rally"] if "rally" in v.files else None,
         )
-    raise PlanFileError(f"vehicle {v.name} has no mission file", key=f"vehicles[{v.index}].files")
+    raise PlanFileError(f"vehicle {v.name} has no mission file", path=manifest, key=f"vehicles[{v.index}].files")
 
 
 def load_fleet_missions(path: str | Path) -> tuple[FleetManifest, tuple[VehicleMission, ...]]:
@@ -221,4 +229,4 @@ def load_fleet_missions(path: str | Path) -> tuple[FleetManifest, tuple[VehicleM
     path = Path(path)
     manifest_path = path / "fleet.json" if path.is_dir() else path
     manifest = read_fleet(manifest_path)
-    return manifest, tuple(load_vehicle_mission(v, manifest_path.parent) for v in manifest.vehicles)
+    return manifest, tuple(load_vehicle_mission(v, manifest_path.parent, manifest=manifest_path) for v in manifest.vehicles)

@@ -28,7 +28,13 @@ TRIPLE = ("AltitudeMode", "Altitude", "AMSLAltAboveTerrain")
 
 
 def _is_num(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(float(v))
+    """A finite JSON number (an integer beyond the float range, e.g. 10**400, is not)."""
+    if not isinstance(v, (int, float)) or isinstance(v, bool):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
 
 
 def _is_int(v: Any) -> bool:
@@ -200,7 +206,11 @@ def load_plan_json(text: str, path: str | Path | None = None) -> Any:
         return json.loads(text, parse_constant=_no_constant)
     except json.JSONDecodeError as exc:
         raise MissionFormatError(f"invalid JSON at column {exc.colno}: {exc.msg}", path=path, line=exc.lineno) from None
+    except RecursionError:
+        raise MissionFormatError("invalid JSON: nested too deeply", path=path) from None
     except ValueError as exc:
+        if "digits" in str(exc):  # an integer longer than Python's digit limit
+            raise MissionFormatError(f"invalid JSON: {exc}", path=path) from None
         raise MissionFormatError(f"invalid JSON: {exc} is not a JSON value (write null)", path=path) from None
 
 

@@ -3,6 +3,13 @@
 All fields may be changed at run time from any thread (plain attribute writes; the fleet loop
 reads them on every packet).  Mission-protocol failure modes follow QGroundControl's MockLink
 (``MockLinkMissionItemHandler::FailureMode_t``).
+
+Loss, duplication and reordering are a stress model, not a measured one: mavlink-live.md has no
+figures for how often real telemetry radios or Wi-Fi links drop, repeat or reorder MAVLink packets,
+so each is an independent per-packet probability drawn from the vehicle's seeded generator
+(``MockFleet(seed=...)``), and a run repeats exactly only when the packets arrive in the same
+order.  UDP itself may drop, duplicate and reorder datagrams (RFC 768 promises none of it), which
+is what these switches exercise.
 """
 
 from __future__ import annotations
@@ -42,6 +49,9 @@ class Faults:
 
     ``loss_in`` / ``loss_out``: probability [0, 1] of dropping a packet received / sent;
     ``dup_in`` / ``dup_out``: probability of handling / sending a packet twice;
+    ``reorder_in`` / ``reorder_out``: probability that a packet received / sent is held back by a
+    uniform random delay in (0, ``reorder_hold_s``] [s] (default 0.02), so the packets behind it
+    overtake it (a held duplicate may arrive after its twin's successors too);
     ``latency_s``: one-way delay added to both directions [s];
     ``outage(seconds)``: drop everything both ways for that long;
     ``reject_item(seq, mission_type, result)``: answer that uploaded item with an error MISSION_ACK;
@@ -55,6 +65,9 @@ class Faults:
         self.loss_out: float = 0.0
         self.dup_in: float = 0.0
         self.dup_out: float = 0.0
+        self.reorder_in: float = 0.0
+        self.reorder_out: float = 0.0
+        self.reorder_hold_s: float = 0.02
         self.latency_s: float = 0.0
         self.refuse_arm: bool = False
         self.mission_failure: MissionFailure | None = None
@@ -71,6 +84,26 @@ class Faults:
 
     def in_outage(self, now: float | None = None) -> bool:
         return (time.monotonic() if now is None else now) < self._outage_until
+
+    def set_link(self, *, loss: float = 0.0, dup: float = 0.0, reorder: float = 0.0,
+                 hold_s: float = 0.02) -> None:
+        """The same loss / duplication / reorder probability in both directions (``hold_s``: the
+        longest a reordered packet is held back [s])."""
+        for name, v in (("loss", loss), ("dup", dup), ("reorder", reorder)):
+            if not 0.0 <= float(v) <= 1.0:
+                raise ValueError(f"{name} must be a probability in [0, 1], got {v!r}")
+        if not float(hold_s) > 0:
+            raise ValueError(f"hold_s must be > 0, got {hold_s!r}")
+        self.loss_in = self.loss_out = float(loss)
+        self.dup_in = self.dup_out = float(dup)
+        self.reorder_hold_s = float(hold_s)
+        self.reorder_in = self.reorder_out = float(reorder)
+
+    def hold_s(self, p: float, rng) -> float:
+        """Extra delay [s] for one packet: 0, or with probability ``p`` uniform in (0, reorder_hold_s]."""
+        if p > 0 and rng.random() < p:
+            return float(self.reorder_hold_s) * (1.0 - rng.random())
+        return 0.0
 
     # -- mission --------------------------------------------------------------------------------
     def reject_item(self, seq: int, mission_type: int = 0, result: int = 5) -> None:
@@ -101,6 +134,8 @@ class Faults:
     def clear(self) -> None:
         """Back to a perfect link and a well-behaved vehicle."""
         self.loss_in = self.loss_out = self.dup_in = self.dup_out = self.latency_s = 0.0
+        self.reorder_in = self.reorder_out = 0.0
+        self.reorder_hold_s = 0.02
         self.refuse_arm = False
         self.mission_failure = None
         self._outage_until = 0.0

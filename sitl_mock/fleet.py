@@ -10,7 +10,7 @@ vehicles forward the traffic on their own links, as an autopilot with a receiver
 
 Each loop tick (``physics_hz``) asks every vehicle for its velocity command, advances all of
 them at once with :func:`gcs_planner.dwa.vehicle_model.step` ((N, 3) arrays), then sends what is due
-(heartbeats, telemetry streams, traffic).  Faults (loss, duplication, latency, outage) are
+(heartbeats, telemetry streams, traffic).  Faults (loss, duplication, reordering, latency, outage) are
 applied per vehicle in :meth:`MockFleet.send` and on receive.
 """
 
@@ -354,11 +354,11 @@ class MockFleet:
     def _send_bytes(self, vehicle: MockVehicle, link: Link, buf: bytes, now: float) -> None:
         f = vehicle.faults
         n = 2 if f.dup_out > 0 and vehicle.rng.random() < f.dup_out else 1
-        if f.latency_s > 0:
-            for _ in range(n):
-                self._later(now + f.latency_s, lambda: self._sendto(link, buf))
-        else:
-            for _ in range(n):
+        for _ in range(n):
+            delay = f.latency_s + f.hold_s(f.reorder_out, vehicle.rng)
+            if delay > 0:
+                self._later(now + delay, lambda: self._sendto(link, buf))
+            else:
                 self._sendto(link, buf)
 
     def _sendto(self, link: Link, buf: bytes) -> None:
@@ -463,8 +463,9 @@ class MockFleet:
             return
         n = 2 if f.dup_in > 0 and v.rng.random() < f.dup_in else 1
         for _ in range(n):
-            if f.latency_s > 0:
-                self._later(now + f.latency_s, lambda: self._handle(v, msg, link, time.monotonic()))
+            delay = f.latency_s + f.hold_s(f.reorder_in, v.rng)
+            if delay > 0:
+                self._later(now + delay, lambda: self._handle(v, msg, link, time.monotonic()))
             else:
                 self._handle(v, msg, link, now)
 

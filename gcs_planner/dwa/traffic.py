@@ -248,7 +248,10 @@ def _err(msg: str, source: str, field: str | None) -> ConfigError:
 def _number(v: Any, source: str, field: str, *, positive: bool = False, nonneg: bool = False) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise _err(f"expected a number, got {type(v).__name__}", source, field)
-    f = float(v)
+    try:
+        f = float(v)
+    except OverflowError:
+        raise _err("must be finite", source, field) from None
     if not np.isfinite(f):
         raise _err("must be finite", source, field)
     if positive and not f > 0:
@@ -358,8 +361,11 @@ def _parse(tree: Any, source: str, target: GeoOrigin | None) -> Traffic:
             p0 = _rebase(_vec3(o["start_m"], source, f"{where}.start_m")[None], file_origin, frame)[0]
             v = _vec3(o["velocity_mps"], source, f"{where}.velocity_mps")
             p1 = _rebase((_vec3(o["start_m"], source, f"{where}.start_m") + v)[None], file_origin, frame)[0]
-            obstacles.append(straight_obstacle(icao=icao, radius_m=radius, start_m=p0, velocity_mps=p1 - p0,
-                                               start_s=start_s, callsign=callsign, t_end_s=t_end_s))
+            try:
+                obstacles.append(straight_obstacle(icao=icao, radius_m=radius, start_m=p0, velocity_mps=p1 - p0,
+                                                   start_s=start_s, callsign=callsign, t_end_s=t_end_s))
+            except ValueError as exc:  # e.g. start_m + velocity_mps beyond the float range
+                raise _err(str(exc).removeprefix("Obstacle: "), source, where) from None
             continue
         if "velocity_mps" in o:
             raise _err("only for straight-line obstacles (start_m)", source, f"{where}.velocity_mps")
@@ -404,8 +410,11 @@ def _parse(tree: Any, source: str, target: GeoOrigin | None) -> Traffic:
             ends = EndMode(ends_raw)
         except ValueError:
             raise _err(f"expected 'hold' or 'continue', got {ends_raw!r}", source, f"{where}.ends") from None
-        obstacles.append(Obstacle(icao=icao, radius_m=radius, points_m=pts, times_s=times, ends=ends,
-                                  callsign=callsign, t_end_s=t_end_s))
+        try:
+            obstacles.append(Obstacle(icao=icao, radius_m=radius, points_m=pts, times_s=times, ends=ends,
+                                      callsign=callsign, t_end_s=t_end_s))
+        except ValueError as exc:  # e.g. points so far out that the track's times overflow
+            raise _err(str(exc).removeprefix("Obstacle: "), source, where) from None
     return Traffic(obstacles=tuple(obstacles), origin=frame, source=source)
 
 
@@ -423,5 +432,9 @@ def load_traffic(path: str | Path, *, origin: GeoOrigin | None = None) -> Traffi
     except UnicodeDecodeError:
         raise ConfigError("not UTF-8 text", source=path) from None
     except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"invalid TOML: {exc}", source=path) from None
+    except RecursionError:
+        raise ConfigError("invalid TOML: nested too deeply", source=path) from None
+    except ValueError as exc:  # an integer longer than Python's digit limit
         raise ConfigError(f"invalid TOML: {exc}", source=path) from None
     return Traffic.from_dict(tree, str(path), origin=origin)

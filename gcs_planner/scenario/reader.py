@@ -59,7 +59,10 @@ class _Table:
             return v
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise self.error(k, f"must be a number, got {_tname(v)} {v!r}")
-        return float(v)
+        try:
+            return float(v)
+        except OverflowError:
+            raise self.error(k, f"must be a number a float can hold, got an integer of {len(str(abs(v)))} digits") from None
 
     def integer(self, k: str, default: Any = _MISSING) -> Any:
         v = self.raw(k, default)
@@ -85,7 +88,10 @@ class _Table:
             raise self.error(k, f"must be an array of numbers, got {_tname(v)} {v!r}")
         if length is not None and len(v) != length:
             raise self.error(k, f"must have {length} numbers, got {len(v)}")
-        return tuple(float(x) for x in v)
+        try:
+            return tuple(float(x) for x in v)
+        except OverflowError:
+            raise self.error(k, "holds an integer too large for a float") from None
 
     def table(self, k: str, default: Any = _MISSING) -> "_Table":
         v = self.raw(k, default)
@@ -254,3 +260,7 @@ def parse_toml(text: str, source: str) -> dict[str, Any]:
         if "end of document" in msg:
             msg += f" (line {text.count(chr(10)) + (0 if text.endswith(chr(10)) else 1)} is the last)"
         raise ConfigError(f"invalid TOML: {msg}", source=source) from None
+    except RecursionError:
+        raise ConfigError("invalid TOML: nested too deeply", source=source) from None
+    except ValueError as exc:  # an integer longer than Python's digit limit
+        raise ConfigError(f"invalid TOML: {exc}", source=source) from None

@@ -53,6 +53,8 @@ DEFAULT_SCENARIO = "paper-5uav-v-11nfz"
 #: default coordination penalty Q (eq. 17) per pair of UAVs closer than the safety distance at a
 #: shared timestamp; it is weighted by ``coord`` like the other terms.
 DEFAULT_COORD_PENALTY = 1.0e4
+MAX_WAYPOINTS = 65_000  # D nodes become D + a few mission items; MISSION_COUNT.count is a uint16
+MAX_UAV = 254  # vehicle i flies as MAVLink sysid i + 1, and sysids are 1..254 (255 is the GCS)
 
 
 # --------------------------------------------------------------------------- small helpers
@@ -61,7 +63,10 @@ DEFAULT_COORD_PENALTY = 1.0e4
 def _finite(value: Any, name: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ConfigError(f"must be a number, got {type(value).__name__} {value!r}", field=name)
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:
+        raise ConfigError(f"must be finite, got an integer of {len(str(abs(value)))} digits", field=name) from None
     if not math.isfinite(v):
         raise ConfigError(f"must be finite, got {value!r}", field=name)
     return v
@@ -153,6 +158,8 @@ class Formation:
             raise ConfigError(f"must be an integer, got {self.n_uav!r}", field="n_uav")
         if self.n_uav < 1:
             raise ConfigError(f"must be >= 1, got {self.n_uav}", field="n_uav")
+        if self.n_uav > MAX_UAV:
+            raise ConfigError(f"must be <= {MAX_UAV} (one MAVLink sysid each)", field="n_uav")
         _set(self, "n_uav", int(self.n_uav))
         _set(self, "spacing_m", _positive(self.spacing_m, "spacing_m"))
         for name in ("heading_deg", "goal_heading_deg"):
@@ -310,6 +317,8 @@ class Scenario:
         if self.n_waypoints < 1:
             raise ConfigError(f"must be >= 1 (D intermediate nodes), got {self.n_waypoints}",
                               field="n_waypoints")
+        if self.n_waypoints > MAX_WAYPOINTS:
+            raise ConfigError(f"must be <= {MAX_WAYPOINTS} (a mission holds at most 65535 items)", field="n_waypoints")
         _set(self, "n_waypoints", int(self.n_waypoints))
         _set(self, "cell_size_m", _positive(self.cell_size_m, "cell_size_m"))
         o = self.origin

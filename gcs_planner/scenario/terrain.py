@@ -59,7 +59,11 @@ class Terrain(Protocol):
 
 
 def _check_finite(value: float, name: str) -> float:
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:
+        raise ConfigError(f"must be a finite number, got an integer of {len(str(abs(value)))} digits",
+                          field=name) from None
     if not math.isfinite(v):
         raise ConfigError(f"must be a finite number, got {value!r}", field=name)
     return v
