@@ -31,6 +31,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 from gcs_planner.errors import LinkError, LinkTimeout  # noqa: E402
+from gcs_planner.link import signing as sg  # noqa: E402
 from gcs_planner.link.url import ConnectionUrl, Transport, parse_url  # noqa: E402
 
 if mavutil.mavlink.WIRE_PROTOCOL_VERSION != "2.0":  # pymavlink imported before MAVLINK20 was set
@@ -78,7 +79,8 @@ class MavConn:
     """
 
     def __init__(self, url: ConnectionUrl | str, *, gcs_sysid: int = GCS_SYSID,
-                 gcs_compid: int = GCS_COMPID, heartbeat_period_s: float = 1.0):
+                 gcs_compid: int = GCS_COMPID, heartbeat_period_s: float = 1.0,
+                 signing: sg.SigningConfig | None = None):
         self.url = parse_url(url) if isinstance(url, str) else url
         self.gcs_sysid = gcs_sysid
         self.gcs_compid = gcs_compid
@@ -95,6 +97,9 @@ class MavConn:
         self.rx_count = 0  # packets parsed [count]
         self.dead_reason: str | None = None  # set when the link is known to be gone
         self.cache: dict[str, Any] = {}  # per-link memo for callers (e.g. vehicle capabilities)
+        self.signing = signing  # MAVLink 2 signing (gcs_planner.link.signing); None: unsigned
+        self.verifier: sg.Verifier | None = None  # set on open when signing
+        self._signed_by: set[int] = set()  # without a key: autopilots heard signing their HEARTBEAT
 
     # ----------------------------------------------------------------------------- lifecycle
     def open(self) -> "MavConn":
@@ -110,6 +115,8 @@ class MavConn:
             raise LinkError(f"cannot open {u}: {exc}") from None
         except ImportError as exc:  # pymavlink's serial ports need pyserial (a dependency of ours)
             raise LinkError(f"cannot open {u}: {exc} (pip install pyserial)") from None
+        if self.signing is not None:
+            self.verifier = sg.install(self._conn.mav, self.signing)
         if hasattr(self._conn, "handle_eof"):  # TCP: pymavlink would print "EOF on TCP socket" forever
             self._conn.handle_eof = lambda: self._peer_gone("the peer closed the TCP connection")
             self._conn.handle_disconnect = lambda: self._peer_gone("the TCP connection was reset")
@@ -169,6 +176,9 @@ class MavConn:
         with self._hb_cond:
             while True:
                 self.check_alive()
+                problem = self.signing_problem(sysid)
+                if problem:
+                    raise LinkError(problem)
                 if sysid is None and self._autopilots:
                     return min(self._autopilots.values(), key=lambda a: a.sysid)
                 if sysid is not None and sysid in self._autopilots:
@@ -209,6 +219,23 @@ class MavConn:
                 with self._state_lock:
                     self._boxes.pop(sysid, None)
 
+    def signing_problem(self, sysid: int | None = None) -> str | None:
+        """Why vehicle ``sysid`` (None: any) cannot be talked to: it signs and we have no key, or
+        the signing check dropped everything it sent (another key, unsigned)."""
+        if self.verifier is None:
+            signed = sorted(self._signed_by) if sysid is None else [sysid] if sysid in self._signed_by else []
+            return sg.unsigned_problem(signed[0]) if signed else None
+        ver = self.verifier
+        for s in ([sysid] if sysid is not None else sorted(ver.by_sysid)):
+            problem = ver.problem(s)
+            if problem:
+                return problem
+        return None
+
+    def signing_counts(self) -> sg.SigningCounts | None:
+        """Incoming messages by signing verdict (None without a key)."""
+        return None if self.verifier is None else self.verifier.counts()
+
     def check_alive(self) -> None:
         """LinkError if the link is known to be gone (TCP peer closed)."""
         if self.dead_reason is not None:
@@ -229,6 +256,9 @@ class MavConn:
                 with self._hb_cond:
                     self._hb_cond.notify_all()
                 return
+            except mavlink.MAVError as exc:  # dropped by the signing check (counted) or malformed
+                log.debug("%s: %s", self.url, exc)
+                continue
             except (OSError, ValueError) as exc:  # a dead socket: log once per second at most
                 log.debug("%s: receive error: %s", self.url, exc)
                 time.sleep(0.1)
@@ -242,6 +272,8 @@ class MavConn:
             src = msg.get_srcSystem()
             if mtype == "HEARTBEAT":
                 if msg.type != mavlink.MAV_TYPE_GCS and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID:
+                    if self.verifier is None and sg.is_signed_frame(msg):
+                        self._signed_by.add(src)
                     info = AutopilotInfo(sysid=src, compid=msg.get_srcComponent(), autopilot=msg.autopilot,
                                          vehicle_type=msg.type, last_seen_s=time.monotonic())
                     with self._hb_cond:
@@ -262,6 +294,8 @@ class MavConn:
     def _hb_loop(self) -> None:
         while not self._stop.is_set():
             try:
+                with self._send_lock:
+                    sg.refresh_timestamp(self._conn.mav)
                 self.send(self._conn.mav.heartbeat_encode(
                     mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE))
             except LinkError as exc:

@@ -37,6 +37,7 @@ from gcs_planner import geo  # noqa: E402
 from gcs_planner.errors import ConfigError, LinkError, LinkTimeout  # noqa: E402
 from gcs_planner.plan import GeoOrigin  # noqa: E402
 from gcs_planner.dwa.vehicle_model import MultirotorLimits, step  # noqa: E402
+from gcs_planner.link.signing import SigningCounts, Verifier, next_link_id, sign_outgoing  # noqa: E402
 from sitl_mock.modes import Flavour  # noqa: E402
 from sitl_mock.traffic_feed import (RECEIVER_AUTOPILOT, RECEIVER_COMPID, RECEIVER_SYSID,  # noqa: E402
                                     RECEIVER_TYPE, AdsbReporter, ReceiverModel)
@@ -69,6 +70,7 @@ class Link:
         self.packers = {sid: _mav_factory(sid) for sid in vehicles}
         self.rx_packets = 0
         self.tx_packets = 0
+        self.link_id = next_link_id()  # MAVLink 2 signing link id of this socket
 
     @property
     def local_port(self) -> int:
@@ -118,6 +120,9 @@ class MockFleet:
     ``"motion"`` (the first moment any vehicle flies horizontally faster than
     :data:`MOTION_SPEED_MPS`: the synchronized start of a mission, after the vertical take-off;
     until then the obstacles are broadcast at their t = 0 state).  :attr:`traffic_time_s`.
+    ``signing_key`` (32 bytes: every vehicle signs what it sends and drops unsigned, wrongly
+    signed and replayed messages, :mod:`sitl_mock.signing`; counted, :meth:`signing_counts`),
+    ``allow_unsigned`` (with a key: act on unsigned messages too, counted).
     """
 
     def __init__(self, n_vehicles: int = 3, flavour: Flavour | str = Flavour.PX4, *,
@@ -128,7 +133,8 @@ class MockFleet:
                  relay_peers: bool = True, seed: int = 0, physics_hz: float = 50.0,
                  adsb_rate_hz: float = 1.0, traffic_clock: str = "start", adsb_tslc_s: float = 1.0,
                  adsb_loss: float = 0.0, adsb_port: int | None = None,
-                 adsb_sysid: int = RECEIVER_SYSID):
+                 adsb_sysid: int = RECEIVER_SYSID, signing_key: bytes | None = None,
+                 allow_unsigned: bool = False):
         try:
             self.flavour = Flavour.parse(flavour)
         except ValueError as exc:
@@ -184,6 +190,12 @@ class MockFleet:
             for i in range(n_vehicles)
         ]
         self._by_sysid = {v.sysid: v for v in self.vehicles}
+        if signing_key is not None and len(signing_key) != 32:
+            raise ConfigError(f"signing_key must have 32 bytes, got {len(signing_key)}", field="signing_key")
+        self.signing_key = signing_key
+        self.allow_unsigned = allow_unsigned
+        for v in self.vehicles:
+            v.signing = Verifier(signing_key, allow_unsigned=allow_unsigned) if signing_key else None
         self.traffic = self._load_traffic(traffic)
         self.links: list[Link] = []
         self.gcs_link: Link | None = None
@@ -307,6 +319,12 @@ class MockFleet:
         """Connection string for a client of the ground ADS-B receiver (None without ``adsb_port``)."""
         return None if self.adsb_port is None else f"udpin://{HOST}:{self.adsb_port}"
 
+    def signing_counts(self, sysid: int) -> SigningCounts | None:
+        """What vehicle ``sysid``'s signing check let through and dropped (None: it has no key)."""
+        v = self.vehicle(sysid)
+        with self._lock:
+            return None if v.signing is None else v.signing.counts()
+
     def describe(self) -> list[str]:
         """One line per link: where each vehicle sends and listens."""
         out = []
@@ -346,7 +364,11 @@ class MockFleet:
         if f.in_outage(now) or (f.loss_out > 0 and vehicle.rng.random() < f.loss_out):
             buf = None
         else:
-            buf = msg.pack(link.packer(vehicle.sysid))
+            p = link.packer(vehicle.sysid)
+            if vehicle.signing is not None or p.signing.sign_outgoing:  # follow SETUP_SIGNING
+                sign_outgoing(p, vehicle.signing.key if vehicle.signing else None, link.link_id,
+                              vehicle.signing.timestamp if vehicle.signing else 0)
+            buf = msg.pack(p)
         if buf is None:
             return
         self._send_bytes(vehicle, link, buf, now)
@@ -469,6 +491,8 @@ class MockFleet:
                 self._handle(v, msg, link, now)
 
     def _handle(self, v: MockVehicle, msg, link: Link, now: float) -> None:
+        if v.signing is not None and not v.signing.accept(msg):
+            return  # unsigned / wrongly signed / replayed: dropped, counted (sitl_mock.signing)
         try:
             v.handle(msg, link, now)
             v.flush_heartbeat()
@@ -497,20 +521,26 @@ class MockFleet:
             v.periodic(now)
         self._feed_traffic(now)
 
+    def _receiver_packer(self, rx: Link) -> mavlink2.MAVLink:
+        p = rx.packer(self.adsb_sysid)
+        if self.signing_key is not None:
+            sign_outgoing(p, self.signing_key, rx.link_id)
+        return p
+
     def _feed_traffic(self, now: float) -> None:
         """The receiver's HEARTBEAT (1 Hz) and the traffic reports that are due (AdsbReporter)."""
         rx = self.adsb_link
         if rx is not None and now >= self._next_receiver_hb:
             self._next_receiver_hb = now + 1.0
             hb = self.vehicles[0].mav.heartbeat_encode(RECEIVER_TYPE, RECEIVER_AUTOPILOT, 0, 0, 4)  # MAV_STATE_ACTIVE
-            self._sendto(rx, hb.pack(rx.packer(self.adsb_sysid)))
+            self._sendto(rx, hb.pack(self._receiver_packer(rx)))
         if self.traffic is not None and self.adsb.due(now):
             vs = self.vehicles
             origin = self.traffic.origin or vs[0].origin
             msgs = self.adsb.reports(self.traffic, self.traffic_time_s, origin, vs[0].mav)
             if rx is not None:  # a ground receiver: the vehicles have none
                 for m in msgs:
-                    self._sendto(rx, m.pack(rx.packer(self.adsb_sysid)))
+                    self._sendto(rx, m.pack(self._receiver_packer(rx)))
                 return
             for v in vs:
                 for link in v.links:

@@ -42,6 +42,7 @@ from sitl_mock.modes import (LAND_MODES, MISSION_MODES, RTL_MODES, SETPOINT_MODE
                              Flavour, Px4Mode)
 from sitl_mock.offboard import FRESH_SETPOINT_S, OffboardMixin, Setpoint  # noqa: F401
 from sitl_mock.params import ParamStore
+from sitl_mock.signing import setup_signing
 from sitl_mock import telemetry as tm
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -119,6 +120,7 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
         self.statustexts: deque[tuple[float, int, str]] = deque(maxlen=200)
         self._hb_next = 0.0
         self._hb_pending = False
+        self.signing: Any = None  # gcs_planner.link.signing.Verifier when signing (sitl_mock.signing)
 
     # ------------------------------------------------------------------ thread-safe accessors
     def _locked(self):
@@ -295,6 +297,8 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
             mode = self._decode_custom_mode(msg.custom_mode)
             if mode is not None:
                 self.request_mode(mode, link)
+        elif t == "SETUP_SIGNING":
+            setup_signing(self, msg)
         elif t == "REQUEST_DATA_STREAM":
             self._on_request_data_stream(msg)
         elif t == "PING":

@@ -25,6 +25,7 @@ _COMMAND_MODULES = (
     "fly_cmd",  # fly
     "mock_cmd",  # mock
     "bench_cmd",  # bench
+    "key_cmd",  # key new, key install
 )
 
 for _name in _COMMAND_MODULES:

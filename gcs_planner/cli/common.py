@@ -32,3 +32,56 @@ def progress_enabled() -> bool:
     import os
 
     return os.environ.get("GCS_PROGRESS") == "1" or sys.stderr.isatty()
+
+
+# ------------------------------------------------------------------ MAVLink 2 signing options
+# Every command that opens a link takes the same two options; declare them with the two
+# factories below and turn them into a SigningConfig with signing_options():
+#
+#     def start(..., signing_key: Optional[Path] = signing_key_option(),
+#               allow_unsigned: bool = allow_unsigned_option()) -> None:
+#         with user_errors():
+#             signing = signing_options(signing_key, allow_unsigned)   # None: no key
+#             link = open_link(url, backend, signing=signing)          # or MavConn(url, signing=...)
+#
+# print_signing_counts(...) prints the drop counters in a command's summary.
+
+def signing_key_option():
+    """``--signing-key FILE`` (or the file named by $GCS_SIGNING_KEY): a fresh typer option."""
+    from gcs_planner.link.signing import SIGNING_KEY_ENV
+
+    return typer.Option(None, "--signing-key", envvar=SIGNING_KEY_ENV, metavar="FILE",
+                        help=f"MAVLink 2 signing key file (32 bytes; `gcs-planner key new`); also ${SIGNING_KEY_ENV}. "
+                             "Signs every message sent, drops unsigned and wrongly signed ones received.")
+
+
+def allow_unsigned_option():
+    """``--allow-unsigned``: a fresh typer option."""
+    return typer.Option(False, "--allow-unsigned", help="With --signing-key: also accept unsigned messages (counted).")
+
+
+def signing_options(signing_key, allow_unsigned: bool, *, backend: str = "pymavlink"):
+    """The two options -> a :class:`gcs_planner.link.signing.SigningConfig`, or None without a key.
+
+    ConfigError (exit 3, one line) for an unreadable / open-to-others / malformed key file,
+    ``--allow-unsigned`` without a key, and a key with the mavsdk backend (it cannot sign).
+    """
+    from gcs_planner.errors import ConfigError
+    from gcs_planner.link.base import MAVSDK_NO_SIGNING
+    from gcs_planner.link.signing import SigningConfig
+
+    if signing_key is None or str(signing_key) == "":
+        if allow_unsigned:
+            raise ConfigError("--allow-unsigned needs --signing-key", field="allow-unsigned")
+        return None
+    if backend == "mavsdk":
+        raise ConfigError(MAVSDK_NO_SIGNING, field="signing-key")
+    return SigningConfig.from_file(signing_key, allow_unsigned=allow_unsigned)
+
+
+def print_signing_counts(links, label=lambda link: str(link.url)) -> None:
+    """One stderr line per link whose signing check dropped (or let through unsigned) messages."""
+    for link in links:
+        counts = link.signing_counts() if hasattr(link, "signing_counts") else None
+        if counts is not None and counts.describe():
+            typer.echo(f"signing: {label(link)}: {counts.describe()}", err=True)

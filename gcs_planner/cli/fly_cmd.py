@@ -8,11 +8,12 @@ from __future__ import annotations
 import asyncio
 import signal
 from pathlib import Path
-from typing import List
+from typing import List, Optional
 
 import typer
 
-from gcs_planner.cli.common import user_errors
+from gcs_planner.cli.common import (allow_unsigned_option, print_signing_counts, signing_key_option,
+                                    signing_options, user_errors)
 
 
 def fly(
@@ -33,6 +34,8 @@ def fly(
     timeout_s: float = typer.Option(0.0, "--timeout", help="Flight timeout after the start (s) (0: 2 x plan + 60)."),
     connect_timeout_s: float = typer.Option(15.0, "--connect-timeout", help="Wait for every heartbeat (s)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No status table / lines."),
+    signing_key: Optional[Path] = signing_key_option(),
+    allow_unsigned: bool = allow_unsigned_option(),
 ) -> None:
     """Connect, arm, take off, switch to OFFBOARD (PX4) / GUIDED (ArduPilot) and fly the plan with DWA
     velocity setpoints around traffic (ADSB_VEHICLE) and the other vehicles, until each reaches its goal."""
@@ -50,8 +53,9 @@ def fly(
             from gcs_planner.errors import ConfigError
 
             raise ConfigError(f"unknown backend {backend!r} (mavsdk, pymavlink)", field="backend")
+        signing = signing_options(signing_key, allow_unsigned, backend=backend)
         plan = read_plan(result)
-        report = asyncio.run(_fly(plan, list(connect), backend, cfg, quiet))
+        report = asyncio.run(_fly(plan, list(connect), backend, cfg, quiet, signing))
         for v in report.vehicles:
             typer.echo(f"sysid {v.sysid}: {v.state.value}, goal {'reached' if v.reached_goal else 'NOT reached'} "
                        f"({v.dist_goal_m:.1f} m), min separation traffic {v.min_sep_traffic_m:.1f} m / fleet "
@@ -68,12 +72,12 @@ def fly(
             raise FlightError("not every vehicle reached its goal")
 
 
-async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool):
+async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool, signing=None):
     from gcs_planner.link.base import open_link
     from gcs_planner.live.loop import LiveLoop, assign_links
     from gcs_planner.live.status import StatusDisplay
 
-    links = [open_link(u, backend) for u in urls]
+    links = [open_link(u, backend, signing=signing) for u in urls]
     opened = []
     try:
         for link in links:
@@ -100,6 +104,7 @@ async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool):
     finally:
         for link in opened:
             await link.close()
+        print_signing_counts(opened)
 
 
 def _enum(cls, value: str, option: str):

@@ -8,7 +8,7 @@ from typing import Optional
 
 import typer
 
-from gcs_planner.cli.common import user_errors
+from gcs_planner.cli.common import allow_unsigned_option, signing_key_option, signing_options, user_errors
 
 
 def mock(
@@ -30,6 +30,8 @@ def mock(
     adsb_tslc: float = typer.Option(1.0, "--adsb-tslc", help="Age of each traffic report when sent, seconds (ADSB_VEHICLE.tslc; real: commonly 1)."),
     adsb_loss: float = typer.Option(0.0, "--adsb-loss", help="Fraction of traffic reports dropped at random (seeded), 0 .. <1."),
     adsb_port: Optional[int] = typer.Option(None, "--adsb-port", help="A separate ground ADS-B receiver (own sysid, traffic only) sending to 127.0.0.1:PORT; the vehicles then forward no traffic."),
+    signing_key: Optional[Path] = signing_key_option(),
+    allow_unsigned: bool = allow_unsigned_option(),
 ) -> None:
     """Start simulated PX4 / ArduCopter autopilots and print where each one sends (clients listen
     there with udpin, as for PX4 SITL: MAVSDK ``udpin://127.0.0.1:14540``)."""
@@ -37,6 +39,7 @@ def mock(
         from gcs_planner.errors import ConfigError
         from sitl_mock import MockFleet
 
+        signing = signing_options(signing_key, allow_unsigned)
         homes = None
         if plan is not None:
             from sitl_mock.placement import placement_from_file
@@ -52,7 +55,8 @@ def mock(
                           gcs_port=gcs_port, traffic=traffic, arm_delay_s=arm_delay, homes=homes,
                           speedup=speedup, rate_hz=rate_hz, sysid_base=1 if sysid_base is None else sysid_base,
                           relay_peers=not no_relay, traffic_clock=traffic_clock, adsb_rate_hz=adsb_rate,
-                          adsb_tslc_s=adsb_tslc, adsb_loss=adsb_loss, adsb_port=adsb_port)
+                          adsb_tslc_s=adsb_tslc, adsb_loss=adsb_loss, adsb_port=adsb_port,
+                          signing_key=signing.key if signing else None, allow_unsigned=allow_unsigned)
         with fleet:
             if plan is not None:
                 typer.echo(f"vehicles at the start slots of {plan}")
@@ -63,12 +67,22 @@ def mock(
                 typer.echo(f"traffic: {fleet.traffic.n_obstacles} obstacles as ADSB_VEHICLE, clock starts {when}; "
                            f"{adsb_rate:g} report/s each, tslc {adsb_tslc:g} s, {adsb_loss:.0%} lost, "
                            + (f"from the ground receiver on {fleet.adsb_url()}" if adsb_port else "from every vehicle"))
+            if signing is not None:
+                typer.echo(f"signing: every vehicle signs with {signing.source}; unsigned messages "
+                           + ("accepted (counted)" if allow_unsigned else "dropped")
+                           + ", wrongly signed and replayed ones dropped")
             typer.echo("running; Ctrl-C to stop" if duration <= 0 else f"running for {duration:g} s")
             deadline = time.monotonic() + duration if duration > 0 else None
-            while deadline is None or time.monotonic() < deadline:
-                time.sleep(0.1 if deadline is None else max(0.0, min(0.1, deadline - time.monotonic())))
-                if fleet.loop_error is not None:
-                    raise fleet.loop_error
+            try:
+                while deadline is None or time.monotonic() < deadline:
+                    time.sleep(0.1 if deadline is None else max(0.0, min(0.1, deadline - time.monotonic())))
+                    if fleet.loop_error is not None:
+                        raise fleet.loop_error
+            finally:
+                for sid in fleet.sysids:  # what each vehicle's signing check dropped
+                    counts = fleet.signing_counts(sid)
+                    if counts is not None and counts.describe():
+                        typer.echo(f"signing: sysid {sid}: {counts.describe()}", err=True)
 
 
 def register(app: typer.Typer) -> None:

@@ -20,11 +20,12 @@ from typing import Optional
 
 import typer
 
-from gcs_planner.cli.common import progress_enabled, user_errors
-from gcs_planner.errors import ConfigError, GcsPlannerError, LinkTimeout
+from gcs_planner.cli.common import (allow_unsigned_option, print_signing_counts, progress_enabled,
+                                    signing_key_option, signing_options, user_errors)
+from gcs_planner.errors import ConfigError, GcsPlannerError, LinkError, LinkTimeout
 
 
-def _open_links(urls: list[str]):
+def _open_links(urls: list[str], signing=None):
     from mission_io.mavconn import MavConn
 
     if not urls:
@@ -32,7 +33,7 @@ def _open_links(urls: list[str]):
     links = []
     try:
         for u in urls:
-            links.append(MavConn(u).open())
+            links.append(MavConn(u, signing=signing).open())
     except GcsPlannerError:
         for link in links:
             link.close()
@@ -48,6 +49,10 @@ def _discover(links, sysids: list[int], timeout_s: float) -> dict[int, object]:
         for link in links:
             for sid in link.autopilots():
                 found.setdefault(sid, link)
+            for sid in sysids:  # a vehicle that signs when we have no key, or with another key
+                problem = link.signing_problem(sid)
+                if problem:
+                    raise LinkError(problem)
         if all(s in found for s in sysids) or time.monotonic() >= deadline:
             return found
         time.sleep(0.05)
@@ -72,10 +77,13 @@ def register(app: typer.Typer) -> None:
         attempts: int = typer.Option(3, "--attempts", help="whole-transfer attempts after loss-type failures"),
         retries: int = typer.Option(5, "--retries", help="resends per protocol step (QGC: 5)"),
         sequential: bool = typer.Option(False, "--sequential", help="one vehicle after the other"),
+        signing_key: Optional[Path] = signing_key_option(),
+        allow_unsigned: bool = allow_unsigned_option(),
     ) -> None:
         """Upload each vehicle's mission, fence and rally; verify by download; per-vehicle result."""
         with user_errors():
-            code = _upload(missions, connect, sysid, no_fence, timeout, attempts, retries, sequential)
+            signing = signing_options(signing_key, allow_unsigned)
+            code = _upload(missions, connect, sysid, no_fence, timeout, attempts, retries, sequential, signing)
         if code:
             raise typer.Exit(code)
 
@@ -88,15 +96,18 @@ def register(app: typer.Typer) -> None:
         timeout: float = typer.Option(10.0, "--timeout", help="wait this long for the vehicle's heartbeat [s]"),
         attempts: int = typer.Option(3, "--attempts", help="whole-download attempts after loss-type failures"),
         retries: int = typer.Option(5, "--retries", help="resends per protocol step (QGC: 5)"),
+        signing_key: Optional[Path] = signing_key_option(),
+        allow_unsigned: bool = allow_unsigned_option(),
     ) -> None:
         """Read a vehicle's mission (+ fence + rally) back into a .plan or .waypoints file."""
         with user_errors():
-            _download(connect, sysid, output, no_fence, timeout, attempts, retries)
+            signing = signing_options(signing_key, allow_unsigned)
+            _download(connect, sysid, output, no_fence, timeout, attempts, retries, signing)
 
 
 # ------------------------------------------------------------------------------------------ upload
 def _upload(missions: Path, connect: list[str], sysids: list[int], no_fence: bool, timeout_s: float,
-            attempts: int, retries: int, sequential: bool) -> int:
+            attempts: int, retries: int, sequential: bool, signing=None) -> int:
     from rich.console import Console
     from rich.table import Table
 
@@ -113,7 +124,7 @@ def _upload(missions: Path, connect: list[str], sysids: list[int], no_fence: boo
             raise ConfigError(f"no vehicle with sysid {s} in {missions} (have {sorted(by_sysid)})", field="sysid")
     chosen = [by_sysid[s] for s in (sysids or sorted(by_sysid))]
     timeouts = Timeouts(retries=retries, heartbeat_s=max(timeout_s, 0.1))
-    links = _open_links(connect)
+    links = _open_links(connect, signing)
     import sys
 
     out = Console() if sys.stdout.isatty() else Console(width=160)
@@ -134,6 +145,7 @@ def _upload(missions: Path, connect: list[str], sysids: list[int], no_fence: boo
     finally:
         for link in links:
             link.close()
+        print_signing_counts(links)
 
     table = Table(title=f"upload {missions}")
     for col in ("sysid", "vehicle", "link", "result", "detail", "time [s]"):
@@ -189,7 +201,7 @@ def _run_with_progress(jobs, attempts, timeouts, sequential, upload_fleet):
 
 # ------------------------------------------------------------------------------------------ download
 def _download(connect: str, sysid: int | None, output: Path, no_fence: bool, timeout_s: float, attempts: int,
-              retries: int) -> None:
+              retries: int, signing=None) -> None:
     from gcs_planner.plan_file import atomic_write_text
     from mission_io.items import Autopilot, MissionType
     from mission_io.mission import HomePosition, VehicleMission, has_home_item, renumber
@@ -205,7 +217,7 @@ def _download(connect: str, sysid: int | None, output: Path, no_fence: bool, tim
     if attempts < 1 or retries < 0 or timeout_s <= 0:
         raise ConfigError("--attempts >= 1, --retries >= 0 and --timeout > 0 please", field="attempts")
     timeouts = Timeouts(retries=retries, heartbeat_s=timeout_s)
-    (link,) = _open_links([connect])
+    (link,) = _open_links([connect], signing)
     try:
         info = link.wait_autopilot(sysid, timeout_s=timeout_s)
         if sysid is None:
@@ -252,6 +264,7 @@ def _download(connect: str, sysid: int | None, output: Path, no_fence: bool, tim
             home = HomePosition(lat_deg=got[0], lon_deg=got[1], alt_amsl_m=got[2])
     finally:
         link.close()
+        print_signing_counts([link])
 
     vm = VehicleMission(sysid=sid, flavour=flavour, home=home, items=renumber(items, MissionType.MISSION),
                         fence_items=renumber(extra[MissionType.FENCE], MissionType.FENCE),

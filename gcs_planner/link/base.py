@@ -19,11 +19,14 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Awaitable, TypeVar
+from typing import Any, Awaitable, TypeVar
 
 from gcs_planner.errors import LinkTimeout
 
 T = TypeVar("T")
+
+MAVSDK_NO_SIGNING = ("the mavsdk backend cannot sign (MAVSDK's Python binding has no MAVLink 2 signing): "
+                     "use --backend pymavlink")
 
 
 class Flavour(Enum):
@@ -237,19 +240,23 @@ async def bounded(aw: Awaitable[T], timeout_s: float, what: str) -> T:
         raise LinkTimeout(f"{what}: no answer within {timeout_s:.1f} s") from None
 
 
-def open_link(url: str, backend: str = "pymavlink", *, gcs_sysid: int = 255) -> Link:
+def open_link(url: str, backend: str = "pymavlink", *, gcs_sysid: int = 255, signing: Any = None) -> Link:
     """Factory: a :class:`Link` for ``url`` (any form ``gcs_planner.link.url`` accepts).
 
-    ``backend`` is ``"pymavlink"`` or ``"mavsdk"``.  The link is not opened yet.
+    ``backend`` is ``"pymavlink"`` or ``"mavsdk"``.  The link is not opened yet.  ``signing``: a
+    :class:`gcs_planner.link.signing.SigningConfig` (MAVLink 2 signing), pymavlink only: MAVSDK's
+    Python binding has no signing (ConfigError).
     """
     from gcs_planner.errors import ConfigError
     from gcs_planner.link.url import parse_url
 
     parsed = parse_url(url)
+    if signing is not None and backend == "mavsdk":
+        raise ConfigError(MAVSDK_NO_SIGNING, field="signing-key")
     if backend == "pymavlink":
         from gcs_planner.link.pymavlink_link import PymavlinkLink
 
-        return PymavlinkLink(parsed, gcs_sysid=gcs_sysid)
+        return PymavlinkLink(parsed, gcs_sysid=gcs_sysid, signing=signing)
     if backend == "mavsdk":
         from gcs_planner.link.mavsdk_link import MavsdkLink
 

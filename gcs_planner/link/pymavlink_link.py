@@ -37,6 +37,7 @@ from gcs_planner.link.base import (  # noqa: E402
     VehicleTelemetry,
     adsb_velocity_ned,
 )
+from gcs_planner.link import signing as sg  # noqa: E402
 from gcs_planner.link.url import ConnectionUrl, Transport  # noqa: E402
 
 log = logging.getLogger(__name__)
@@ -97,7 +98,8 @@ class _Vehicle(VehicleRecord):
 class PymavlinkLink(Link):
     """A :class:`Link` over one pymavlink connection (any number of sysids on it)."""
 
-    def __init__(self, url: ConnectionUrl, *, gcs_sysid: int = 255, gcs_compid: int = 190):
+    def __init__(self, url: ConnectionUrl, *, gcs_sysid: int = 255, gcs_compid: int = 190,
+                 signing: sg.SigningConfig | None = None):
         self.url = url.mavsdk()
         self._url = url
         self._gcs_sysid = gcs_sysid
@@ -111,6 +113,9 @@ class PymavlinkLink(Link):
         self._fd: int | None = None
         self._t0 = time.monotonic()
         self.n_setpoints_sent = 0  # counter for diagnostics
+        self._signing = signing  # MAVLink 2 signing (gcs_planner.link.signing); None: unsigned
+        self.verifier: sg.Verifier | None = None  # set on open when signing
+        self._signed_by: set[int] = set()  # without a key: autopilots heard signing their HEARTBEAT
 
     # ----------------------------------------------------------------- lifecycle
     async def open(self, timeout_s: float = 5.0) -> None:
@@ -127,6 +132,8 @@ class PymavlinkLink(Link):
         except ImportError as exc:  # pymavlink's serial ports need pyserial (a dependency of ours)
             raise LinkError(f"{self.url}: cannot open ({exc}; pip install pyserial)") from None
         self._conn = conn
+        if self._signing is not None:
+            self.verifier = sg.install(conn.mav, self._signing)
         self._loop = asyncio.get_running_loop()
         fd = getattr(conn, "fd", None)
         if isinstance(fd, int) and fd >= 0 and u.transport is not Transport.SERIAL:
@@ -195,6 +202,8 @@ class PymavlinkLink(Link):
                 callsign=cs.rstrip("\x00 "))
         elif mtype == "HEARTBEAT":
             if msg.get_srcComponent() == 1 and msg.type != mav.MAV_TYPE_GCS and msg.autopilot != mav.MAV_AUTOPILOT_INVALID:
+                if self.verifier is None and sg.is_signed_frame(msg):
+                    self._signed_by.add(src)
                 v = self._records.setdefault(src, _Vehicle(sysid=src))
                 v.flavour = _flavour_of(msg.autopilot)
                 v.custom_mode = int(msg.custom_mode)
@@ -243,6 +252,7 @@ class PymavlinkLink(Link):
     async def _heartbeat_task(self) -> None:
         while True:
             try:
+                sg.refresh_timestamp(self._require().mav)
                 self._require().mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE)
             except (OSError, LinkError) as exc:
                 log.debug("%s: heartbeat send failed: %s", self.url, exc)
@@ -297,10 +307,30 @@ class PymavlinkLink(Link):
         return v
 
     # ----------------------------------------------------------------- Link API
+    def vehicles(self) -> tuple[int, ...]:
+        """Sysids heard so far, also those whose every message the signing check dropped (so
+        :meth:`wait_heartbeat` can say why)."""
+        bad = set(self.verifier.by_sysid) if self.verifier is not None else set()
+        return tuple(sorted(set(self._records) | {s for s in bad if self.signing_problem(s)}))
+
+    def signing_problem(self, sysid: int) -> str | None:
+        """Why vehicle ``sysid`` cannot be talked to: it signs and we have no key, or the signing
+        check dropped everything it sent (other key, unsigned)."""
+        if self.verifier is None:
+            return sg.unsigned_problem(sysid) if sysid in self._signed_by else None
+        return self.verifier.problem(sysid)
+
+    def signing_counts(self) -> sg.SigningCounts | None:
+        """Incoming messages by signing verdict (None without a key)."""
+        return None if self.verifier is None else self.verifier.counts()
+
     async def wait_heartbeat(self, sysid: int, timeout_s: float) -> Flavour:
         self._require()
         deadline = time.monotonic() + timeout_s
         while True:
+            problem = self.signing_problem(sysid)
+            if problem:
+                raise LinkError(problem)
             v = self._records.get(sysid)
             if v is not None and v.t_hb > 0:
                 return v.flavour
