@@ -8,6 +8,8 @@ prints a per-vehicle table, then one ``warning:`` line per vehicle and kind of s
 vehicle does not keep (ArduCopter drops the waypoint radii and yaw, ...).  Exit 0 if every vehicle holds its mission, else the
 worst error's code (6 transfer, 5 link).
 
+Both take ``--signing-key FILE`` / ``--allow-unsigned`` (MAVLink 2 signing, docs/live.md "Signing").
+
 ``download --connect URL --sysid N -o FILE`` reads a vehicle's mission (+ fence + rally) into a
 ``.plan``, or into ``.waypoints`` (+ ``.fence.waypoints`` / ``.rally.waypoints``) by suffix.
 """

@@ -301,3 +301,43 @@ def test_signed_fly_passes_unsigned_and_wrong_key_fail_in_one_line(tmp_path, key
         assert r.exit_code == 0, r.output + r.stderr
         assert "goal reached" in r.stdout
         assert len(fleet.vehicle(1).received_of("SET_POSITION_TARGET_LOCAL_NED")) > 20
+
+
+def test_the_bar_mock_cli_with_a_key_then_upload_with_and_without_it(tmp_path, keys):
+    """`gcs-planner mock --signing-key K` (a subprocess) with `upload --signing-key K`: ok; without: exit 5."""
+    import subprocess
+    import sys
+
+    good, _key, _ = keys
+    out, _ = _missions(tmp_path, _plan(2))
+    cmd = [sys.executable, "-m", "gcs_planner", "mock", "-n", "2", "--base-port", "28050", "--signing-key", str(good),
+           "--duration", "60"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, MAVLINK20="1"))
+    try:
+        assert "signing: every vehicle signs with" in _read_until(proc, "running for")
+        urls = ["-c", "udpin://127.0.0.1:28050", "-c", "udpin://127.0.0.1:28051", "--timeout", "10"]
+        r = runner.invoke(app, ["upload", str(out), *urls, "--signing-key", str(good)])
+        assert r.exit_code == 0 and r.stdout.count(" ok ") == 2, r.output + r.stderr
+        r = runner.invoke(app, ["upload", str(out), *urls])
+        assert r.exit_code == 5 and r.stdout == ""
+        assert r.stderr == "error: vehicle 1 signs its messages: pass --signing-key\n"
+    finally:
+        proc.terminate()
+        proc.communicate(timeout=10)
+
+
+def _read_until(proc, marker: str, timeout_s: float = 30.0) -> str:
+    """The mock's stdout up to the line containing ``marker``; fails after ``timeout_s``."""
+    import select
+    import time
+
+    text, deadline = "", time.monotonic() + timeout_s
+    while marker not in text:
+        left = deadline - time.monotonic()
+        assert left > 0, f"mock printed no {marker!r} within {timeout_s} s: {text}"
+        if select.select([proc.stdout], [], [], left)[0]:
+            line = proc.stdout.readline()
+            assert line, f"mock exited: {text} {proc.stderr.read()}"
+            text += line
+    return text
