@@ -337,7 +337,7 @@ def _read_until(proc, marker: str, timeout_s: float = 30.0) -> str:
         left = deadline - time.monotonic()
         assert left > 0, f"mock printed no {marker!r} within {timeout_s} s: {text}"
         if select.select([proc.stdout], [], [], left)[0]:
-            line = proc.stdout.readline()
-            assert line, f"mock exited: {text} {proc.stderr.read()}"
-            text += line
+            chunk = os.read(proc.stdout.fileno(), 4096).decode()  # unbuffered: select sees every byte
+            assert chunk, f"mock exited: {text}"
+            text += chunk
     return text
