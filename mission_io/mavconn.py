@@ -226,7 +226,7 @@ class MavConn:
             signed = sorted(self._signed_by) if sysid is None else [sysid] if sysid in self._signed_by else []
             return sg.unsigned_problem(signed[0]) if signed else None
         ver = self.verifier
-        for s in ([sysid] if sysid is not None else sorted(ver.by_sysid)):
+        for s in ([sysid] if sysid is not None else ver.sysids()):
             problem = ver.problem(s)
             if problem:
                 return problem

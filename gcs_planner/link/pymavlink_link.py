@@ -310,7 +310,7 @@ class PymavlinkLink(Link):
     def vehicles(self) -> tuple[int, ...]:
         """Sysids heard so far, also those whose every message the signing check dropped (so
         :meth:`wait_heartbeat` can say why)."""
-        bad = set(self.verifier.by_sysid) if self.verifier is not None else set()
+        bad = set(self.verifier.sysids()) if self.verifier is not None else set()
         return tuple(sorted(set(self._records) | {s for s in bad if self.signing_problem(s)}))
 
     def signing_problem(self, sysid: int) -> str | None:

@@ -187,7 +187,8 @@ def is_signed_frame(msg: Any) -> bool:
 
 class Verifier:
     """One receiver's signature check: per-stream timestamps, counters per verdict and per source
-    sysid.  Not thread-safe on its own: call it from the one thread that parses."""
+    sysid.  Call :meth:`verdict` from the one thread that parses; the readers (:meth:`counts`,
+    :meth:`sysids`, :meth:`problem`) may run in another."""
 
     def __init__(self, key: bytes, *, allow_unsigned: bool = False, timestamp: int | None = None):
         self.key = key
@@ -195,6 +196,7 @@ class Verifier:
         self.timestamp = signing_timestamp() if timestamp is None else int(timestamp)  # ours [10 us]
         self.streams: dict[tuple[int, int, int], int] = {}  # (link_id, sysid, compid) -> timestamp
         self._counts: Counter = Counter()
+        self._lock = threading.Lock()  # guards the two counters against readers in other threads
         self.by_sysid: dict[int, Counter] = {}  # autopilot (compid 1) sysid -> verdict -> count
 
     def check_frame(self, buf: bytes | bytearray, src_sys: int, src_comp: int) -> str:
@@ -222,9 +224,10 @@ class Verifier:
             v = self.check_frame(msg.get_msgbuf(), src, msg.get_srcComponent())
         else:
             v = "unsigned_accepted" if self.allow_unsigned else "unsigned_dropped"
-        self._counts[v] += 1
-        if msg.get_srcComponent() == 1:  # MAV_COMP_ID_AUTOPILOT1: what problem() reports on
-            self.by_sysid.setdefault(src, Counter())[v] += 1
+        with self._lock:
+            self._counts[v] += 1
+            if msg.get_srcComponent() == 1:  # MAV_COMP_ID_AUTOPILOT1: what problem() reports on
+                self.by_sysid.setdefault(src, Counter())[v] += 1
         return v
 
     def accept(self, msg: Any) -> bool:
@@ -232,11 +235,18 @@ class Verifier:
         return self.verdict(msg) in ("signed_ok", "unsigned_accepted")
 
     def counts(self) -> SigningCounts:
-        return SigningCounts(**{k: self._counts.get(k, 0) for k in SigningCounts.__slots__})
+        with self._lock:
+            return SigningCounts(**{k: self._counts.get(k, 0) for k in SigningCounts.__slots__})
+
+    def sysids(self) -> list[int]:
+        """The autopilot sysids heard (any verdict), sorted."""
+        with self._lock:
+            return sorted(self.by_sysid)
 
     def problem(self, sysid: int) -> str | None:
         """Why nothing from vehicle ``sysid`` got through, if that is the reason (None otherwise)."""
-        c = self.by_sysid.get(sysid)
+        with self._lock:
+            c = Counter(self.by_sysid.get(sysid, ()))
         if not c or c["signed_ok"] or c["unsigned_accepted"]:
             return None
         if c["bad_signature"]:
