@@ -26,6 +26,7 @@ _COMMAND_MODULES = (
     "mock_cmd",  # mock
     "bench_cmd",  # bench
     "view_cmd",  # view
+    "key_cmd",  # key new, key install
 )
 
 for _name in _COMMAND_MODULES:

@@ -12,7 +12,8 @@ from typing import List, Optional
 
 import typer
 
-from gcs_planner.cli.common import user_errors
+from gcs_planner.cli.common import (allow_unsigned_option, print_signing_counts, signing_key_option,
+                                    signing_options, user_errors)
 
 
 def fly(
@@ -42,6 +43,8 @@ def fly(
                                           help="Write the flight record to a new folder DIR/<UTC time>/ "
                                                "(default: flights/ next to the result)."),
     no_record: bool = typer.Option(False, "--no-record", help="Write no flight record."),
+    signing_key: Optional[Path] = signing_key_option(),
+    allow_unsigned: bool = allow_unsigned_option(),
 ) -> None:
     """Connect, arm, take off, switch to OFFBOARD (PX4) / GUIDED (ArduPilot) and fly the plan with DWA
     velocity setpoints around traffic (ADSB_VEHICLE) and the other vehicles, until each reaches its goal."""
@@ -61,6 +64,7 @@ def fly(
             raise ConfigError(f"unknown backend {backend!r} (mavsdk, pymavlink)", field="backend")
         from gcs_planner.live.record import report_summary, summary_line
 
+        signing = signing_options(signing_key, allow_unsigned, backend=backend)
         plan = read_plan(result)
         rec = None
         if not no_record:
@@ -71,7 +75,7 @@ def fly(
         replan_dir = rec.folder if rec is not None else result.parent
         try:
             report = asyncio.run(_fly(plan, list(connect), backend, cfg, quiet, rec, held, zones_updates,
-                                      replan_dir, replans))
+                                      replan_dir, replans, signing))
         except BaseException as exc:
             if rec is not None:
                 _close_record(rec, plan, held.get("loop"), None, exc)
@@ -134,12 +138,12 @@ def _close_record(rec, plan, loop, report, exc: BaseException | None) -> None:
 
 
 async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool, rec=None, held: dict | None = None,
-               zones_file=None, replan_dir=None, replans: list | None = None):
+               zones_file=None, replan_dir=None, replans: list | None = None, signing=None):
     from gcs_planner.link.base import open_link
     from gcs_planner.live.loop import LiveLoop, assign_links
     from gcs_planner.live.status import StatusDisplay
 
-    links = [open_link(u, backend) for u in urls]
+    links = [open_link(u, backend, signing=signing) for u in urls]
     if rec is not None:
         for k, link in enumerate(links):
             link.set_raw_tap(rec.tlog_tap(f"link{k + 1}"))
@@ -174,6 +178,7 @@ async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool, rec=None, 
     finally:
         for link in opened:
             await link.close()
+        print_signing_counts(opened)
 
 
 def _enum(cls, value: str, option: str):
