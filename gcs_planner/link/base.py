@@ -37,7 +37,8 @@ class Flavour(Enum):
 class FlightMode(Enum):
     """Flight modes the live loop cares about, independent of the autopilot family.
 
-    ``OFFBOARD`` is PX4 OFFBOARD or ArduCopter GUIDED: the mode in which velocity setpoints act.
+    ``OFFBOARD`` is PX4 OFFBOARD or ArduCopter GUIDED: the mode in which velocity setpoints act;
+    ``MISSION`` is PX4 AUTO.MISSION or ArduCopter AUTO: the autopilot flies the mission it holds.
     """
 
     UNKNOWN = "unknown"
@@ -117,6 +118,18 @@ class VehicleRecord:
     t_pos: float = 0.0  # monotonic time of the last position [s]
     texts: deque = field(default_factory=lambda: deque(maxlen=32))  # last STATUSTEXTs
     n_texts: int = 0  # STATUSTEXT received in total
+    mission_seq: int = -1  # MISSION_CURRENT.seq; -1 = never heard
+    mission_total: int = -1  # MISSION_CURRENT.total (0xFFFF / -1: not sent by the autopilot)
+    t_mission_current: float = 0.0  # monotonic time of the last MISSION_CURRENT [s]
+    reached: deque = field(default_factory=lambda: deque(maxlen=256))  # (seq, monotonic time [s]) per MISSION_ITEM_REACHED
+
+    def on_mission_current(self, seq: int, total: int, now_s: float) -> None:
+        """Record one MISSION_CURRENT (both backends decode the message themselves)."""
+        self.mission_seq, self.mission_total, self.t_mission_current = int(seq), int(total), now_s
+
+    def on_item_reached(self, seq: int, now_s: float) -> None:
+        """Record one MISSION_ITEM_REACHED, as sent (ArduCopter's 65535 on entering AUTO included)."""
+        self.reached.append((int(seq), now_s))
 
     def snapshot(self, *, mode: FlightMode, landed: LandedState, position_ok: bool,
                  home_ok: bool) -> VehicleTelemetry:
@@ -128,6 +141,21 @@ class VehicleRecord:
             rel_alt_m=self.rel_alt_m, vel_ned_mps=self.vel_ned, pos_local_ned_m=self.local_ned,
             home_lat_deg=home[0], home_lon_deg=home[1], home_alt_amsl_m=home[2],
             position_ok=position_ok, home_ok=home_ok, t_heartbeat_s=self.t_hb, t_position_s=self.t_pos)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MissionStatus:
+    """Where a vehicle is in the mission it flies: MISSION_CURRENT and MISSION_ITEM_REACHED.
+
+    ``reached`` holds every MISSION_ITEM_REACHED as sent, oldest first (a bounded history): an
+    ArduCopter switched to AUTO in flight first sends seq 65535, which is no item; callers that
+    map seqs to items ignore seqs outside the mission."""
+
+    sysid: int
+    current_seq: int  # MISSION_CURRENT.seq; -1 before the first one
+    total: int  # MISSION_CURRENT.total; -1 if unknown
+    t_current_s: float  # monotonic time of the last MISSION_CURRENT [s]; 0.0 = never
+    reached: tuple[tuple[int, float], ...]  # (seq, monotonic receive time [s])
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -198,6 +226,14 @@ class Link(abc.ABC):
         r = self._records.get(sysid)
         return tuple(r.texts) if r else ()
 
+    def mission_status(self, sysid: int) -> MissionStatus | None:
+        """MISSION_CURRENT / MISSION_ITEM_REACHED of ``sysid`` heard so far (None if never heard)."""
+        r = self._records.get(sysid)
+        if r is None:
+            return None
+        return MissionStatus(sysid=sysid, current_seq=r.mission_seq, total=r.mission_total,
+                             t_current_s=r.t_mission_current, reached=tuple(r.reached))
+
     @abc.abstractmethod
     async def get_param(self, sysid: int, name: str, timeout_s: float) -> float | None:
         """Read a parameter (integers decoded by type); None if the vehicle has no such parameter."""
@@ -216,7 +252,18 @@ class Link(abc.ABC):
 
     @abc.abstractmethod
     async def set_mode(self, sysid: int, mode: FlightMode, timeout_s: float) -> None:
-        """Switch to OFFBOARD (PX4 OFFBOARD / ArduPilot GUIDED), HOLD, LAND; wait for the heartbeat."""
+        """Switch to OFFBOARD (PX4 OFFBOARD / ArduPilot GUIDED), HOLD, LAND, MISSION (PX4 AUTO.MISSION /
+        ArduPilot AUTO: fly the held mission from its current item); wait for the heartbeat."""
+
+    @abc.abstractmethod
+    async def set_mission_current(self, sysid: int, seq: int, timeout_s: float) -> None:
+        """Make mission item ``seq`` the current one (MISSION_SET_CURRENT, resent until a
+        MISSION_CURRENT shows ``seq``); LinkTimeout otherwise."""
+
+    @abc.abstractmethod
+    async def change_speed(self, sysid: int, ground_speed_mps: float, timeout_s: float) -> None:
+        """MAV_CMD_DO_CHANGE_SPEED (178): ground speed ``ground_speed_mps`` from now on (in a mission,
+        until the mission's next DO_CHANGE_SPEED item)."""
 
     @abc.abstractmethod
     async def send_velocity_ned(self, sysid: int, vel_ned_mps: tuple[float, float, float], yaw_rad: float) -> None:

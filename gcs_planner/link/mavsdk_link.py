@@ -6,7 +6,11 @@ MavlinkDirect) and subscription tasks that keep a snapshot current.  Calls into 
 run in its executor; every one of them is bounded by ``asyncio.wait_for``.
 
 Mapping: OFFBOARD = ``offboard.start()`` (MAVSDK maps it to ArduCopter GUIDED), HOLD =
-``action.hold()`` (PX4 AUTO.LOITER, ArduCopter LOITER), LAND = ``action.land()``.  Before arming an
+``action.hold()`` (PX4 AUTO.LOITER, ArduCopter LOITER), LAND = ``action.land()``; MISSION = a plain
+DO_SET_MODE (PX4 AUTO.MISSION / ArduCopter AUTO) through MavlinkDirect, awaited in the telemetry
+(PX4 can refuse mission mode right after an upload without an error from the Mission plugin's
+``start_mission``), as are MISSION_SET_CURRENT and DO_CHANGE_SPEED; MISSION_CURRENT and
+MISSION_ITEM_REACHED are read from MavlinkDirect.  Before arming an
 ArduCopter (GUIDED needed for a take-off, no setpoint stream yet) GUIDED is set with a plain
 DO_SET_MODE through MavlinkDirect.  HEARTBEAT receive times come from MavlinkDirect as well (for
 the link-lost failsafe), velocity setpoints from ``offboard.set_velocity_ned(VelocityNedYaw)`` with
@@ -268,6 +272,23 @@ class MavsdkLink(Link):
                 if int(getattr(m, "system_id", sysid)) == sysid and int(getattr(m, "component_id", 1)) == 1:
                     s.t_hb = now()
 
+        async def mission_messages(name: str, record):
+            async for m in s.direct.subscribe_message(name):
+                if int(getattr(m, "system_id", sysid)) != sysid:
+                    continue
+                try:
+                    f = json.loads(m.fields_json)
+                    record(f, now())
+                except (AttributeError, KeyError, TypeError, ValueError) as exc:
+                    log.debug("%s: sysid %d: unreadable %s: %s", self.url, sysid, name, exc)
+
+        async def mission_current():
+            await mission_messages("MISSION_CURRENT",
+                                   lambda f, t: s.on_mission_current(int(f["seq"]), int(f.get("total", -1)), t))
+
+        async def item_reached():
+            await mission_messages("MISSION_ITEM_REACHED", lambda f, t: s.on_item_reached(int(f["seq"]), t))
+
         async def transponder():
             await self._read_transponder(s.tra)
 
@@ -280,13 +301,15 @@ class MavsdkLink(Link):
                     await asyncio.wait_for(setter(hz), timeout=3.0)
                 except Exception as exc:  # unsupported stream or no ACK: telemetry may still flow
                     log.debug("%s: sysid %d: %s(%s) failed: %s", self.url, sysid, setter.__name__, hz, exc)
-            try:  # SYS_STATUS carries the sensor health MAVSDK's health report reads
-                await self._direct_command(s, 511, (1.0, 500000.0), 3.0, "SYS_STATUS interval")
-            except Exception as exc:
-                log.debug("%s: sysid %d: SYS_STATUS interval failed: %s", self.url, sysid, exc)
+            # SYS_STATUS carries the sensor health MAVSDK's health report reads; MISSION_CURRENT the mission progress
+            for msg_id, label in ((1, "SYS_STATUS"), (42, "MISSION_CURRENT")):
+                try:
+                    await self._direct_command(s, 511, (float(msg_id), 500000.0), 3.0, f"{label} interval")
+                except Exception as exc:
+                    log.debug("%s: sysid %d: %s interval failed: %s", self.url, sysid, label, exc)
 
         for fn in (position, velocity, pos_vel_ned, mode, armed, landed_state, health, home, texts, heartbeats,
-                   transponder, rates):
+                   mission_current, item_reached, transponder, rates):
             s.tasks.append(asyncio.create_task(self._guarded(fn, sysid), name=f"mavsdk {fn.__name__} sysid {sysid}"))
 
     async def _watch_traffic(self, system: Any) -> None:
@@ -437,21 +460,29 @@ class MavsdkLink(Link):
                               what: str) -> None:
         """One COMMAND_LONG through MavlinkDirect.send_message (fire and forget: MavlinkDirect's
         ``send_command`` can block its thread past any timeout, which would hang the loop's shutdown)."""
+        p = tuple(params) + (0.0,) * (7 - len(params))
+        fields = {"command": command, "confirmation": 0}
+        fields.update({f"param{i + 1}": float(v) for i, v in enumerate(p)})
+        await self._direct_message(s, "COMMAND_LONG", fields, timeout_s, what)
+
+    async def _direct_message(self, s: _Sys, name: str, fields: dict, timeout_s: float, what: str) -> None:
+        """One message ``name`` to vehicle ``s`` through MavlinkDirect (target system / component added)."""
         from mavsdk.asyncio.plugins.mavlink_direct import MavlinkMessage
 
-        p = tuple(params) + (0.0,) * (7 - len(params))
-        fields = {"target_system": s.sysid, "target_component": 1, "command": command, "confirmation": 0}
-        fields.update({f"param{i + 1}": float(v) for i, v in enumerate(p)})
-        msg = MavlinkMessage(message_name="COMMAND_LONG", system_id=self._gcs_sysid, component_id=190,
+        fields = {"target_system": s.sysid, "target_component": 1, **fields}
+        msg = MavlinkMessage(message_name=name, system_id=self._gcs_sysid, component_id=190,
                              target_system_id=s.sysid, target_component_id=1, fields_json=json.dumps(fields))
         await bounded(s.direct.send_message(msg), timeout_s, f"vehicle sysid {s.sysid}: {what}")
 
-    async def _direct_set_mode(self, s: _Sys, custom_mode: int, mode: FlightMode, timeout_s: float, what: str) -> None:
-        """DO_SET_MODE, resent every 0.5 s until the telemetry shows ``mode`` (bounded)."""
+    async def _direct_set_mode(self, s: _Sys, custom_mode: int, mode: FlightMode, timeout_s: float, what: str,
+                               sub_mode: int = 0) -> None:
+        """DO_SET_MODE (param2 ``custom_mode``: ArduPilot's mode number or PX4's main mode; param3 PX4's
+        ``sub_mode``), resent every 0.5 s until the telemetry shows ``mode`` (bounded)."""
         deadline = time.monotonic() + timeout_s
         n = s.n_texts
         while s.mode is not mode:
-            await self._direct_command(s, 176, (1.0 + (128.0 if s.armed else 0.0), float(custom_mode)), timeout_s, what)
+            await self._direct_command(s, 176, (1.0 + (128.0 if s.armed else 0.0), float(custom_mode), float(sub_mode)),
+                                       timeout_s, what)
             for _ in range(25):
                 if s.mode is mode:
                     return
@@ -484,12 +515,38 @@ class MavsdkLink(Link):
             await self._action(s, s.act.land(), timeout_s, what)
         elif mode is FlightMode.RTL:
             await self._action(s, s.act.return_to_launch(), timeout_s, what)
+        elif mode is FlightMode.MISSION:  # PX4 AUTO.MISSION (main 4, sub 4) / ArduCopter AUTO (3), from the current item
+            if s.flavour is Flavour.PX4:
+                await self._direct_set_mode(s, 4, mode, timeout_s, what, sub_mode=4)
+            else:
+                await self._direct_set_mode(s, 3, mode, timeout_s, what)
         else:
             raise FlightError(f"vehicle sysid {sysid}: mode {mode.value} not supported by the mavsdk backend")
         while s.mode is not mode:
             if time.monotonic() >= deadline:
                 raise LinkTimeout(f"vehicle sysid {sysid}: telemetry does not show {mode.value} within {timeout_s:.1f} s")
             await asyncio.sleep(0.02)
+
+    async def set_mission_current(self, sysid: int, seq: int, timeout_s: float) -> None:
+        s = self._get(sysid)
+        deadline = time.monotonic() + timeout_s
+        what = f"setting the current mission item to {seq}"
+        while True:
+            t_sent = time.monotonic()
+            await self._direct_message(s, "MISSION_SET_CURRENT", {"seq": int(seq)}, timeout_s, what)
+            while time.monotonic() - t_sent < 0.5:
+                if s.mission_seq == seq and s.t_mission_current >= t_sent:
+                    return
+                if time.monotonic() >= deadline:
+                    raise LinkTimeout(f"vehicle sysid {sysid}: {what}: no MISSION_CURRENT showing it "
+                                      f"within {timeout_s:.1f} s")
+                await asyncio.sleep(0.02)
+
+    async def change_speed(self, sysid: int, ground_speed_mps: float, timeout_s: float) -> None:
+        """DO_CHANGE_SPEED through MavlinkDirect (fire and forget, as DO_SET_MODE here)."""
+        s = self._get(sysid)
+        await self._direct_command(s, 178, (1.0, float(ground_speed_mps), -1.0), timeout_s,
+                                   f"change speed to {ground_speed_mps:.2f} m/s")
 
     async def send_velocity_ned(self, sysid: int, vel_ned_mps: tuple[float, float, float], yaw_rad: float) -> None:
         from mavsdk.asyncio.plugins.offboard import OffboardError, VelocityNedYaw

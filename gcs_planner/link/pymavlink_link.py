@@ -8,7 +8,7 @@ HEARTBEAT at 1 Hz and asks every autopilot for its telemetry streams (ArduPilot 
 but HEARTBEAT until asked).
 
 Mode encodings: PX4 custom_mode = main << 16 | sub << 24 (OFFBOARD main 6, AUTO.LOITER 4/3,
-AUTO.LAND 4/6, AUTO.TAKEOFF 4/2); ArduCopter custom_mode GUIDED 4, LOITER 5, LAND 9, BRAKE 17.
+AUTO.LAND 4/6, AUTO.TAKEOFF 4/2); AUTO.MISSION 4/4; ArduCopter custom_mode AUTO 3, GUIDED 4, LOITER 5, LAND 9, BRAKE 17.
 """
 
 from __future__ import annotations
@@ -49,16 +49,17 @@ _RETRY_S = 0.5
 # PX4 main / sub modes
 _PX4_MAIN_AUTO, _PX4_MAIN_OFFBOARD = 4, 6
 _PX4_SUB = {2: FlightMode.TAKEOFF, 3: FlightMode.HOLD, 4: FlightMode.MISSION, 5: FlightMode.RTL, 6: FlightMode.LAND}
-_PX4_SET = {FlightMode.OFFBOARD: (6, 0), FlightMode.HOLD: (4, 3), FlightMode.LAND: (4, 6), FlightMode.RTL: (4, 5)}
+_PX4_SET = {FlightMode.OFFBOARD: (6, 0), FlightMode.HOLD: (4, 3), FlightMode.LAND: (4, 6), FlightMode.RTL: (4, 5),
+            FlightMode.MISSION: (4, 4)}
 _APM_DECODE = {0: FlightMode.MANUAL, 2: FlightMode.MANUAL, 3: FlightMode.MISSION, 4: FlightMode.OFFBOARD,
                5: FlightMode.HOLD, 6: FlightMode.RTL, 9: FlightMode.LAND, 16: FlightMode.HOLD, 17: FlightMode.HOLD}
-_APM_SET = {FlightMode.OFFBOARD: 4, FlightMode.HOLD: 5, FlightMode.LAND: 9, FlightMode.RTL: 6}
+_APM_SET = {FlightMode.OFFBOARD: 4, FlightMode.HOLD: 5, FlightMode.LAND: 9, FlightMode.RTL: 6, FlightMode.MISSION: 3}
 _LANDED = {1: LandedState.ON_GROUND, 2: LandedState.IN_AIR, 3: LandedState.TAKING_OFF, 4: LandedState.LANDING}
 _RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED",
                  5: "IN_PROGRESS", 6: "CANCELLED"}
 _INT_PARAM_TYPES = {1, 2, 3, 4, 5, 6}  # MAV_PARAM_TYPE_UINT8 .. INT32
 # telemetry streams asked of every autopilot: (message id, rate Hz)
-_STREAMS = ((33, 20.0), (32, 20.0), (245, 2.0), (242, 1.0), (1, 2.0), (24, 2.0))
+_STREAMS = ((33, 20.0), (32, 20.0), (245, 2.0), (242, 1.0), (1, 2.0), (24, 2.0), (42, 2.0))
 
 
 def decode_mode(flavour: Flavour, custom_mode: int) -> FlightMode:
@@ -228,6 +229,10 @@ class PymavlinkLink(Link):
             v.home = (msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1000.0)
         elif mtype == "GPS_RAW_INT":
             v.gps_fix = int(msg.fix_type)
+        elif mtype == "MISSION_CURRENT":
+            v.on_mission_current(msg.seq, getattr(msg, "total", -1), now)
+        elif mtype == "MISSION_ITEM_REACHED":
+            v.on_item_reached(msg.seq, now)
         elif mtype == "STATUSTEXT":
             text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
             v.texts.append(text.rstrip("\x00"))
@@ -400,6 +405,26 @@ class PymavlinkLink(Link):
                 raise LinkTimeout(f"vehicle sysid {sysid}: heartbeat does not show {mode.value} "
                                   f"within {timeout_s:.1f} s")
             await asyncio.sleep(0.02)
+
+    async def set_mission_current(self, sysid: int, seq: int, timeout_s: float) -> None:
+        conn = self._require()
+        self._vehicle(sysid)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            fut = self._future(lambda m: m.get_type() == "MISSION_CURRENT" and m.get_srcSystem() == sysid
+                               and int(m.seq) == seq)
+            conn.mav.mission_set_current_send(sysid, 1, seq)
+            try:
+                await asyncio.wait_for(fut, timeout=max(0.0, min(_RETRY_S, deadline - time.monotonic())))
+                return
+            except (asyncio.TimeoutError, TimeoutError):
+                if time.monotonic() >= deadline:
+                    raise LinkTimeout(f"vehicle sysid {sysid}: setting the current mission item to {seq}: "
+                                      f"no MISSION_CURRENT showing it within {timeout_s:.1f} s") from None
+
+    async def change_speed(self, sysid: int, ground_speed_mps: float, timeout_s: float) -> None:
+        await self._command(sysid, mav.MAV_CMD_DO_CHANGE_SPEED, (1.0, float(ground_speed_mps), -1.0), timeout_s,
+                            f"change speed to {ground_speed_mps:.2f} m/s")
 
     async def send_velocity_ned(self, sysid: int, vel_ned_mps: tuple[float, float, float], yaw_rad: float) -> None:
         conn = self._require()

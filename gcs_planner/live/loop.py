@@ -42,7 +42,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from gcs_planner.errors import ConfigError, FlightError, GcsPlannerError, LinkError, LinkTimeout
-from gcs_planner.link.base import Flavour, FlightMode, Link, TrafficTrack, VehicleTelemetry
+from gcs_planner.link.base import FlightMode, Link, TrafficTrack, VehicleTelemetry
 from gcs_planner.live.guard import Setpoint, SetpointLimits, guard_setpoint
 from gcs_planner.live.state import AIRBORNE_STATES, FailsafeReason, VehicleState, VehicleStateMachine
 from gcs_planner.live.tracks import TrackKind, TrackSet, fleet_tracks, reachable, traffic_tracks, vehicle_enu
@@ -51,6 +51,7 @@ from gcs_planner.plan import Plan
 from gcs_planner.live.config import AVOIDANCE_PARAM, ArrivalAction, FlavourChoice, LiveConfig, OnboardAvoidance
 from gcs_planner.live.controller import ControlOutput, Controller, DwaController, default_horizon_s
 from gcs_planner.live.run import FlightReport, VehicleReport, VehicleRun
+from gcs_planner.live import steps
 
 __all__ = [
     "AVOIDANCE_PARAM", "ArrivalAction", "ControlOutput", "Controller", "DwaController", "FlavourChoice",
@@ -178,67 +179,24 @@ class LiveLoop:
     async def _prepare(self, v: VehicleRun) -> None:
         cfg, link, s = self.cfg, v.link, v.sysid
         try:
-            v.flavour = await link.wait_heartbeat(s, cfg.heartbeat_timeout_s)
-            self._check_flavour(v)
-            v.sm.to(VehicleState.CONNECTED, time.monotonic())
-            await self._wait(v, lambda t: t.position_ok and t.home_ok, cfg.health_timeout_s,
-                             "health (position estimate and home)", poll=self._poke_home)
-            await self._check_avoidance(v)
-            v.sm.to(VehicleState.HEALTHY, time.monotonic())
-            if v.flavour is Flavour.ARDUPILOT:  # ArduCopter takes off in GUIDED only
-                await self._set_mode(v, FlightMode.OFFBOARD)
-            await self._arm(v)
-            v.sm.to(VehicleState.ARMED, time.monotonic())
-            tel = link.telemetry(s)
-            alt_rel = self._takeoff_alt_rel(v.index, tel)
-            if tel is None or tel.rel_alt_m < alt_rel - self._alt_tol(alt_rel):
-                await link.takeoff(s, alt_rel, cfg.command_timeout_s)
-            await self._wait(v, lambda t: t.rel_alt_m >= alt_rel - self._alt_tol(alt_rel)
-                             and t.mode is not FlightMode.TAKEOFF,
-                             cfg.takeoff_timeout_s, f"reaching take-off altitude {alt_rel:.1f} m")
-            v.sm.to(VehicleState.AIRBORNE, time.monotonic())
+            z_plan = float(self.plan.waypoints_m[v.index, 0, 2])
+            await steps.take_off(v, cfg, self.plan.origin.alt_m + z_plan, z_plan, after_health=self._check_avoidance)
             first_leg = self.plan.waypoints_m[v.index, 1] - self.plan.waypoints_m[v.index, 0]
             yaw = math.atan2(first_leg[0], first_leg[1])
             v.setpoint = Setpoint(vel_ned_mps=(0.0, 0.0, 0.0), yaw_rad=yaw, clipped=False, rejected=False)
             v.streaming = True
             await asyncio.sleep(max(0.3, 3.0 / cfg.rate_hz))  # a few setpoints out before the switch
-            if tel is None or link.telemetry(s).mode is not FlightMode.OFFBOARD:  # type: ignore[union-attr]
+            tel = link.telemetry(s)
+            if tel is None or tel.mode is not FlightMode.OFFBOARD:
                 await self._set_mode(v, FlightMode.OFFBOARD)
             v.sm.to(VehicleState.OFFBOARD, time.monotonic())
         except GcsPlannerError as exc:
             v.sm.to(VehicleState.ABORTED, time.monotonic(), error=str(exc))
             raise
 
-    def _check_flavour(self, v: VehicleRun) -> None:
-        want = self.cfg.flavour
-        if want is FlavourChoice.AUTO:
-            if v.flavour is Flavour.UNKNOWN:
-                raise FlightError(f"vehicle sysid {v.sysid}: autopilot is neither PX4 nor ArduPilot; "
-                                  f"say --flavour px4|ardupilot")
-            return
-        if v.flavour.value != want.value:
-            raise FlightError(f"vehicle sysid {v.sysid}: heartbeat says {v.flavour.value}, --flavour says {want.value}")
-
-    async def _poke_home(self, v: VehicleRun) -> None:
-        req = getattr(v.link, "request_home", None)
-        if req is not None:
-            await req(v.sysid)
-
     async def _wait(self, v: VehicleRun, pred: Callable[[VehicleTelemetry], bool], timeout_s: float, what: str,
                     poll: Callable[[VehicleRun], object] | None = None) -> VehicleTelemetry:
-        deadline = time.monotonic() + timeout_s
-        next_poll = time.monotonic() + 1.0
-        while True:
-            tel = v.link.telemetry(v.sysid)
-            if tel is not None and pred(tel):
-                return tel
-            now = time.monotonic()
-            if now >= deadline:
-                raise LinkTimeout(f"vehicle sysid {v.sysid}: {what}: not within {timeout_s:.1f} s")
-            if poll is not None and now >= next_poll:
-                next_poll = now + 1.0
-                await poll(v)  # type: ignore[misc]
-            await asyncio.sleep(0.05)
+        return await steps.wait_for(v, pred, timeout_s, what, poll=poll)  # type: ignore[arg-type]
 
     async def _check_avoidance(self, v: VehicleRun) -> None:
         name = AVOIDANCE_PARAM.get(v.flavour)
@@ -265,47 +223,11 @@ class LiveLoop:
         log.warning("vehicle sysid %d: %s", v.sysid, msg)
 
     async def _arm(self, v: VehicleRun) -> None:
-        tel = v.link.telemetry(v.sysid)
-        if tel is not None and tel.armed:
-            return
-        deadline = time.monotonic() + self.cfg.arm_timeout_s
-        while True:
-            try:
-                await v.link.arm(v.sysid, self.cfg.command_timeout_s)
-            except FlightError as exc:  # refused: retry while the EKF settles
-                v.arm_refusals.append(str(exc))
-                if time.monotonic() + self.cfg.arm_retry_s >= deadline:
-                    raise FlightError(f"vehicle sysid {v.sysid}: arming refused for {self.cfg.arm_timeout_s:.0f} s; "
-                                      f"last: {exc}") from None
-                log.info("vehicle sysid %d: %s; retrying", v.sysid, exc)
-                await asyncio.sleep(self.cfg.arm_retry_s)
-                continue
-            await self._wait(v, lambda t: t.armed, self.cfg.mode_timeout_s, "armed state in the heartbeat")
-            return
+        await steps.arm(v, self.cfg)
 
     async def _set_mode(self, v: VehicleRun, mode: FlightMode) -> None:
         """Mode change, retried while temporarily rejected, within ``mode_timeout_s`` x 2."""
-        deadline = time.monotonic() + 2 * self.cfg.mode_timeout_s
-        while True:
-            try:
-                await v.link.set_mode(v.sysid, mode, self.cfg.mode_timeout_s)
-                return
-            except FlightError:
-                if time.monotonic() + 0.3 >= deadline:
-                    raise
-                await asyncio.sleep(0.3)
-
-    def _takeoff_alt_rel(self, index: int, tel: VehicleTelemetry | None) -> float:
-        z_amsl = self.plan.origin.alt_m + float(self.plan.waypoints_m[index, 0, 2])
-        home = tel.home_alt_amsl_m if tel is not None and math.isfinite(tel.home_alt_amsl_m) else math.nan
-        if not math.isfinite(home) and tel is not None and math.isfinite(tel.alt_amsl_m) and math.isfinite(tel.rel_alt_m):
-            home = tel.alt_amsl_m - tel.rel_alt_m
-        alt = z_amsl - home if math.isfinite(home) else float(self.plan.waypoints_m[index, 0, 2])
-        return max(alt, 1.0)
-
-    @staticmethod
-    def _alt_tol(alt_rel: float) -> float:
-        return max(0.5, 0.1 * alt_rel)
+        await steps.set_mode(v, mode, self.cfg)
 
     # ------------------------------------------------------------------ flight
     def _fleet_tracks(self, now: float) -> TrackSet:
