@@ -13,6 +13,8 @@ sends its final ACK once: when every item went out but that ACK was lost, the re
 item's content or a mismatch is not.  A failed upload says which vehicle, type and item failed and
 what the vehicle holds afterwards (ArduPilot uploads are not atomic).  The protocol itself
 (including the retry of an upload refused right after boot) is :mod:`mission_io.transfer`.
+:func:`verify_vehicle` / :func:`verify_fleet` compare without uploading (``gcs-planner start``
+refuses to fly a vehicle that holds anything else than its files).
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ log = logging.getLogger(__name__)
 
 __all__ = [
     "FleetProgressFn", "VehicleResult", "VehicleUpload", "VerifiedUpload", "canonical_frame", "compare_items",
-    "upload_fleet", "upload_vehicle", "upload_verified",
+    "upload_fleet", "upload_vehicle", "upload_verified", "verify_fleet", "verify_vehicle",
 ]
 
 
@@ -294,13 +296,80 @@ def upload_fleet(jobs: Sequence[tuple[MavConn, VehicleUpload]], *, attempts: int
                  parallel: bool = True) -> list[VehicleResult]:
     """Upload to several vehicles (one thread per vehicle when ``parallel``; vehicles may share a
     link).  Returns one :class:`VehicleResult` per job, in job order."""
+    return _for_each_job(jobs, lambda link, job: upload_vehicle(link, job, attempts=attempts, timeouts=timeouts,
+                                                                progress=progress), parallel)
+
+
+def verify_vehicle(link: MavConn, job: VehicleUpload, *, attempts: int = 3,
+                   timeouts: Timeouts = DEFAULT_TIMEOUTS) -> VehicleResult:
+    """Download what the vehicle holds (mission, then fence and rally unless ``job.upload_fence`` is
+    False) and compare with what its autopilot keeps of ``job`` (as :func:`upload_verified` compares a
+    read-back); ``ok`` False with the first difference (vehicle, type, item, sent / held) in
+    ``detail`` and a MissionTransferError otherwise.  Never raises a GcsPlannerError.  A type the
+    vehicle has no store for counts as empty."""
+    t0 = time.monotonic()
+    done: list[VerifiedUpload] = []
+    try:
+        info = link.wait_autopilot(job.sysid, timeout_s=timeouts.heartbeat_s)
+        home_at_seq0 = info.is_ardupilot
+        if job.flavour is not None:
+            _check_flavour(job, info.autopilot)
+            home_at_seq0 = job.flavour == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+        todo: list[tuple[MissionType, tuple[MissionItem, ...]]] = [(MissionType.MISSION, job.mission)]
+        if job.upload_fence:
+            todo += [(MissionType.FENCE, job.fence), (MissionType.RALLY, job.rally)]
+        for mt, items in todo:
+            its = _checked_items(items, mt, job.sysid)
+            if mt is not MissionType.MISSION:
+                try:
+                    require_capability(link, job.sysid, mt, timeouts=timeouts)
+                except MissionTransferError:
+                    if not its:
+                        continue  # nothing expected and the vehicle has no such store
+                    raise
+            held = _download_retried(link, job.sysid, mt, info.compid, attempts, timeouts)
+            if len(held) != len(its):
+                raise _fail(f"vehicle holds {len(held)} items, the files have {len(its)}", sysid=job.sysid, mt=mt)
+            skip_home = home_at_seq0 and mt is MissionType.MISSION and bool(its)
+            warnings = compare_items(its, held, sysid=job.sysid, mission_type=mt, skip_home=skip_home,
+                                     flavour=info.autopilot)
+            done.append(VerifiedUpload(sysid=job.sysid, mission_type=mt, n_items=len(its), attempts=1,
+                                       home_skipped=skip_home, elapsed_s=time.monotonic() - t0, warnings=warnings))
+    except GcsPlannerError as exc:
+        return VehicleResult(sysid=job.sysid, ok=False, detail=str(exc), done=tuple(done), error=exc,
+                             exit_code=exc.exit_code, elapsed_s=time.monotonic() - t0)
+    detail = ", ".join(f"{d.mission_type.label} {d.n_items}" for d in done) + " held as in the files"
+    return VehicleResult(sysid=job.sysid, ok=True, detail=detail, done=tuple(done), elapsed_s=time.monotonic() - t0,
+                         warnings=tuple(f"{d.mission_type.label}: {w}" for d in done for w in d.warnings))
+
+
+def _download_retried(link: MavConn, sysid: int, mt: MissionType, compid: int, attempts: int,
+                      timeouts: Timeouts) -> list[MissionItem]:
+    for attempt in range(1, attempts + 1):
+        try:
+            return download(link, sysid, mt, compid=compid, timeouts=timeouts)
+        except MissionTransferError as exc:
+            if not getattr(exc, "retryable", False) or attempt == attempts:
+                raise
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def verify_fleet(jobs: Sequence[tuple[MavConn, VehicleUpload]], *, attempts: int = 3,
+                 timeouts: Timeouts = DEFAULT_TIMEOUTS, parallel: bool = True) -> list[VehicleResult]:
+    """:func:`verify_vehicle` for several vehicles (one thread each when ``parallel``), in job order."""
+    return _for_each_job(jobs, lambda link, job: verify_vehicle(link, job, attempts=attempts, timeouts=timeouts),
+                         parallel)
+
+
+def _for_each_job(jobs: Sequence[tuple[MavConn, VehicleUpload]],
+                  fn: Callable[[MavConn, VehicleUpload], VehicleResult], parallel: bool) -> list[VehicleResult]:
     results: list[VehicleResult | None] = [None] * len(jobs)
     bugs: list[BaseException] = []
 
     def run(i: int) -> None:
         link, job = jobs[i]
         try:
-            results[i] = upload_vehicle(link, job, attempts=attempts, timeouts=timeouts, progress=progress)
+            results[i] = fn(link, job)
         except BaseException as exc:  # a bug: re-raised in the caller's thread below
             bugs.append(exc)
 
@@ -308,7 +377,7 @@ def upload_fleet(jobs: Sequence[tuple[MavConn, VehicleUpload]], *, attempts: int
         for i in range(len(jobs)):
             run(i)
     else:
-        threads = [threading.Thread(target=run, args=(i,), name=f"upload-{jobs[i][1].sysid}", daemon=True)
+        threads = [threading.Thread(target=run, args=(i,), name=f"mission-{jobs[i][1].sysid}", daemon=True)
                    for i in range(len(jobs))]
         for th in threads:
             th.start()

@@ -1,6 +1,8 @@
 """Commands, arming and mode changes of one mock vehicle, with PX4's and ArduCopter's rules.
 
-Models how the autopilots answer COMMAND_LONG / COMMAND_INT with COMMAND_ACK (MAV_RESULT):
+Models how the autopilots answer COMMAND_LONG / COMMAND_INT with COMMAND_ACK (MAV_RESULT) and
+what a mode change sends (an ArduCopter switched to AUTO in flight first sends MISSION_ITEM_REACHED
+seq 65535, no such item: mavlink-live.md, "What a real ArduCopter does"):
 COMPONENT_ARM_DISARM (arming delay until the EKF is ready, refused arming, PX4 force magic,
 no disarm in the air), DO_SET_MODE / SET_MODE (OFFBOARD needs a fresh setpoint, AUTO / MISSION
 needs a mission), NAV_TAKEOFF (PX4 TAKEOFF mode with an AMSL param7; ArduCopter only in GUIDED on
@@ -54,6 +56,8 @@ class CommandsMixin:
                 self._mission_started = not self.on_ground
                 if self.mission_seq == 0:
                     self.mission_seq = 1
+                if not self.on_ground:  # ArduCopter switched to AUTO in flight: a reached seq 65535 first
+                    self.emit(self.mav.mission_item_reached_encode(65535))
         log.debug("sysid %d: mode %s -> %s %s", self.sysid, leaving.name, mode.name, reason)
         self.send_heartbeat_now()
 

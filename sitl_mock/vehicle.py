@@ -107,6 +107,7 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
         self._cruise_mps: float | None = None
         self._mission_ned: dict[int, np.ndarray] = {}
         self.reached: list[int] = []
+        self.reached_at: list[tuple[int, float]] = []  # (seq, monotonic time [s]) of each MISSION_ITEM_REACHED
         # fence
         self._fence: list[tuple[str, bool, Any]] = []  # (kind, inclusion, geometry)
         self.fence_breached = False

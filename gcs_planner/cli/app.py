@@ -23,6 +23,7 @@ _COMMAND_MODULES = (
     "transfer_cmd",  # upload, download
     "simulate_cmd",  # simulate
     "fly_cmd",  # fly
+    "start_cmd",  # start
     "mock_cmd",  # mock
     "bench_cmd",  # bench
 )

@@ -32,3 +32,25 @@ def progress_enabled() -> bool:
     import os
 
     return os.environ.get("GCS_PROGRESS") == "1" or sys.stderr.isatty()
+
+
+async def run_stoppable(flight):
+    """``await flight.run()`` with SIGINT / SIGTERM calling ``flight.request_stop()`` (hold or land
+    every vehicle, then return) instead of killing the process mid-flight."""
+    import asyncio
+    import signal
+
+    aio = asyncio.get_running_loop()
+    try:
+        aio.add_signal_handler(signal.SIGINT, flight.request_stop)
+        aio.add_signal_handler(signal.SIGTERM, flight.request_stop)
+    except (NotImplementedError, RuntimeError):  # pragma: no cover - not on the main thread / Windows
+        pass
+    try:
+        return await flight.run()
+    finally:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                aio.remove_signal_handler(sig)
+            except (NotImplementedError, RuntimeError):  # pragma: no cover
+                pass

@@ -6,13 +6,12 @@ Thin: parse options, open the links, run :class:`gcs_planner.live.loop.LiveLoop`
 from __future__ import annotations
 
 import asyncio
-import signal
 from pathlib import Path
 from typing import List
 
 import typer
 
-from gcs_planner.cli.common import user_errors
+from gcs_planner.cli.common import run_stoppable, user_errors
 
 
 def fly(
@@ -83,20 +82,7 @@ async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool):
         with StatusDisplay(quiet=quiet) as display:
             # traffic is read from every link opened, also those no vehicle is on (a ground ADS-B receiver)
             loop = LiveLoop(plan, mapping, cfg, status=display, traffic_links=opened)
-            aio = asyncio.get_running_loop()
-            try:
-                aio.add_signal_handler(signal.SIGINT, loop.request_stop)
-                aio.add_signal_handler(signal.SIGTERM, loop.request_stop)
-            except (NotImplementedError, RuntimeError):  # pragma: no cover - not on the main thread / Windows
-                pass
-            try:
-                return await loop.run()
-            finally:
-                for sig in (signal.SIGINT, signal.SIGTERM):
-                    try:
-                        aio.remove_signal_handler(sig)
-                    except (NotImplementedError, RuntimeError):  # pragma: no cover
-                        pass
+            return await run_stoppable(loop)
     finally:
         for link in opened:
             await link.close()

@@ -1,9 +1,11 @@
 """The live status table: per vehicle state, mode, position, speed, distance to goal, nearest
-obstacle and setpoint rate.
+obstacle and setpoint rate (``fly``); phase, mode, leg, lag behind the plan's clock, commanded speed
+and separations (``start``).
 
 :class:`StatusDisplay` is a ``LiveLoop`` status callback: a rich ``Live`` table on stderr when it is
-a terminal, a plain line per vehicle every ``plain_period_s`` otherwise, nothing when ``quiet``.
-:func:`status_rows` is the pure part (tested).
+a terminal, a plain line per vehicle every ``plain_period_s`` otherwise, nothing when ``quiet``;
+``StatusDisplay(kind="start")`` is the same for a :class:`~gcs_planner.live.mission_run.MissionStart`.
+:func:`status_rows` / :func:`mission_rows` are the pure parts (tested).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
     from gcs_planner.live.loop import LiveLoop
+    from gcs_planner.live.mission_run import MissionStart
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -76,12 +79,64 @@ def render_table(t_plan_s: float, rows: list[StatusRow]):
     return table
 
 
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MissionRow:
+    sysid: int
+    phase: str  # init, airborne, mission, arrived, stopped, aborted
+    mode: str  # autopilot flight mode
+    leg: int  # leg flown (0-based)
+    n_legs: int
+    lag_s: float  # behind the plan's clock [s] (negative: ahead)
+    speed_cmd_mps: float  # last DO_CHANGE_SPEED [m/s] (NaN: none sent)
+    sep_fleet_m: float  # to the nearest other vehicle [m]
+    sep_traffic_m: float  # to the nearest traffic [m]
+    note: str  # "fence!", "slow" ...
+
+
+def mission_rows(start: "MissionStart") -> list[MissionRow]:
+    rows = []
+    for mv in start.vehicles:
+        tel = mv.run.link.telemetry(mv.sysid)
+        note = ", ".join(x for x in ("fence" if mv.in_breach else "", "cannot keep up" if mv.cannot_keep_up else "") if x)
+        rows.append(MissionRow(sysid=mv.sysid, phase=mv.phase, mode=tel.mode.value if tel is not None else "-",
+                               leg=mv.leg, n_legs=mv.route.n_legs, lag_s=mv.lag_s, speed_cmd_mps=mv.speed_cmd_mps,
+                               sep_fleet_m=mv.sep_fleet_m, sep_traffic_m=mv.sep_traffic_m, note=note))
+    return rows
+
+
+def _m(x: float) -> str:
+    return f"{x:.1f}" if math.isfinite(x) else "-"
+
+
+def mission_line(t_plan_s: float, r: MissionRow) -> str:
+    return (f"t={t_plan_s:6.1f}s sysid={r.sysid} {r.phase} mode={r.mode} leg={r.leg}/{r.n_legs} lag={r.lag_s:+.1f}s "
+            f"v_cmd={_m(r.speed_cmd_mps)}m/s fleet={_m(r.sep_fleet_m)}m traffic={_m(r.sep_traffic_m)}m"
+            + (f" {r.note}" if r.note else ""))
+
+
+def render_mission_table(t_plan_s: float, rows: list[MissionRow]):
+    from rich import box
+    from rich.table import Table
+
+    table = Table(title=f"gcs-planner start  t = {t_plan_s:.1f} s", expand=False, box=box.SIMPLE_HEAD, padding=(0, 1))
+    for col in ("id", "phase", "mode", "leg", "lag s", "v cmd", "fleet m", "traffic m", "note"):
+        table.add_column(col, justify="left" if col in ("phase", "mode", "note") else "right", no_wrap=True)
+    for r in rows:
+        table.add_row(str(r.sysid), r.phase, r.mode, f"{r.leg}/{r.n_legs}", f"{r.lag_s:+.1f}", _m(r.speed_cmd_mps),
+                      _m(r.sep_fleet_m), _m(r.sep_traffic_m), r.note)
+    return table
+
+
+_KINDS = {"fly": (status_rows, render_table, plain_line), "start": (mission_rows, render_mission_table, mission_line)}
+
+
 class StatusDisplay:
     """Status callback for :class:`~gcs_planner.live.loop.LiveLoop`; use as a context manager."""
 
     def __init__(self, *, quiet: bool = False, stream: TextIO | None = None, rich_live: bool | None = None,
-                 plain_period_s: float = 2.0):
+                 plain_period_s: float = 2.0, kind: str = "fly"):
         self.quiet = quiet
+        self._rows, self._render, self._line = _KINDS[kind]
         self.stream = stream if stream is not None else sys.stderr
         self.rich_live = self.stream.isatty() if rich_live is None else rich_live
         self.plain_period_s = plain_period_s
@@ -102,15 +157,15 @@ class StatusDisplay:
             self._live.__exit__(None, None, None)
             self._live = None
 
-    def __call__(self, loop: "LiveLoop") -> None:
+    def __call__(self, loop: "LiveLoop | MissionStart") -> None:
         if self.quiet:
             return
-        rows = status_rows(loop)
+        rows = self._rows(loop)
         if self._live is not None:
-            self._live.update(render_table(loop.t_plan_s, rows))
+            self._live.update(self._render(loop.t_plan_s, rows))
             return
         now = time.monotonic()
         if now - self._last_plain >= self.plain_period_s:
             self._last_plain = now
             for r in rows:
-                print(plain_line(loop.t_plan_s, r), file=self.stream, flush=True)
+                print(self._line(loop.t_plan_s, r), file=self.stream, flush=True)

@@ -1,0 +1,148 @@
+"""``gcs-planner start``: fly the exported missions in AUTO, started together, on the plan's clock.
+
+Thin: read ``fleet.json`` and the missions, check (``--upload``: upload first) that every vehicle
+holds them over the mission protocol (pymavlink, :mod:`mission_io.verified`), then open the live
+links and run :class:`gcs_planner.live.mission_run.MissionStart`; render, map errors (6 a vehicle
+holds something else, 7 flight, 130 interrupted).
+"""
+
+from __future__ import annotations
+
+import asyncio
+from pathlib import Path
+from typing import List
+
+import typer
+
+from gcs_planner.cli.common import run_stoppable, user_errors
+from gcs_planner.cli.fly_cmd import _enum
+
+
+def start(
+    missions: Path = typer.Argument(..., help="Export folder (or its fleet.json) written by `gcs-planner export`."),
+    connect: List[str] = typer.Option(..., "--connect", "-c", metavar="URL",
+                                      help="MAVLink connection (repeatable): one link for all vehicles or one each."),
+    upload: bool = typer.Option(False, "--upload", help="Upload mission, fence and rally first (verified)."),
+    keep_time: bool = typer.Option(False, "--keep-time", help="Adjust each vehicle's speed in flight "
+                                   "(DO_CHANGE_SPEED) so it stays on the plan's timestamps."),
+    wait_for_slowest: bool = typer.Option(False, "--wait-for-slowest", help="With --keep-time: a vehicle that "
+                                          "cannot keep up holds the formation's clock back (the others slow down)."),
+    time_tol_s: float = typer.Option(1.0, "--time-tol", help="Lag behind the plan's clock reported beyond (s)."),
+    speed_max_mps: float = typer.Option(0.0, "--speed-max", help="Keep-time speed limit (m/s) (0: the plan's "
+                                        "maximum leg speed x 1.5, at most 12)."),
+    start_tol_m: float = typer.Option(3.0, "--start-tol", help="Over the start node within (m) before the start."),
+    backend: str = typer.Option("pymavlink", "--backend", help="Link backend: pymavlink or mavsdk."),
+    flavour: str = typer.Option("auto", "--flavour", help="Autopilot: auto (from the heartbeat), px4, ardupilot."),
+    on_stop: str = typer.Option("hold", "--on-stop", help="On Ctrl-C or a failure: hold or land every vehicle."),
+    timeout_s: float = typer.Option(0.0, "--timeout", help="Flight timeout after the start (s) (0: 2 x plan + 60)."),
+    connect_timeout_s: float = typer.Option(15.0, "--connect-timeout", help="Wait for every heartbeat (s)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No status table / lines."),
+) -> None:
+    """Check every vehicle holds its mission, fence and rally; arm, take off to the first node and hold;
+    start every mission at one instant (the plan's t = 0) and watch lag, separation and fences."""
+    with user_errors():
+        from gcs_planner.errors import ConfigError, FlightError
+        from gcs_planner.live.config import ArrivalAction, FlavourChoice, LiveConfig
+        from gcs_planner.live.mission_run import StartConfig
+        from mission_io.fleet import load_fleet_missions
+
+        if backend not in ("pymavlink", "mavsdk"):
+            raise ConfigError(f"unknown backend {backend!r} (mavsdk, pymavlink)", field="backend")
+        if wait_for_slowest and not keep_time:
+            raise ConfigError("--wait-for-slowest needs --keep-time", field="wait-for-slowest")
+        live = LiveConfig(on_stop=_enum(ArrivalAction, on_stop, "on-stop"), flavour=_enum(FlavourChoice, flavour, "flavour"),
+                          heartbeat_timeout_s=connect_timeout_s)
+        manifest, vms = load_fleet_missions(missions)
+        legs_max = max((leg.ground_speed_mps for v in manifest.vehicles for leg in v.legs), default=5.0)
+        cfg = StartConfig(live=live, keep_time=keep_time, wait_for_slowest=wait_for_slowest, time_tol_s=time_tol_s,
+                          speed_max_mps=speed_max_mps or min(12.0, 1.5 * legs_max), start_tol_m=start_tol_m,
+                          flight_timeout_s=timeout_s)
+        _check_held(missions, manifest, vms, list(connect), upload, connect_timeout_s)
+        report = asyncio.run(_start(manifest, vms, list(connect), backend, cfg, quiet))
+        typer.echo(f"missions started within {report.start_spread_s:.2f} s of each other"
+                   + (f"; formation clock held back {report.formation_delay_s:.1f} s" if report.formation_delay_s else ""))
+        for v in report.vehicles:
+            lags = ", ".join(f"{k}: {lag:+.1f}" for k, lag in v.node_lag_s)
+            typer.echo(f"sysid {v.sysid}: {v.phase}, last node {'reached' if v.reached_last else 'NOT reached'}, "
+                       f"lag at nodes [s] {{{lags}}}, min separation fleet {v.min_sep_fleet_m:.1f} m / traffic "
+                       f"{v.min_sep_traffic_m:.1f} m, fence breaches {len(v.fence_breaches)}"
+                       + (", cannot keep up" if v.cannot_keep_up else "") + (f", error: {v.error}" if v.error else ""))
+            for w in v.warnings:
+                typer.echo(f"sysid {v.sysid}: warning: {w}", err=True)
+        if report.interrupted:
+            typer.echo("interrupted: vehicles told to " + live.on_stop.value, err=True)
+            raise typer.Exit(130)
+        if not report.all_arrived:
+            raise FlightError("not every vehicle reached its last node")
+
+
+def _check_held(missions: Path, manifest, vms, urls: list[str], upload: bool, timeout_s: float) -> None:
+    """Every vehicle holds the mission, fence and rally of the files (after uploading them with
+    ``upload``); MissionTransferError / LinkTimeout naming the vehicle and the difference otherwise."""
+    from gcs_planner.cli.transfer_cmd import _discover, _heard, _open_links
+    from gcs_planner.errors import LinkError, LinkTimeout, MissionTransferError
+    from mission_io.transfer import Timeouts
+    from mission_io.verified import VehicleUpload, upload_fleet, verify_fleet
+
+    links = _open_links(urls)
+    try:
+        where = _discover(links, [vm.sysid for vm in vms], timeout_s)
+        missing = [vm.sysid for vm in vms if vm.sysid not in where]
+        if missing:
+            raise LinkTimeout(f"vehicle sysid(s) {missing}: no heartbeat within {timeout_s:.1f} s on any link "
+                              f"(heard: {_heard(links)})")
+        jobs = [(where[vm.sysid], VehicleUpload.from_mission(vm)) for vm in vms]
+        timeouts = Timeouts(heartbeat_s=timeout_s)
+        results = upload_fleet(jobs, timeouts=timeouts) if upload else verify_fleet(jobs, timeouts=timeouts)
+    finally:
+        for link in links:
+            link.close()
+    bad = [r for r in results if not r.ok]
+    if bad:
+        worst = max(bad, key=lambda r: r.exit_code)
+        others = "; ".join(r.detail for r in bad if r is not worst)
+        msg = (f"{'upload failed' if upload else 'refusing to start: a vehicle does not hold its files'} ({missions}): "
+               f"{worst.detail}" + (f"; also {others}" if others else ""))
+        raise (MissionTransferError if worst.exit_code == MissionTransferError.exit_code else LinkError)(msg)
+    for r in results:
+        typer.echo(f"sysid {r.sysid}: {r.detail}")
+
+
+async def _start(manifest, vms, urls: list[str], backend: str, cfg, quiet: bool):
+    from gcs_planner.errors import PlanFileError
+    from gcs_planner.link.base import open_link
+    from gcs_planner.live.loop import assign_links
+    from gcs_planner.live.mission_run import MissionStart
+    from gcs_planner.live.route import fence_shapes, route_of
+    from gcs_planner.live.status import StatusDisplay
+    from gcs_planner.plan import GeoOrigin
+    from mission_io.mission import has_home_item
+
+    origin = GeoOrigin(**{k: float(manifest.origin[k]) for k in ("lat_deg", "lon_deg", "alt_m")})
+    routes, fences = [], {}
+    for fv, vm in zip(manifest.vehicles, vms):
+        try:
+            routes.append(route_of(vm.sysid, vm.items, fv.legs, vm.home.alt_amsl_m, origin,
+                                   home_at_seq0=has_home_item(vm.flavour)))
+        except ValueError as exc:
+            raise PlanFileError(str(exc), key=f"vehicles[{fv.index}].legs") from None
+        fences[vm.sysid] = fence_shapes(vm.fence_items, origin)
+    links = [open_link(u, backend) for u in urls]
+    opened = []
+    try:
+        for link in links:
+            await link.open(timeout_s=cfg.live.heartbeat_timeout_s)
+            opened.append(link)
+        mapping = await assign_links(links, tuple(r.sysid for r in routes), cfg.live.heartbeat_timeout_s)
+        with StatusDisplay(quiet=quiet, kind="start") as display:
+            # record hook: pass on_event= / on_sample= here (gcs_planner/live/record.py, the flight record)
+            flight = MissionStart(routes, mapping, origin, cfg, fences=fences, status=display, traffic_links=opened)
+            return await run_stoppable(flight)
+    finally:
+        for link in opened:
+            await link.close()
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``start`` command to ``app``."""
+    app.command("start")(start)

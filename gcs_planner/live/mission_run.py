@@ -1,0 +1,462 @@
+"""``gcs-planner start``: fly the held missions in PX4 AUTO.MISSION / ArduCopter AUTO, started
+together, watched (and, with ``keep_time``, kept on the plan's clock) from the ground.
+
+Per vehicle, with the steps ``fly`` uses (:mod:`gcs_planner.live.steps`)::
+
+    heartbeat -> health -> [ArduPilot GUIDED] -> arm (retried) -> take-off to the first node's
+    altitude -> at altitude and over the start node (within ``start_tol_m``), holding
+
+then, once every vehicle holds over its start node: the current item of every vehicle is set to
+its start node (MISSION_SET_CURRENT, confirmed by MISSION_CURRENT), and all are switched to
+mission mode at one instant - that instant is the plan's t = 0.  A PX4 that refuses mission mode
+("currently not available", right after an upload) is retried until the heartbeat shows it.
+
+While the missions run, every ``1 / monitor_hz`` s per vehicle: the leg (MISSION_CURRENT and
+MISSION_ITEM_REACHED; ArduCopter's seq 65535 on entering AUTO is no item and ignored), the lag
+behind the plan's timestamps (:mod:`gcs_planner.live.route`), the node times (lag at each node
+from MISSION_ITEM_REACHED), separation to the other vehicles and to ADS-B traffic, fence
+breaches of the held fence.  ``keep_time``: DO_CHANGE_SPEED with the proportional law of
+:func:`~gcs_planner.live.route.keep_time_speed` (resent when it changes by ``speed_step_mps`` or
+a new leg starts, whose DO_CHANGE_SPEED item reset it); a vehicle whose law saturates with a lag
+over ``time_tol_s`` for ``slow_after_s`` is reported "cannot keep up", and with
+``wait_for_slowest`` the formation's clock is held back by that vehicle's excess lag so that the
+others slow down with it.  The run ends when every vehicle has reached its last node (the
+autopilot then does the mission's end action itself), on :meth:`MissionStart.request_stop`
+(every vehicle holds, or lands), or on a failure (the same, then the error).
+
+Hooks for a flight record: ``on_event(kind, t_plan_s, sysid, **fields)`` (kinds: ``airborne``,
+``started``, ``node``, ``cannot_keep_up``, ``fence_breach``, ``left_mission``, ``arrived``,
+``stop``, ``speed``) and ``on_sample(t_plan_s, sysid, **fields)`` once per vehicle and monitor
+tick (``pos_m``, ``leg``, ``lag_s``, ``speed_cmd_mps``, ``sep_fleet_m``, ``sep_traffic_m``).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from gcs_planner.errors import ConfigError, FlightError, GcsPlannerError
+from gcs_planner.link.base import FlightMode, Link
+from gcs_planner.live import steps
+from gcs_planner.live.config import ArrivalAction, LiveConfig
+from gcs_planner.live.route import FenceShape, MissionRoute, fence_breach, keep_time_speed
+from gcs_planner.live.run import VehicleRun
+from gcs_planner.live.state import VehicleState, VehicleStateMachine
+from gcs_planner.live.tracks import traffic_tracks, vehicle_enu
+from gcs_planner.plan import GeoOrigin
+
+log = logging.getLogger(__name__)
+
+EventFn = Callable[..., None]  # on_event(kind, t_plan_s, sysid, **fields); sysid 0 = the fleet
+SampleFn = Callable[..., None]  # on_sample(t_plan_s, sysid, **fields)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class StartConfig:
+    """What ``start`` is told besides the routes and the links (timeouts: ``live``'s)."""
+
+    live: LiveConfig = LiveConfig()  # heartbeat .. take-off timeouts, flavour, on_stop
+    keep_time: bool = False
+    wait_for_slowest: bool = False
+    start_tol_m: float = 3.0  # over the start node within this horizontal distance [m]
+    start_settle_s: float = 10.0  # wait this long after the take-off for that [s]
+    time_tol_s: float = 1.0  # a lag beyond this is "not on the plan's clock" [s]
+    gain_per_s: float = 0.5  # keep-time gain on the lag [1/s]
+    speed_min_mps: float = 0.5  # keep-time lower speed limit [m/s]
+    speed_max_mps: float = 12.0  # keep-time upper speed limit [m/s]
+    speed_step_mps: float = 0.2  # resend DO_CHANGE_SPEED when the law moved this much [m/s]
+    slow_after_s: float = 2.0  # saturated with a lag over time_tol_s this long: cannot keep up [s]
+    monitor_hz: float = 5.0  # [Hz]
+    traffic_radius_m: float = 0.0  # added to the separation to traffic (0: centre distance) [m]
+    flight_timeout_s: float = 0.0  # after t = 0 [s]; 0 -> 2 x the latest arrival + 60
+
+    def __post_init__(self) -> None:
+        for name in ("start_tol_m", "start_settle_s", "time_tol_s", "gain_per_s", "speed_max_mps", "speed_step_mps",
+                     "slow_after_s", "monitor_hz"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"must be finite and > 0, got {v}", field=name)
+        for name in ("speed_min_mps", "traffic_radius_m", "flight_timeout_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ConfigError(f"must be finite and >= 0, got {v}", field=name)
+        if self.speed_min_mps >= self.speed_max_mps:
+            raise ConfigError(f"speed_min_mps {self.speed_min_mps:g} must be below speed_max_mps "
+                              f"{self.speed_max_mps:g}", field="speed_min_mps")
+
+
+@dataclass(slots=True)
+class MissionVehicle:
+    """Mutable record of one vehicle in ``start`` (read by the status table and the report)."""
+
+    run: VehicleRun  # the preparation's record (link, state machine, refusals)
+    route: MissionRoute
+    fence: tuple[FenceShape, ...] = ()
+    phase: str = "init"  # init, airborne, mission, arrived, stopped, aborted
+    t_started_s: float = math.nan  # monotonic time mission mode showed [s]
+    leg: int = 0
+    pos_m: np.ndarray | None = None  # (3,) ENU [m]
+    lag_s: float = 0.0  # behind the plan's (formation's) clock [s]
+    max_abs_lag_s: float = 0.0  # [s]
+    node_lag_s: dict[int, float] = field(default_factory=dict)  # node -> lag when reported reached [s]
+    n_reached_seen: int = 0
+    speed_cmd_mps: float = math.nan  # last DO_CHANGE_SPEED sent [m/s]
+    speed_leg: int = -1  # leg the last DO_CHANGE_SPEED was sent on
+    t_speed_s: float = 0.0
+    saturated_since_s: float = math.inf
+    cannot_keep_up: bool = False
+    sep_fleet_m: float = math.inf  # now [m]
+    sep_traffic_m: float = math.inf  # now [m]
+    min_sep_fleet_m: float = math.inf  # over the mission [m]
+    min_sep_traffic_m: float = math.inf  # [m]
+    fence_breaches: list[tuple[float, str]] = field(default_factory=list)  # (plan time [s], part)
+    in_breach: bool = False
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def sysid(self) -> int:
+        return self.run.sysid
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MissionVehicleReport:
+    sysid: int
+    phase: str
+    reached_last: bool
+    node_lag_s: tuple[tuple[int, float], ...]  # (node, lag [s]) as reported reached
+    max_abs_lag_s: float  # [s]
+    min_sep_fleet_m: float  # [m]
+    min_sep_traffic_m: float  # [m]
+    fence_breaches: tuple[tuple[float, str], ...]
+    cannot_keep_up: bool
+    arm_refusals: tuple[str, ...]
+    warnings: tuple[str, ...]
+    error: str
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class StartReport:
+    vehicles: tuple[MissionVehicleReport, ...]
+    start_spread_s: float  # between the first and the last vehicle showing mission mode [s]
+    duration_s: float  # plan time flown [s]
+    formation_delay_s: float  # how far --wait-for-slowest held the formation's clock back [s]
+    interrupted: bool
+
+    @property
+    def all_arrived(self) -> bool:
+        return all(v.reached_last for v in self.vehicles)
+
+
+class MissionStart:
+    """Start and watch the missions of ``routes`` (one per vehicle) over ``links[sysid]``."""
+
+    def __init__(self, routes: Sequence[MissionRoute], links: Mapping[int, Link], origin: GeoOrigin,
+                 cfg: StartConfig = StartConfig(), *, fences: Mapping[int, tuple[FenceShape, ...]] | None = None,
+                 status: Callable[["MissionStart"], None] | None = None, on_event: EventFn | None = None,
+                 on_sample: SampleFn | None = None, traffic_links: Sequence[Link] = ()):
+        missing = [r.sysid for r in routes if r.sysid not in links]
+        if missing:
+            raise ConfigError(f"no link for vehicle sysid(s) {missing}", field="connect")
+        self.cfg, self.origin, self.status = cfg, origin, status
+        self.on_event, self.on_sample = on_event, on_sample
+        self.vehicles = [MissionVehicle(run=VehicleRun(index=i, sysid=r.sysid, link=links[r.sysid],
+                                                       sm=VehicleStateMachine(sysid=r.sysid), goal_m=r.nodes_m[-1]),
+                                        route=r, fence=(fences or {}).get(r.sysid, ()))
+                         for i, r in enumerate(routes)]
+        self.traffic_links = tuple({id(lk): lk for lk in (*links.values(), *traffic_links)}.values())
+        self.t0: float | None = None  # monotonic time of the plan's t = 0
+        self.formation_delay_s = 0.0
+        self.start_spread_s = math.nan
+        self._stop = asyncio.Event()
+
+    # ------------------------------------------------------------------ public
+    def request_stop(self) -> None:
+        """Hold (or land, ``live.on_stop``) every vehicle and return (safe from a signal handler)."""
+        self._stop.set()
+
+    @property
+    def t_plan_s(self) -> float:
+        """The formation's plan time [s] (0 before the start)."""
+        return 0.0 if self.t0 is None else time.monotonic() - self.t0 - self.formation_delay_s
+
+    async def run(self) -> StartReport:
+        status_task = asyncio.create_task(self._status_task(), name="start status")
+        try:
+            if not await self._until_stop(self._prepare_all()):
+                await self._end_all(self.cfg.live.on_stop)
+                return self._report(interrupted=True)
+            if not await self._until_stop(self._start_all()):
+                await self._end_all(self.cfg.live.on_stop)
+                return self._report(interrupted=True)
+            return await self._monitor()
+        except GcsPlannerError:
+            await self._end_all(self.cfg.live.on_stop)
+            raise
+        finally:
+            status_task.cancel()
+            try:
+                await status_task
+            except (asyncio.CancelledError, Exception):
+                pass
+            if self.status is not None:
+                self.status(self)
+
+    # ------------------------------------------------------------------ phases
+    async def _until_stop(self, coro) -> bool:
+        """Run ``coro``; False (it cancelled) if a stop came first; its error propagates."""
+        work = asyncio.ensure_future(coro)
+        stop = asyncio.create_task(self._stop.wait())
+        done, _ = await asyncio.wait([work, stop], return_when=asyncio.FIRST_COMPLETED)
+        stop.cancel()
+        if work in done:
+            work.result()
+            return True
+        work.cancel()
+        await asyncio.gather(work, return_exceptions=True)
+        return False
+
+    async def _prepare_all(self) -> None:
+        tasks = [asyncio.create_task(self._prepare(mv), name=f"prepare sysid {mv.sysid}") for mv in self.vehicles]
+        try:
+            await asyncio.gather(*tasks)
+        except BaseException:
+            for t in tasks:
+                t.cancel()
+            await asyncio.gather(*tasks, return_exceptions=True)
+            raise
+
+    async def _prepare(self, mv: MissionVehicle) -> None:
+        v, r, cfg = mv.run, mv.route, self.cfg
+        try:
+            z = float(r.nodes_m[0, 2])
+            await steps.take_off(v, cfg.live, self.origin.alt_m + z, z)
+            await steps.wait_for(v, lambda t: self._horizontal_to_start(mv, t) <= cfg.start_tol_m, cfg.start_settle_s,
+                                 f"over the start node within {cfg.start_tol_m:g} m (is the vehicle on its launch "
+                                 f"spot? {self._start_distance_text(mv)})")
+            mv.phase = "airborne"
+            self._event("airborne", mv.sysid, alt_m=z)
+        except GcsPlannerError as exc:
+            mv.phase = "aborted"
+            v.sm.to(VehicleState.ABORTED, time.monotonic(), error=str(exc))
+            raise
+
+    def _horizontal_to_start(self, mv: MissionVehicle, tel) -> float:
+        if not tel.has_position:
+            return math.inf
+        pos, _ = vehicle_enu(tel, self.origin)
+        return float(np.linalg.norm(pos[:2] - mv.route.nodes_m[0, :2]))
+
+    def _start_distance_text(self, mv: MissionVehicle) -> str:
+        tel = mv.run.link.telemetry(mv.sysid)
+        d = self._horizontal_to_start(mv, tel) if tel is not None else math.inf
+        return f"it is {d:.1f} m away" if math.isfinite(d) else "no position"
+
+    async def _start_all(self) -> None:
+        """Current item = start node on every vehicle, then mission mode on all at one instant."""
+        timeout = self.cfg.live.mode_timeout_s
+        await asyncio.gather(*(mv.run.link.set_mission_current(mv.sysid, mv.route.start_seq, timeout)
+                               for mv in self.vehicles))
+        t_cmd = time.monotonic()
+        await asyncio.gather(*(self._start_one(mv) for mv in self.vehicles))
+        starts = [mv.t_started_s for mv in self.vehicles]
+        self.t0 = t_cmd
+        self.start_spread_s = max(starts) - min(starts)
+        log.info("every mission started (spread %.2f s): plan t = 0", self.start_spread_s)
+        self._event("started", 0, spread_s=self.start_spread_s)
+
+    async def _start_one(self, mv: MissionVehicle) -> None:
+        try:
+            await steps.set_mode(mv.run, FlightMode.MISSION, self.cfg.live)
+        except GcsPlannerError as exc:
+            mv.phase = "aborted"
+            mv.run.sm.to(VehicleState.ABORTED, time.monotonic(), error=str(exc))
+            raise
+        mv.t_started_s = time.monotonic()
+        mv.phase = "mission"
+
+    async def _monitor(self) -> StartReport:
+        cfg = self.cfg
+        period = 1.0 / cfg.monitor_hz
+        latest = max(mv.route.arrival_s for mv in self.vehicles)
+        deadline = time.monotonic() + (cfg.flight_timeout_s or 2.0 * latest + 60.0)
+        while True:
+            if self._stop.is_set():
+                self._event("stop", 0, action=cfg.live.on_stop.value)
+                await self._end_all(cfg.live.on_stop)
+                return self._report(interrupted=True)
+            self._tick()
+            flying = [mv for mv in self.vehicles if mv.phase == "mission"]
+            if not flying:
+                break
+            if time.monotonic() > deadline:
+                late = [mv.sysid for mv in flying]
+                raise FlightError(f"flight timeout: vehicle sysid(s) {late} did not reach their last node")
+            if cfg.keep_time:
+                await asyncio.gather(*(self._keep_time(mv) for mv in flying))
+            await asyncio.sleep(period)
+        aborted = [mv for mv in self.vehicles if mv.phase == "aborted"]
+        if aborted:
+            await self._end_all(cfg.live.on_stop)
+        return self._report(interrupted=False)
+
+    # ------------------------------------------------------------------ one monitor tick
+    def _tick(self) -> None:
+        now = time.monotonic()
+        t_plan = self.t_plan_s
+        tels = {mv.sysid: mv.run.link.telemetry(mv.sysid) for mv in self.vehicles}
+        for mv in self.vehicles:
+            tel = tels[mv.sysid]
+            if tel is not None and tel.has_position:
+                mv.pos_m, _ = vehicle_enu(tel, self.origin)
+        seen = []
+        for link in self.traffic_links:
+            seen.extend(link.traffic())
+        traffic = traffic_tracks(seen, self.origin, now, radius_m=0.0, drop_s=self.cfg.live.traffic_drop_s)
+        for mv in self.vehicles:
+            if mv.phase != "mission":
+                continue
+            tel = tels[mv.sysid]
+            self._progress(mv, t_plan)
+            if mv.phase != "mission":
+                continue
+            if tel is not None and tel.mode is not FlightMode.MISSION and tel.mode is not FlightMode.UNKNOWN:
+                msg = f"left mission mode ({tel.mode.value}): a pilot or a failsafe took over; not fought"
+                log.warning("vehicle sysid %d: %s", mv.sysid, msg)
+                mv.warnings.append(msg)
+                mv.phase = "aborted"
+                mv.run.sm.to(VehicleState.ABORTED, now, error=msg)
+                self._event("left_mission", mv.sysid, mode=tel.mode.value)
+                continue
+            if mv.pos_m is None:
+                continue
+            mv.lag_s = mv.route.lag_s(t_plan, mv.leg, mv.pos_m)
+            mv.max_abs_lag_s = max(mv.max_abs_lag_s, abs(mv.lag_s))
+            others = [o.pos_m for o in self.vehicles if o is not mv and o.pos_m is not None]
+            mv.sep_fleet_m = min((float(np.linalg.norm(p - mv.pos_m)) for p in others), default=math.inf)
+            mv.sep_traffic_m = (float(np.min(np.linalg.norm(traffic.pos_m - mv.pos_m, axis=1))) - self.cfg.traffic_radius_m
+                                if traffic.n else math.inf)
+            mv.min_sep_fleet_m = min(mv.min_sep_fleet_m, mv.sep_fleet_m)
+            mv.min_sep_traffic_m = min(mv.min_sep_traffic_m, mv.sep_traffic_m)
+            part = fence_breach(mv.fence, mv.pos_m) if mv.fence else ""
+            if part and not mv.in_breach:
+                mv.fence_breaches.append((round(t_plan, 2), part))
+                log.warning("vehicle sysid %d: fence breach (%s) at t = %.1f s", mv.sysid, part, t_plan)
+                self._event("fence_breach", mv.sysid, part=part)
+            mv.in_breach = bool(part)
+            if self.on_sample is not None:
+                self.on_sample(t_plan, mv.sysid, pos_m=tuple(float(x) for x in mv.pos_m), leg=mv.leg, lag_s=mv.lag_s,
+                               speed_cmd_mps=mv.speed_cmd_mps, sep_fleet_m=mv.sep_fleet_m,
+                               sep_traffic_m=mv.sep_traffic_m)
+
+    def _progress(self, mv: MissionVehicle, t_plan: float) -> None:
+        """Leg from MISSION_CURRENT / MISSION_ITEM_REACHED; node lags; arrival at the last node."""
+        st = mv.run.link.mission_status(mv.sysid)
+        if st is None:
+            return
+        t0 = self.t0 or 0.0
+        new = [(seq, t) for seq, t in st.reached if t >= mv.t_started_s][mv.n_reached_seen:]
+        mv.n_reached_seen += len(new)
+        for seq, t in new:
+            node = mv.route.node_of_seq(seq)
+            if node is None or node == 0:
+                continue  # 65535 (ArduCopter entering AUTO), a DO_ item, or the start node itself
+            lag = (t - t0 - self.formation_delay_s) - mv.route.node_t_s[node]
+            if node not in mv.node_lag_s:
+                mv.node_lag_s[node] = lag
+                self._event("node", mv.sysid, node=node, seq=seq, lag_s=lag)
+        reached_nodes = list(mv.node_lag_s)
+        cur = st.current_seq if st.t_current_s >= mv.t_started_s else mv.route.start_seq
+        mv.leg = mv.route.leg_of(cur, reached_nodes)
+        if mv.route.n_legs in mv.node_lag_s:
+            mv.phase = "arrived"
+            if mv.run.sm.can(VehicleState.DONE):
+                mv.run.sm.to(VehicleState.DONE, time.monotonic())
+            self._event("arrived", mv.sysid, lag_s=mv.node_lag_s[mv.route.n_legs])
+
+    async def _keep_time(self, mv: MissionVehicle) -> None:
+        cfg = self.cfg
+        if mv.pos_m is None or mv.leg >= mv.route.n_legs:
+            return
+        planned = mv.route.leg_speed_mps[mv.leg]
+        if planned <= 0:
+            return  # a hold: the autopilot waits at the node
+        speed, saturated = keep_time_speed(planned, mv.lag_s, gain_per_s=cfg.gain_per_s,
+                                           speed_min_mps=cfg.speed_min_mps, speed_max_mps=cfg.speed_max_mps)
+        now = time.monotonic()
+        if saturated and mv.lag_s > cfg.time_tol_s:
+            mv.saturated_since_s = min(mv.saturated_since_s, now)
+            if not mv.cannot_keep_up and now - mv.saturated_since_s >= cfg.slow_after_s:
+                mv.cannot_keep_up = True
+                msg = (f"cannot keep up: {mv.lag_s:.1f} s behind at {cfg.speed_max_mps:g} m/s on leg {mv.leg}"
+                       + ("; the formation waits" if cfg.wait_for_slowest else ""))
+                log.warning("vehicle sysid %d: %s", mv.sysid, msg)
+                mv.warnings.append(msg)
+                self._event("cannot_keep_up", mv.sysid, lag_s=mv.lag_s, leg=mv.leg)
+        else:
+            mv.saturated_since_s = math.inf
+        if cfg.wait_for_slowest and mv.cannot_keep_up and mv.lag_s > cfg.time_tol_s:
+            self.formation_delay_s += mv.lag_s - cfg.time_tol_s  # hold the formation's clock back
+        new_leg = mv.leg != mv.speed_leg  # the leg's DO_CHANGE_SPEED item reset the speed
+        if not (new_leg or abs(speed - mv.speed_cmd_mps) >= cfg.speed_step_mps or not math.isfinite(mv.speed_cmd_mps)):
+            return
+        if not new_leg and now - mv.t_speed_s < 1.0 / cfg.monitor_hz:
+            return
+        try:
+            await mv.run.link.change_speed(mv.sysid, speed, cfg.live.command_timeout_s)
+        except GcsPlannerError as exc:
+            log.warning("vehicle sysid %d: speed change failed: %s", mv.sysid, exc)
+            return
+        mv.speed_cmd_mps, mv.speed_leg, mv.t_speed_s = speed, mv.leg, now
+        self._event("speed", mv.sysid, speed_mps=speed, lag_s=mv.lag_s, leg=mv.leg)
+
+    # ------------------------------------------------------------------ ending
+    async def _end_all(self, action: ArrivalAction) -> None:
+        """Hold (or land) every vehicle still armed and not arrived, at once; bounded, never raises."""
+        mode = FlightMode.HOLD if action is ArrivalAction.HOLD else FlightMode.LAND
+
+        async def end(mv: MissionVehicle) -> None:
+            tel = mv.run.link.telemetry(mv.sysid)
+            if mv.phase == "arrived" or tel is None or not tel.armed:
+                return
+            try:
+                await mv.run.link.set_mode(mv.sysid, mode, self.cfg.live.mode_timeout_s)
+            except GcsPlannerError as exc:
+                mv.warnings.append(f"{action.value} failed: {exc}")
+                log.warning("vehicle sysid %d: %s failed: %s", mv.sysid, action.value, exc)
+            if mv.phase != "aborted":
+                mv.phase = "stopped"
+            if mv.run.sm.can(VehicleState.DONE):
+                mv.run.sm.to(VehicleState.DONE, time.monotonic())
+
+        await asyncio.wait_for(asyncio.gather(*(end(mv) for mv in self.vehicles), return_exceptions=True),
+                               timeout=self.cfg.live.mode_timeout_s + 2.0)
+
+    # ------------------------------------------------------------------ helpers
+    def _event(self, kind: str, sysid: int, **fields: Any) -> None:
+        if self.on_event is not None:
+            self.on_event(kind, self.t_plan_s, sysid, **fields)
+
+    async def _status_task(self) -> None:
+        if self.status is None:
+            return
+        while True:
+            self.status(self)
+            await asyncio.sleep(self.cfg.live.status_period_s)
+
+    def _report(self, *, interrupted: bool) -> StartReport:
+        return StartReport(
+            vehicles=tuple(MissionVehicleReport(
+                sysid=mv.sysid, phase=mv.phase, reached_last=mv.route.n_legs in mv.node_lag_s,
+                node_lag_s=tuple(sorted(mv.node_lag_s.items())), max_abs_lag_s=mv.max_abs_lag_s,
+                min_sep_fleet_m=mv.min_sep_fleet_m, min_sep_traffic_m=mv.min_sep_traffic_m,
+                fence_breaches=tuple(mv.fence_breaches), cannot_keep_up=mv.cannot_keep_up,
+                arm_refusals=tuple(mv.run.arm_refusals), warnings=tuple(mv.warnings), error=mv.run.sm.error)
+                for mv in self.vehicles),
+            start_spread_s=self.start_spread_s, duration_s=self.t_plan_s, formation_delay_s=self.formation_delay_s,
+            interrupted=interrupted)

@@ -1,0 +1,154 @@
+"""``gcs-planner start`` against sitl_mock over 127.0.0.1: real MAVLink packets, both flavours, both
+backends (pymavlink for PX4, mavsdk for ArduPilot), the CLI as a user runs it.
+
+Each flight is a short copter-scale export (three 48 m lanes at 6 m/s, 8 s of plan) flown by three
+mock vehicles standing on the plan's start slots.  What is asserted is measured at the mock (its
+mode history, the MISSION_ITEM_REACHED it sent with their times, positions sampled from it).
+Ports 26000-26199 (this file's range); every wait is bounded (LiveConfig / StartConfig timeouts).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+os.environ.setdefault("MAVLINK20", "1")
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from gcs_planner.cli.app import app
+from gcs_planner.plan_file import write_plan
+from mission_io.fleet import read_fleet
+from sitl_mock.fleet import MockFleet
+from sitl_mock.modes import ApMode, Px4Mode
+from sitl_mock.placement import placement_from_file
+from .helpers import Sampler, lanes_plan
+
+runner = CliRunner()
+MISSION_MODE = {"px4": Px4Mode.MISSION, "ardupilot": ApMode.AUTO}
+
+
+def _export(tmp_path, flavour: str):
+    plan = lanes_plan(3, length_m=48.0, speed_mps=6.0, spacing_m=15.0, alt_m=4.0, safety_m=5.0)
+    res = write_plan(plan, tmp_path / "result.json")
+    out = tmp_path / f"missions-{flavour}"
+    r = runner.invoke(app, ["export", str(res), "-d", str(out), "--flavour", flavour, "-f", "plan"])
+    assert r.exit_code == 0, r.output
+    return plan, out
+
+
+def _fleet(out, flavour: str, port: int) -> MockFleet:
+    pl = placement_from_file(out)
+    return MockFleet(n_vehicles=pl.n_vehicles, flavour=flavour, base_port=port, gcs_port=port + 5, homes=list(pl.homes),
+                     sysid_base=pl.sysid_base, arm_delay_s=0.5)
+
+
+def _mission_starts(fleet, mode) -> list[float]:
+    """Monotonic time each mock vehicle entered mission mode (the last time)."""
+    return [max(t for t, m in v.mode_history if m is mode) for v in fleet.vehicles]
+
+
+@pytest.mark.parametrize("flavour, backend, port", [("px4", "pymavlink", 26010), ("ardupilot", "mavsdk", 26030)])
+def test_start_keeps_the_plans_clock(tmp_path, flavour, backend, port):
+    plan, out = _export(tmp_path, flavour)
+    manifest = read_fleet(out)
+    with _fleet(out, flavour, port) as fleet:
+        with Sampler(fleet, plan) as smp:
+            r = runner.invoke(app, ["start", str(out), "--connect", fleet.gcs_url(), "--upload", "--keep-time",
+                                    "--backend", backend, "--quiet", "--timeout", "60"])
+        starts = _mission_starts(fleet, MISSION_MODE[flavour])
+        reached = {v.sysid: dict(v.reached_at) for v in fleet.vehicles}
+        speed_cmds = {v.sysid: [m for _, m in v.received if m.get_type() == "COMMAND_LONG" and m.command == 178]
+                      for v in fleet.vehicles}
+    print(r.output)
+    assert r.exit_code == 0, r.output
+    assert "missions started within" in r.output
+    # every mission started at one instant (at the mock)
+    assert max(starts) - min(starts) < 0.5, starts
+    t0 = min(starts)
+    arrivals = []
+    for fv in manifest.vehicles:
+        for leg in fv.legs:  # at the mock: every node reached within 2 s of the plan's time
+            t = reached[fv.sysid].get(leg.waypoint_seq)
+            assert t is not None, (fv.sysid, leg.waypoint_seq, reached[fv.sysid])
+            assert abs((t - t0) - leg.end_s) < 2.0, (fv.sysid, leg.index, t - t0, leg.end_s)
+        arrivals.append(reached[fv.sysid][fv.legs[-1].waypoint_seq])
+        assert speed_cmds[fv.sysid], "keep-time sent no DO_CHANGE_SPEED"
+    assert max(arrivals) - min(arrivals) < 1.0, arrivals
+    vv, _ = smp.min_separations(from_t=t0)
+    assert vv > plan.safety_distance_m, vv
+
+
+@pytest.mark.parametrize("flavour, port", [("px4", 26060), ("ardupilot", 26080)])
+def test_a_vehicle_holding_another_mission_is_refused_before_anything_arms(tmp_path, flavour, port):
+    _plan, out = _export(tmp_path, flavour)
+    with _fleet(out, flavour, port) as fleet:
+        r = runner.invoke(app, ["upload", str(out), "--connect", fleet.gcs_url()])
+        assert r.exit_code == 0, r.output
+        # vehicle 2 now gets vehicle 1's mission (a different lane)
+        from mission_io.fleet import load_fleet_missions
+        from mission_io.mavconn import MavConn
+        from mission_io.verified import upload_verified
+
+        _m, vms = load_fleet_missions(out)
+        with MavConn(fleet.url(2)).open() as link:
+            upload_verified(link, 2, vms[0].items)
+        r = runner.invoke(app, ["start", str(out), "--connect", fleet.gcs_url(), "--quiet"])
+        armed = [v.arm_history for v in fleet.vehicles]
+    assert r.exit_code == 6, r.output
+    err = r.output.strip().splitlines()[-1]
+    assert err.startswith("error: refusing to start") and "vehicle sysid 2" in err and "different item" in err, err
+    assert all(not h for h in armed), armed
+
+
+def test_ardupilot_entering_auto_in_flight_sends_reached_65535(tmp_path):
+    """The mock traces "What a real ArduCopter does": switched to AUTO in flight it first sends a
+    MISSION_ITEM_REACHED with seq 65535 (no such item)."""
+    from mission_io.fleet import load_fleet_missions
+    from sitl_mock.testing import PymavlinkClient
+
+    _plan, out = _export(tmp_path, "ardupilot")
+    _m, vms = load_fleet_missions(out)
+    with _fleet(out, "ardupilot", 26100) as fleet, PymavlinkClient(fleet.url(1)) as c:
+        c.send_heartbeat()
+        c.heartbeat(sysid=1)
+        fleet.wait_until(lambda: fleet.vehicle(1).uptime_s() > 0.6, 5.0)
+        assert c.upload(vms[0].items, sysid=1) == 0
+        assert c.command(176, 1, 4, sysid=1) == 0  # GUIDED
+        assert c.command(400, 1, sysid=1) == 0
+        assert c.command(22, 0, 0, 0, 0, 0, 0, 4.0, sysid=1) == 0  # the take-off item's altitude
+        fleet.wait_until(lambda: -fleet.vehicle(1).position_ned_m[2] > 3.9, 20.0)
+        c.mav.command_long_send(1, 1, 176, 0, 1, 3, 0, 0, 0, 0, 0)  # AUTO, in flight (its ACK comes after)
+        m = c.wait("MISSION_ITEM_REACHED", timeout_s=3.0, sysid=1)
+        assert m.seq == 65535
+        m = c.wait("MISSION_ITEM_REACHED", timeout_s=5.0, sysid=1)
+        assert m.seq == 1  # then the mission's take-off item, already at its altitude: passed at once
+
+
+def test_route_lag_and_keep_time_law():
+    from gcs_planner.live.route import MissionRoute, fence_breach, fence_shapes, keep_time_speed
+
+    r = MissionRoute(sysid=1, start_seq=1, node_seq=(1, 3, 4), nodes_m=np.array([[0, 0, 5], [30, 0, 5], [60, 0, 5.0]]),
+                     node_t_s=(0.0, 5.0, 10.0), leg_speed_mps=(6.0, 6.0))
+    assert r.leg_of(1) == 0 and r.leg_of(3) == 0 and r.leg_of(4) == 1 and r.leg_of(65535) == 2
+    assert r.leg_of(3, reached_nodes=[1]) == 1
+    assert r.node_of_seq(65535) is None and r.node_of_seq(3) == 1
+    # at x = 12 m on leg 0 the plan is at 2 s: at plan time 4 s the vehicle is 2 s behind
+    assert math.isclose(r.lag_s(4.0, 0, np.array([12.0, 1.0, 5.0])), 2.0)
+    assert math.isclose(r.lag_s(1.0, 0, np.array([12.0, 0.0, 5.0])), -1.0)
+    assert r.lag_s(50.0, 2, np.array([60.0, 0.0, 5.0])) == 0.0
+    v, sat = keep_time_speed(6.0, 2.0, gain_per_s=0.5, speed_min_mps=0.5, speed_max_mps=9.0)
+    assert (v, sat) == (9.0, True)  # 6 x (1 + 1) = 12 asked, 9 allowed
+    v, sat = keep_time_speed(6.0, -1.0, gain_per_s=0.5, speed_min_mps=0.5, speed_max_mps=9.0)
+    assert (v, sat) == (3.0, False)
+    from gcs_planner.geo import enu_to_geodetic
+    from mission_io.items import MissionItem, deg_to_e7
+    from .helpers import ORIGIN
+
+    c = enu_to_geodetic(np.array([20.0, 0.0, 0.0]), ORIGIN).reshape(3)
+    excl = MissionItem(seq=0, frame=0, command=5004, param1=5.0, x=deg_to_e7(c[0]), y=deg_to_e7(c[1]), mission_type=1)
+    shapes = fence_shapes([excl], ORIGIN)
+    assert fence_breach(shapes, np.array([20.0, 3.0, 5.0])) == "exclusion 0"
+    assert fence_breach(shapes, np.array([20.0, 6.0, 5.0])) == ""
