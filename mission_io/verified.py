@@ -239,14 +239,7 @@ def upload_vehicle(link: MavConn, job: VehicleUpload, *, attempts: int = 3, time
     t0 = time.monotonic()
     done: list[VerifiedUpload] = []
     try:
-        info = link.wait_autopilot(job.sysid, timeout_s=timeouts.heartbeat_s)
-        home_at_seq0 = info.is_ardupilot
-        if job.flavour is not None:
-            _check_flavour(job, info.autopilot)
-            home_at_seq0 = job.flavour == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
-        todo: list[tuple[MissionType, tuple[MissionItem, ...]]] = [(MissionType.MISSION, job.mission)]
-        if job.upload_fence:
-            todo += [(MissionType.FENCE, job.fence), (MissionType.RALLY, job.rally)]
+        info, home_at_seq0, todo = _job_plan(link, job, timeouts)
         for mt, items in todo:
             if mt is not MissionType.MISSION:
                 if not items:
@@ -273,6 +266,20 @@ def upload_vehicle(link: MavConn, job: VehicleUpload, *, attempts: int = 3, time
         detail += f", {len(warnings)} warning{'s' if len(warnings) > 1 else ''}"
     return VehicleResult(sysid=job.sysid, ok=True, detail=detail, done=tuple(done),
                          elapsed_s=time.monotonic() - t0, warnings=warnings)
+
+
+def _job_plan(link: MavConn, job: VehicleUpload, timeouts: Timeouts):
+    """(the vehicle's AutopilotInfo, home at mission item 0, [(type, items)] to transfer) of one job;
+    MissionTransferError when the files were made for another autopilot family."""
+    info = link.wait_autopilot(job.sysid, timeout_s=timeouts.heartbeat_s)
+    home_at_seq0 = info.is_ardupilot
+    if job.flavour is not None:
+        _check_flavour(job, info.autopilot)
+        home_at_seq0 = job.flavour == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+    todo: list[tuple[MissionType, tuple[MissionItem, ...]]] = [(MissionType.MISSION, job.mission)]
+    if job.upload_fence:
+        todo += [(MissionType.FENCE, job.fence), (MissionType.RALLY, job.rally)]
+    return info, home_at_seq0, todo
 
 
 def _autopilot_name(code: int) -> str:
@@ -310,14 +317,7 @@ def verify_vehicle(link: MavConn, job: VehicleUpload, *, attempts: int = 3,
     t0 = time.monotonic()
     done: list[VerifiedUpload] = []
     try:
-        info = link.wait_autopilot(job.sysid, timeout_s=timeouts.heartbeat_s)
-        home_at_seq0 = info.is_ardupilot
-        if job.flavour is not None:
-            _check_flavour(job, info.autopilot)
-            home_at_seq0 = job.flavour == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
-        todo: list[tuple[MissionType, tuple[MissionItem, ...]]] = [(MissionType.MISSION, job.mission)]
-        if job.upload_fence:
-            todo += [(MissionType.FENCE, job.fence), (MissionType.RALLY, job.rally)]
+        info, home_at_seq0, todo = _job_plan(link, job, timeouts)
         for mt, items in todo:
             its = _checked_items(items, mt, job.sysid)
             if mt is not MissionType.MISSION:

@@ -54,3 +54,18 @@ async def run_stoppable(flight):
                 aio.remove_signal_handler(sig)
             except (NotImplementedError, RuntimeError):  # pragma: no cover
                 pass
+
+
+def end_of_flight(report, warnings_of, on_stop: str, what: str) -> None:
+    """The common end of ``fly`` / ``start``: each vehicle's warnings on stderr, exit 130 when
+    interrupted, FlightError (exit 7) ``not every vehicle reached its {what}`` when not all arrived."""
+    for v in report.vehicles:
+        for w in warnings_of(v):
+            typer.echo(f"sysid {v.sysid}: warning: {w}", err=True)
+    if report.interrupted:
+        typer.echo("interrupted: vehicles told to " + on_stop, err=True)
+        raise typer.Exit(130)
+    if not report.all_arrived:
+        from gcs_planner.errors import FlightError
+
+        raise FlightError(f"not every vehicle reached its {what}")

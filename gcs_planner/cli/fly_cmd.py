@@ -11,7 +11,7 @@ from typing import List
 
 import typer
 
-from gcs_planner.cli.common import run_stoppable, user_errors
+from gcs_planner.cli.common import end_of_flight, run_stoppable, user_errors
 
 
 def fly(
@@ -56,15 +56,7 @@ def fly(
                        f"({v.dist_goal_m:.1f} m), min separation traffic {v.min_sep_traffic_m:.1f} m / fleet "
                        f"{v.min_sep_fleet_m:.1f} m, {v.setpoints_sent} setpoints, failsafes {len(v.failsafes)}"
                        + (f", error: {v.error}" if v.error else ""))
-            for w in v.warnings:
-                typer.echo(f"sysid {v.sysid}: warning: {w}", err=True)
-        if report.interrupted:
-            typer.echo("interrupted: vehicles told to " + cfg.on_stop.value, err=True)
-            raise typer.Exit(130)
-        if not report.all_arrived:
-            from gcs_planner.errors import FlightError
-
-            raise FlightError("not every vehicle reached its goal")
+        end_of_flight(report, lambda v: v.warnings, cfg.on_stop.value, "goal")
 
 
 async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool):

@@ -14,7 +14,7 @@ from typing import List
 
 import typer
 
-from gcs_planner.cli.common import run_stoppable, user_errors
+from gcs_planner.cli.common import end_of_flight, run_stoppable, user_errors
 from gcs_planner.cli.fly_cmd import _enum
 
 
@@ -41,7 +41,7 @@ def start(
     """Check every vehicle holds its mission, fence and rally; arm, take off to the first node and hold;
     start every mission at one instant (the plan's t = 0) and watch lag, separation and fences."""
     with user_errors():
-        from gcs_planner.errors import ConfigError, FlightError
+        from gcs_planner.errors import ConfigError
         from gcs_planner.live.config import ArrivalAction, FlavourChoice, LiveConfig
         from gcs_planner.live.mission_run import StartConfig
         from mission_io.fleet import load_fleet_missions
@@ -67,13 +67,7 @@ def start(
                        f"lag at nodes [s] {{{lags}}}, min separation fleet {v.min_sep_fleet_m:.1f} m / traffic "
                        f"{v.min_sep_traffic_m:.1f} m, fence breaches {len(v.fence_breaches)}"
                        + (", cannot keep up" if v.cannot_keep_up else "") + (f", error: {v.error}" if v.error else ""))
-            for w in v.warnings:
-                typer.echo(f"sysid {v.sysid}: warning: {w}", err=True)
-        if report.interrupted:
-            typer.echo("interrupted: vehicles told to " + live.on_stop.value, err=True)
-            raise typer.Exit(130)
-        if not report.all_arrived:
-            raise FlightError("not every vehicle reached its last node")
+        end_of_flight(report, lambda v: v.warnings, live.on_stop.value, "last node")
 
 
 def _check_held(missions: Path, manifest, vms, urls: list[str], upload: bool, timeout_s: float) -> None:
