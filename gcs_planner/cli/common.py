@@ -85,3 +85,40 @@ def print_signing_counts(links, label=lambda link: str(link.url)) -> None:
         counts = link.signing_counts() if hasattr(link, "signing_counts") else None
         if counts is not None and counts.describe():
             typer.echo(f"signing: {label(link)}: {counts.describe()}", err=True)
+
+
+async def run_stoppable(flight):
+    """``await flight.run()`` with SIGINT / SIGTERM calling ``flight.request_stop()`` (hold or land
+    every vehicle, then return) instead of killing the process mid-flight."""
+    import asyncio
+    import signal
+
+    aio = asyncio.get_running_loop()
+    try:
+        aio.add_signal_handler(signal.SIGINT, flight.request_stop)
+        aio.add_signal_handler(signal.SIGTERM, flight.request_stop)
+    except (NotImplementedError, RuntimeError):  # pragma: no cover - not on the main thread / Windows
+        pass
+    try:
+        return await flight.run()
+    finally:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                aio.remove_signal_handler(sig)
+            except (NotImplementedError, RuntimeError):  # pragma: no cover
+                pass
+
+
+def end_of_flight(report, warnings_of, on_stop: str, what: str) -> None:
+    """The common end of ``fly`` / ``start``: each vehicle's warnings on stderr, exit 130 when
+    interrupted, FlightError (exit 7) ``not every vehicle reached its {what}`` when not all arrived."""
+    for v in report.vehicles:
+        for w in warnings_of(v):
+            typer.echo(f"sysid {v.sysid}: warning: {w}", err=True)
+    if report.interrupted:
+        typer.echo("interrupted: vehicles told to " + on_stop, err=True)
+        raise typer.Exit(130)
+    if not report.all_arrived:
+        from gcs_planner.errors import FlightError
+
+        raise FlightError(f"not every vehicle reached its {what}")

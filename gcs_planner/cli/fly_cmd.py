@@ -6,14 +6,13 @@ Thin: parse options, open the links, run :class:`gcs_planner.live.loop.LiveLoop`
 from __future__ import annotations
 
 import asyncio
-import signal
 from pathlib import Path
 from typing import List, Optional
 
 import typer
 
-from gcs_planner.cli.common import (allow_unsigned_option, print_signing_counts, signing_key_option,
-                                    signing_options, user_errors)
+from gcs_planner.cli.common import (allow_unsigned_option, end_of_flight, print_signing_counts, run_stoppable,
+                                    signing_key_option, signing_options, user_errors)
 
 
 def fly(
@@ -89,15 +88,7 @@ def fly(
                           f"{'feasible' if r['feasible'] else 'INFEASIBLE'}, wrote {r['plan_file']}"))
         for v, line in zip(report.vehicles, report_summary(report)["vehicles"]):
             typer.echo(summary_line(line))
-            for w in v.warnings:
-                typer.echo(f"sysid {v.sysid}: warning: {w}", err=True)
-        if report.interrupted:
-            typer.echo("interrupted: vehicles told to " + cfg.on_stop.value, err=True)
-            raise typer.Exit(130)
-        if not report.all_arrived:
-            from gcs_planner.errors import FlightError
-
-            raise FlightError("not every vehicle reached its goal")
+        end_of_flight(report, lambda v: v.warnings, cfg.on_stop.value, "goal")
 
 
 def _open_record(parent: Path, plan, result: Path, urls: list[str], backend: str):
@@ -159,22 +150,11 @@ async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool, rec=None, 
                             zones_file=zones_file, replan_dir=replan_dir)
             if held is not None:
                 held["loop"] = loop
-            aio = asyncio.get_running_loop()
             try:
-                aio.add_signal_handler(signal.SIGINT, loop.request_stop)
-                aio.add_signal_handler(signal.SIGTERM, loop.request_stop)
-            except (NotImplementedError, RuntimeError):  # pragma: no cover - not on the main thread / Windows
-                pass
-            try:
-                return await loop.run()
+                return await run_stoppable(loop)
             finally:
                 if replans is not None:
                     replans.extend(loop.replanner.replans)
-                for sig in (signal.SIGINT, signal.SIGTERM):
-                    try:
-                        aio.remove_signal_handler(sig)
-                    except (NotImplementedError, RuntimeError):  # pragma: no cover
-                        pass
     finally:
         for link in opened:
             await link.close()
