@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import asyncio
 from pathlib import Path
-from typing import List
+from typing import List, Optional
 
 import typer
 
-from gcs_planner.cli.common import end_of_flight, run_stoppable, user_errors
+from gcs_planner.cli.common import (allow_unsigned_option, end_of_flight, print_signing_counts, run_stoppable,
+                                    signing_key_option, signing_options, user_errors)
 from gcs_planner.cli.fly_cmd import _enum
 
 
@@ -37,6 +38,8 @@ def start(
     timeout_s: float = typer.Option(0.0, "--timeout", help="Flight timeout after the start (s) (0: 2 x plan + 60)."),
     connect_timeout_s: float = typer.Option(15.0, "--connect-timeout", help="Wait for every heartbeat (s)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No status table / lines."),
+    signing_key: Optional[Path] = signing_key_option(),
+    allow_unsigned: bool = allow_unsigned_option(),
 ) -> None:
     """Check every vehicle holds its mission, fence and rally; arm, take off to the first node and hold;
     start every mission at one instant (the plan's t = 0) and watch lag, separation and fences."""
@@ -57,8 +60,9 @@ def start(
         cfg = StartConfig(live=live, keep_time=keep_time, wait_for_slowest=wait_for_slowest, time_tol_s=time_tol_s,
                           speed_max_mps=speed_max_mps or min(12.0, 1.5 * legs_max), start_tol_m=start_tol_m,
                           flight_timeout_s=timeout_s)
-        _check_held(missions, manifest, vms, list(connect), upload, connect_timeout_s)
-        report = asyncio.run(_start(manifest, vms, list(connect), backend, cfg, quiet))
+        signing = signing_options(signing_key, allow_unsigned, backend=backend)
+        _check_held(missions, manifest, vms, list(connect), upload, connect_timeout_s, signing)
+        report = asyncio.run(_start(manifest, vms, list(connect), backend, cfg, quiet, signing))
         typer.echo(f"missions started within {report.start_spread_s:.2f} s of each other"
                    + (f"; formation clock held back {report.formation_delay_s:.1f} s" if report.formation_delay_s else ""))
         for v in report.vehicles:
@@ -70,7 +74,8 @@ def start(
         end_of_flight(report, lambda v: v.warnings, live.on_stop.value, "last node")
 
 
-def _check_held(missions: Path, manifest, vms, urls: list[str], upload: bool, timeout_s: float) -> None:
+def _check_held(missions: Path, manifest, vms, urls: list[str], upload: bool, timeout_s: float,
+                signing=None) -> None:
     """Every vehicle holds the mission, fence and rally of the files (after uploading them with
     ``upload``); MissionTransferError / LinkTimeout naming the vehicle and the difference otherwise."""
     from gcs_planner.cli.transfer_cmd import _discover, _heard, _open_links
@@ -78,7 +83,7 @@ def _check_held(missions: Path, manifest, vms, urls: list[str], upload: bool, ti
     from mission_io.transfer import Timeouts
     from mission_io.verified import VehicleUpload, upload_fleet, verify_fleet
 
-    links = _open_links(urls)
+    links = _open_links(urls, signing)
     try:
         where = _discover(links, [vm.sysid for vm in vms], timeout_s)
         missing = [vm.sysid for vm in vms if vm.sysid not in where]
@@ -102,7 +107,7 @@ def _check_held(missions: Path, manifest, vms, urls: list[str], upload: bool, ti
         typer.echo(f"sysid {r.sysid}: {r.detail}")
 
 
-async def _start(manifest, vms, urls: list[str], backend: str, cfg, quiet: bool):
+async def _start(manifest, vms, urls: list[str], backend: str, cfg, quiet: bool, signing=None):
     from gcs_planner.errors import PlanFileError
     from gcs_planner.link.base import open_link
     from gcs_planner.live.loop import assign_links
@@ -121,7 +126,7 @@ async def _start(manifest, vms, urls: list[str], backend: str, cfg, quiet: bool)
         except ValueError as exc:
             raise PlanFileError(str(exc), key=f"vehicles[{fv.index}].legs") from None
         fences[vm.sysid] = fence_shapes(vm.fence_items, origin)
-    links = [open_link(u, backend) for u in urls]
+    links = [open_link(u, backend, signing=signing) for u in urls]
     opened = []
     try:
         for link in links:
@@ -135,6 +140,7 @@ async def _start(manifest, vms, urls: list[str], backend: str, cfg, quiet: bool)
     finally:
         for link in opened:
             await link.close()
+        print_signing_counts(opened)
 
 
 def register(app: typer.Typer) -> None:

@@ -152,3 +152,26 @@ def test_route_lag_and_keep_time_law():
     shapes = fence_shapes([excl], ORIGIN)
     assert fence_breach(shapes, np.array([20.0, 3.0, 5.0])) == "exclusion 0"
     assert fence_breach(shapes, np.array([20.0, 6.0, 5.0])) == ""
+
+
+def test_start_signs_with_the_key_and_without_it_exits_5(tmp_path):
+    """A signing mock: ``start --signing-key K`` checks, arms and flies; without the key: exit 5, one
+    line, nothing armed (the same signing path as upload and fly, docs/live.md "Signing")."""
+    from gcs_planner.link.signing import write_new_key
+
+    key_path = tmp_path / "fleet.key"
+    key = write_new_key(key_path)
+    plan, out = _export(tmp_path, "px4")
+    pl = placement_from_file(out)
+    with MockFleet(n_vehicles=pl.n_vehicles, flavour="px4", base_port=26100, gcs_port=26105, homes=list(pl.homes),
+                   sysid_base=pl.sysid_base, arm_delay_s=0.5, signing_key=key) as fleet:
+        bad = runner.invoke(app, ["start", str(out), "--connect", fleet.gcs_url(), "--upload", "--quiet",
+                                  "--connect-timeout", "5"])
+        assert bad.exit_code == 5, bad.output
+        assert "signs its messages: pass --signing-key" in bad.output and "Traceback" not in bad.output
+        assert not any(v.armed for v in fleet.vehicles)
+        ok = runner.invoke(app, ["start", str(out), "--connect", fleet.gcs_url(), "--upload", "--quiet",
+                                 "--timeout", "60", "--signing-key", str(key_path)])
+        arrived = [v.reached_at for v in fleet.vehicles]
+    assert ok.exit_code == 0, ok.output
+    assert all(arrived), arrived
