@@ -40,6 +40,10 @@ def start(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No status table / lines."),
     signing_key: Optional[Path] = signing_key_option(),
     allow_unsigned: bool = allow_unsigned_option(),
+    record: Optional[Path] = typer.Option(None, "--record", metavar="DIR",
+                                          help="Write the flight record to a new folder DIR/<UTC time>/ "
+                                               "(default: flights/ next to the export folder)."),
+    no_record: bool = typer.Option(False, "--no-record", help="Write no flight record."),
 ) -> None:
     """Check every vehicle holds its mission, fence and rally; arm, take off to the first node and hold;
     start every mission at one instant (the plan's t = 0) and watch lag, separation and fences."""
@@ -62,7 +66,18 @@ def start(
                           flight_timeout_s=timeout_s)
         signing = signing_options(signing_key, allow_unsigned, backend=backend)
         _check_held(missions, manifest, vms, list(connect), upload, connect_timeout_s, signing)
-        report = asyncio.run(_start(manifest, vms, list(connect), backend, cfg, quiet, signing))
+        folder = missions if missions.is_dir() else missions.parent
+        rec = None if no_record else _open_record(record if record is not None else folder.parent / "flights",
+                                                  manifest, folder, list(connect), backend)
+        try:
+            report = asyncio.run(_start(manifest, vms, list(connect), backend, cfg, quiet, signing, rec))
+        except BaseException as exc:
+            if rec is not None:
+                rec.event("end", None, None, error=str(exc))
+                rec.close(vehicles=[], error=str(exc))
+            raise
+        if rec is not None:
+            _close_record(rec, report)
         typer.echo(f"missions started within {report.start_spread_s:.2f} s of each other"
                    + (f"; formation clock held back {report.formation_delay_s:.1f} s" if report.formation_delay_s else ""))
         for v in report.vehicles:
@@ -107,7 +122,81 @@ def _check_held(missions: Path, manifest, vms, urls: list[str], upload: bool, ti
         typer.echo(f"sysid {r.sysid}: {r.detail}")
 
 
-async def _start(manifest, vms, urls: list[str], backend: str, cfg, quiet: bool, signing=None):
+def _open_record(parent: Path, manifest, folder: Path, urls: list[str], backend: str):
+    """The flight record of a ``start`` (the same folder layout as ``fly``'s, docs/live.md), on the
+    plan the missions were exported from (``fleet.json`` ``source.path``); None with a warning when
+    that plan cannot be read (the record needs its frame and timestamps)."""
+    from gcs_planner.errors import GcsPlannerError, PlanFileError
+    from gcs_planner.live.record import open_recorder
+    from gcs_planner.plan_file import read_plan
+
+    src = str((manifest.source or {}).get("path", ""))
+    path = Path(src) if src else None
+    if path is not None and not path.is_absolute():
+        path = folder / path
+    try:
+        if path is None:
+            raise PlanFileError("fleet.json names no source plan", key="source.path")
+        plan = read_plan(path)
+    except GcsPlannerError as exc:
+        typer.echo(f"warning: no flight record: {exc}", err=True)
+        return None
+    meta = {"command": "start", "missions": str(folder), "result": str(path), "backend": backend,
+            "links": {f"link{k + 1}": u for k, u in enumerate(urls)}}
+    try:
+        return open_recorder(parent, plan, meta=meta)
+    except OSError as exc:
+        raise PlanFileError(f"cannot create the flight record folder ({exc.strerror or exc})", path=parent) from None
+
+
+def _recorder_hooks(rec, mapping, origin):
+    """``on_event`` / ``on_sample`` of :class:`MissionStart` feeding the flight record: events as they
+    come, and one track row per vehicle and monitor tick (position from the monitor, the rest from
+    the link's telemetry snapshot)."""
+    import math
+    import time
+
+    import numpy as np
+
+    from gcs_planner.geo import enu_to_geodetic
+    from gcs_planner.live.record import TrackSample
+
+    def on_event(kind, t_plan_s, sysid, **fields):
+        rec.event(kind, t_plan_s, sysid or None, **fields)
+
+    def on_sample(t_plan_s, sysid, *, pos_m, leg, lag_s, speed_cmd_mps, sep_fleet_m, sep_traffic_m):
+        tel = mapping[sysid].telemetry(sysid)
+        lat, lon, alt = (float(v) for v in enu_to_geodetic(np.asarray(pos_m, float), origin).reshape(3))
+        rec.track(TrackSample(
+            sysid=sysid, t_mono_s=time.monotonic(), plan_t_s=float(t_plan_s), lat_deg=lat, lon_deg=lon,
+            alt_amsl_m=alt, rel_alt_m=tel.rel_alt_m if tel else math.nan,
+            vel_ned_mps=tuple(tel.vel_ned_mps) if tel else (math.nan,) * 3,
+            mode=tel.mode.value if tel else "", armed=bool(tel.armed) if tel else False,
+            state=f"mission leg {leg}", dwa_mode="", nearest_m=float(sep_fleet_m)))
+
+    return on_event, on_sample
+
+
+def _close_record(rec, report) -> None:
+    """summary.json from the start report, then flight.png; a failure here is a warning."""
+    from gcs_planner.figures.flight import draw_flight
+    from gcs_planner.live.record import read_tracks, read_traffic
+
+    try:
+        vehicles = [{"sysid": v.sysid, "state": v.phase, "reached_goal": v.reached_last,
+                     "min_sep_fleet_m": v.min_sep_fleet_m, "min_sep_traffic_m": v.min_sep_traffic_m,
+                     "fence_breaches": len(v.fence_breaches), "cannot_keep_up": v.cannot_keep_up,
+                     "error": v.error} for v in report.vehicles]
+        rec.event("end", None, None, all_arrived=report.all_arrived)
+        rec.close(vehicles=vehicles, start_spread_s=report.start_spread_s)
+        draw_flight(rec.plan, read_tracks(rec.folder), read_traffic(rec.folder), rec.folder / "flight.png")
+        typer.echo(f"flight record: {rec.folder}", err=True)
+    except (OSError, ValueError) as err:
+        rec.close()
+        typer.echo(f"warning: flight record {rec.folder}: {err}", err=True)
+
+
+async def _start(manifest, vms, urls: list[str], backend: str, cfg, quiet: bool, signing=None, rec=None):
     from gcs_planner.errors import PlanFileError
     from gcs_planner.link.base import open_link
     from gcs_planner.live.loop import assign_links
@@ -127,6 +216,9 @@ async def _start(manifest, vms, urls: list[str], backend: str, cfg, quiet: bool,
             raise PlanFileError(str(exc), key=f"vehicles[{fv.index}].legs") from None
         fences[vm.sysid] = fence_shapes(vm.fence_items, origin)
     links = [open_link(u, backend, signing=signing) for u in urls]
+    if rec is not None:
+        for k, link in enumerate(links):
+            link.set_raw_tap(rec.tlog_tap(f"link{k + 1}"))
     opened = []
     try:
         for link in links:
@@ -134,8 +226,9 @@ async def _start(manifest, vms, urls: list[str], backend: str, cfg, quiet: bool,
             opened.append(link)
         mapping = await assign_links(links, tuple(r.sysid for r in routes), cfg.live.heartbeat_timeout_s)
         with StatusDisplay(quiet=quiet, kind="start") as display:
-            # record hook: pass on_event= / on_sample= here (gcs_planner/live/record.py, the flight record)
-            flight = MissionStart(routes, mapping, origin, cfg, fences=fences, status=display, traffic_links=opened)
+            on_event, on_sample = _recorder_hooks(rec, mapping, origin) if rec is not None else (None, None)
+            flight = MissionStart(routes, mapping, origin, cfg, fences=fences, status=display, traffic_links=opened,
+                                  on_event=on_event, on_sample=on_sample)
             return await run_stoppable(flight)
     finally:
         for link in opened:

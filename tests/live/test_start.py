@@ -77,6 +77,16 @@ def test_start_keeps_the_plans_clock(tmp_path, flavour, backend, port):
         arrivals.append(reached[fv.sysid][fv.legs[-1].waypoint_seq])
         assert speed_cmds[fv.sysid], "keep-time sent no DO_CHANGE_SPEED"
     assert max(arrivals) - min(arrivals) < 1.0, arrivals
+    # the flight record, next to the export folder, as fly's (tracks, events, tlogs, summary, picture)
+    from gcs_planner.live.record import read_events, read_tracks
+
+    (folder,) = list((out.parent / "flights").iterdir())
+    kinds = [e["kind"] for e in read_events(folder)]
+    assert "started" in kinds and "end" in kinds, kinds
+    tracks = read_tracks(folder)
+    assert set(tracks) == {1, 2, 3} and all(len(t["plan_t_s"]) > 20 for t in tracks.values())
+    assert (folder / "summary.json").is_file() and (folder / "flight.png").is_file()
+    assert all((folder / f"link{k}.tlog").stat().st_size > 0 for k in (1,))
     vv, _ = smp.min_separations(from_t=t0)
     assert vv > plan.safety_distance_m, vv
 
