@@ -41,6 +41,9 @@ from gcs_planner.link import signing as sg  # noqa: E402
 from gcs_planner.link.url import ConnectionUrl, Transport  # noqa: E402
 
 log = logging.getLogger(__name__)
+
+#: how long wait_heartbeat waits for a PX4 / ArduPilot heartbeat after one of no supported type [s]
+UNKNOWN_AUTOPILOT_GRACE_S = 3.0
 mav = mavutil.mavlink
 
 TYPE_MASK_VEL_YAW = 2503  # ignore position, acceleration, force, yaw rate
@@ -90,6 +93,7 @@ class _Vehicle(VehicleRecord):
     """Per-sysid state inside the link: the shared record plus what pymavlink decodes itself."""
 
     custom_mode: int = 0  # HEARTBEAT custom_mode (decoded per flavour in snapshots)
+    t_first_unknown_s: float = 0.0  # when wait_heartbeat first saw this sysid with no supported autopilot type
     gps_fix: int = -1  # GPS_RAW_INT fix_type; -1 = never heard
     t_landed: float = 0.0  # monotonic time of the last EXTENDED_SYS_STATE [s]
     param_types: dict[str, int] = field(default_factory=dict)
@@ -114,6 +118,7 @@ class PymavlinkLink(Link):
         self._fd: int | None = None
         self._t0 = time.monotonic()
         self.n_setpoints_sent = 0  # counter for diagnostics
+        self.n_heartbeats_ignored = 0  # heartbeats claiming another autopilot type for a known sysid
         self._signing = signing  # MAVLink 2 signing (gcs_planner.link.signing); None: unsigned
         self.verifier: sg.Verifier | None = None  # set on open when signing
         self._signed_by: set[int] = set()  # without a key: autopilots heard signing their HEARTBEAT
@@ -216,8 +221,21 @@ class PymavlinkLink(Link):
             if msg.get_srcComponent() == 1 and msg.type != mav.MAV_TYPE_GCS and msg.autopilot != mav.MAV_AUTOPILOT_INVALID:
                 if self.verifier is None and sg.is_signed_frame(msg):
                     self._signed_by.add(src)
-                v = self._records.setdefault(src, _Vehicle(sysid=src))
-                v.flavour = _flavour_of(msg.autopilot)
+                if src == 0:
+                    return  # sysid 0 is a broadcast address, never a vehicle
+                v = self._records.get(src)
+                flavour = _flavour_of(msg.autopilot)
+                if v is not None and v.flavour is not Flavour.UNKNOWN and flavour is not v.flavour:
+                    # an autopilot does not change its type: a heartbeat claiming another one for this
+                    # sysid is spoofed or corrupt (a second vehicle with the same sysid, fuzzed input);
+                    # it must not re-flavour the vehicle mid-flight (its modes would read wrong)
+                    self.n_heartbeats_ignored += 1
+                    log.debug("%s: sysid %d: heartbeat of another autopilot type (%d) ignored", self.url, src,
+                              msg.autopilot)
+                    return
+                if v is None:
+                    v = self._records[src] = _Vehicle(sysid=src)
+                v.flavour = flavour
                 v.custom_mode = int(msg.custom_mode)
                 v.armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
                 v.t_hb = now
@@ -349,8 +367,17 @@ class PymavlinkLink(Link):
                 raise LinkError(problem)
             v = self._records.get(sysid)
             if v is not None and v.t_hb > 0:
-                return v.flavour
+                if v.flavour is not Flavour.UNKNOWN:
+                    return v.flavour
+                # a heartbeat of no supported autopilot: wait a few heartbeat periods for one of
+                # PX4 / ArduPilot (a spoofed or corrupt first heartbeat must not decide the type)
+                if v.t_first_unknown_s == 0.0:
+                    v.t_first_unknown_s = time.monotonic()
+                if time.monotonic() - v.t_first_unknown_s >= UNKNOWN_AUTOPILOT_GRACE_S:
+                    return v.flavour
             if time.monotonic() >= deadline:
+                if v is not None and v.t_hb > 0:
+                    return v.flavour
                 raise LinkTimeout(f"{self.url}: no HEARTBEAT from vehicle sysid {sysid} within {timeout_s:.1f} s")
             await asyncio.sleep(0.02)
 
