@@ -185,3 +185,35 @@ def test_start_signs_with_the_key_and_without_it_exits_5(tmp_path):
         arrived = [v.reached_at for v in fleet.vehicles]
     assert ok.exit_code == 0, ok.output
     assert all(arrived), arrived
+
+
+def test_ctrl_c_during_start_holds_every_vehicle_and_exits_130(tmp_path):
+    """SIGINT to a real ``gcs-planner start`` process mid-mission: every vehicle is told to hold
+    (PX4 AUTO.LOITER at the mock), the process exits 130 with one line, no traceback."""
+    import signal
+    import subprocess
+    import sys
+
+    plan = lanes_plan(3, length_m=90.0, speed_mps=5.0, spacing_m=15.0, alt_m=4.0, safety_m=5.0)
+    res = write_plan(plan, tmp_path / "result.json")
+    out = tmp_path / "missions"
+    r = runner.invoke(app, ["export", str(res), "-d", str(out), "--flavour", "px4", "-f", "plan"])
+    assert r.exit_code == 0, r.output
+    with _fleet(out, "px4", 26120) as fleet:
+        cmd = [sys.executable, "-m", "gcs_planner", "start", str(out), "--connect", fleet.gcs_url(), "--upload",
+               "--quiet", "--no-record"]
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                env=dict(os.environ, MAVLINK20="1"))
+        try:
+            fleet.wait_until(lambda: all(v.mode is Px4Mode.MISSION and math.hypot(*v.velocity_ned_mps[:2]) > 2.0
+                                         for v in fleet.vehicles), timeout_s=60.0, what="every mission flying")
+            proc.send_signal(signal.SIGINT)
+            stdout, stderr = proc.communicate(timeout=30.0)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate()
+        modes = [v.mode for v in fleet.vehicles]
+    assert proc.returncode == 130, stderr
+    assert modes == [Px4Mode.HOLD] * 3, modes
+    assert "interrupted" in stderr and "Traceback" not in stderr
