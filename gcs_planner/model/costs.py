@@ -90,6 +90,10 @@ class CostModel:
     cell_size_m: float  # length unit of the reported costs [m]
     weights: tuple[float, float, float, float]  # w1..w4 of eq. 18
     coord_penalty: float  # Q of eq. 17
+    #: (T, 3) int64 (m, j, s) with m < j, lexicographic: the pair-segments whose UAVs can come
+    #: within ``safety_distance_m`` for some row inside the decision bounds
+    #: (:func:`pair_segment_candidates`); None = all pairs and segments
+    pair_candidates: np.ndarray | None = None
 
     # ---------------------------------------------------------------- helpers
     def node_violation_m(self, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -184,6 +188,68 @@ def raw_terms_numpy(model: CostModel, X: np.ndarray) -> np.ndarray:
         hit = dmin < delta
         out[:, 5] = np.where(hit, model.coord_penalty * (1.0 + (delta - dmin) / delta), 0.0).sum(axis=(1, 2))
     return out
+
+
+PAIR_BOUND_MARGIN_M = 1.0e-3  # slack of the pair pruning against rounding of the decoded positions [m]
+
+
+def node_boxes(enc: Encoding) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Where each node can be for a row inside the decision bounds: ``centre`` (M, N, 2) ENU [m]
+    (the node at lateral offset 0), ``half_lat`` (M, N) [m] (|lateral offset| <= k V_y,max t_s at
+    node k, 0 at start and goal), ``z_lo``, ``z_hi`` (M, N) [m] (z_0 +- k dz_max; start and goal
+    exact).  Node k lies on the lateral segment ``centre +- half_lat * lateral_unit``."""
+    M, N = enc.n_uav, enc.n_nodes
+    k = np.arange(N, dtype=float)
+    centre = enc.starts_m[:, None, :2] + (k[None, :] * enc.step_x_m[:, None])[..., None] * enc.along_unit[:, None, :]
+    centre[:, -1] = enc.goals_m[:, :2]
+    half = k[None, :] * (enc.vy_max_mps * enc.t_s)[:, None]
+    half[:, 0] = half[:, -1] = 0.0
+    dz = k[None, :] * enc.dz_max_m[:, None]
+    z_lo = enc.starts_m[:, 2, None] - dz
+    z_hi = enc.starts_m[:, 2, None] + dz
+    z_lo[:, -1] = z_hi[:, -1] = enc.goals_m[:, 2]
+    assert centre.shape == (M, N, 2)
+    return centre, half, z_lo, z_hi
+
+
+def pair_segment_candidates(enc: Encoding, safety_distance_m: float) -> np.ndarray:
+    """(T, 3) int64 rows (m, j, s), m < j, in lexicographic order: every pair-segment that can
+    score in the coordination term for some row inside the decision bounds.
+
+    Exact pruning by separating axes: over segment s the relative position of m and j is a convex
+    combination of the relative positions at nodes s and s + 1, each in a set known from the bounds
+    (:func:`node_boxes`).  If the projection of both sets on one axis (east, north, m's or j's
+    track direction, up) stays at least ``safety_distance_m`` (+ ``PAIR_BOUND_MARGIN_M``) away
+    from 0 on the same side, the distance stays >= the safety distance for the whole segment and
+    the term is exactly 0.  For a formation translated along parallel tracks the along-track axis
+    separates every pair whose slots differ along the track by more than the safety distance, so
+    the list grows with the fleet, not with its pairs."""
+    M, N = enc.n_uav, enc.n_nodes
+    if M < 2:
+        return np.zeros((0, 3), dtype=np.int64)
+    centre, half, z_lo, z_hi = node_boxes(enc)
+    iu, ju = np.triu_indices(M, 1)
+    lim = float(safety_distance_m) + PAIR_BOUND_MARGIN_M
+    axes = np.stack([np.broadcast_to([1.0, 0.0], (iu.size, 2)), np.broadcast_to([0.0, 1.0], (iu.size, 2)),
+                     enc.along_unit[iu], enc.along_unit[ju]], axis=1)  # (P, 4, 2)
+    lu = enc.lateral_unit
+    sep = np.zeros((iu.size, N - 1), dtype=bool)
+    for a in range(axes.shape[1]):
+        ax = axes[:, a, None, :]  # (P, 1, 2)
+        ci = np.sum(centre[iu] * ax, axis=2)  # (P, N)
+        cj = np.sum(centre[ju] * ax, axis=2)
+        spread = (half[iu] * np.abs(np.sum(lu[iu][:, None, :] * ax, axis=2))
+                  + half[ju] * np.abs(np.sum(lu[ju][:, None, :] * ax, axis=2)))
+        lo = ci - cj - spread  # (P, N) relative projection interval per node
+        hi = ci - cj + spread
+        seg_lo = np.minimum(lo[:, :-1], lo[:, 1:])
+        seg_hi = np.maximum(hi[:, :-1], hi[:, 1:])
+        sep |= (seg_lo >= lim) | (seg_hi <= -lim)
+    lo = z_lo[iu] - z_hi[ju]
+    hi = z_hi[iu] - z_lo[ju]
+    sep |= (np.minimum(lo[:, :-1], lo[:, 1:]) >= lim) | (np.maximum(hi[:, :-1], hi[:, 1:]) <= -lim)
+    p, s = np.nonzero(~sep)  # row-major: lexicographic in (pair, segment), pairs in triu order
+    return np.ascontiguousarray(np.stack([iu[p], ju[p], s], axis=1).astype(np.int64))
 
 
 def combine(raw: np.ndarray) -> np.ndarray:

@@ -41,9 +41,35 @@ def _violation(v, x0, y0, dx, dy, bx0, bx1, by0, by1, zmax, clr, x, y, z):
     return h, viol
 
 
+@njit(cache=True, inline="always", error_model="numpy", fastmath=True)
+def _pair_segment_cost(wp, m, j, s, delta, delta2, Q):
+    """Q (1 + (delta - d) / delta) if UAVs m and j come closer than delta [m] during segment s
+    (closed-form minimum of the relative motion between the timed nodes), else 0."""
+    r0x = wp[m, s, 0] - wp[j, s, 0]
+    r0y = wp[m, s, 1] - wp[j, s, 1]
+    r0z = wp[m, s, 2] - wp[j, s, 2]
+    drx = wp[m, s + 1, 0] - wp[j, s + 1, 0] - r0x
+    dry = wp[m, s + 1, 1] - wp[j, s + 1, 1] - r0y
+    drz = wp[m, s + 1, 2] - wp[j, s + 1, 2] - r0z
+    dd = drx * drx + dry * dry + drz * drz
+    u = -(r0x * drx + r0y * dry + r0z * drz) / dd if dd > 0 else 0.0
+    u = min(max(u, 0.0), 1.0)
+    cx = r0x + u * drx
+    cy = r0y + u * dry
+    cz = r0z + u * drz
+    dm2 = cx * cx + cy * cy + cz * cz
+    if dm2 < delta2:
+        return Q * (1.0 + (delta - math.sqrt(dm2)) / delta)
+    return 0.0
+
+
 @njit(cache=True, error_model="numpy", fastmath=True)
 def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, box, zmax, clr,
-                     yaw_max, pitch_max, delta, cell, Q):  # pragma: no cover - compiled
+                     yaw_max, pitch_max, delta, cell, Q, prune, pairs, hi):  # pragma: no cover - compiled
+    """(n, 6) raw terms.  With ``prune`` the coordination term of a row inside the bounds
+    ``|X| <= hi`` (dim,) sums only the pair-segments ``pairs`` (T, 3) int64 (m, j, s)
+    (``costs.pair_segment_candidates``: exact there); without it, or for a row outside the
+    bounds, it loops over all pairs and segments."""
     n = X.shape[0]
     M = S.shape[0]
     D = X.shape[1] // (2 * M)
@@ -181,24 +207,20 @@ def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, 
                             g += THREAT_SCALE * r / max(math.sqrt(d2), dmin)
                 threat += ls / cell / 5.0 * g + CROSSING_PENALTY * hits
         coord = 0.0
-        for m in range(M):
-            for j in range(m + 1, M):
-                for s in range(N - 1):
-                    r0x = wp[m, s, 0] - wp[j, s, 0]
-                    r0y = wp[m, s, 1] - wp[j, s, 1]
-                    r0z = wp[m, s, 2] - wp[j, s, 2]
-                    drx = wp[m, s + 1, 0] - wp[j, s + 1, 0] - r0x
-                    dry = wp[m, s + 1, 1] - wp[j, s + 1, 1] - r0y
-                    drz = wp[m, s + 1, 2] - wp[j, s + 1, 2] - r0z
-                    dd = drx * drx + dry * dry + drz * drz
-                    u = -(r0x * drx + r0y * dry + r0z * drz) / dd if dd > 0 else 0.0
-                    u = min(max(u, 0.0), 1.0)
-                    cx = r0x + u * drx
-                    cy = r0y + u * dry
-                    cz = r0z + u * drz
-                    dm2 = cx * cx + cy * cy + cz * cz
-                    if dm2 < delta2:
-                        coord += Q * (1.0 + (delta - math.sqrt(dm2)) / delta)
+        inside = prune  # the pruned list is exact only for rows inside the decision bounds
+        if prune:
+            for i in range(X.shape[1]):
+                if abs(X[a, i]) > hi[i]:
+                    inside = False
+                    break
+        if inside:
+            for t in range(pairs.shape[0]):
+                coord += _pair_segment_cost(wp, pairs[t, 0], pairs[t, 1], pairs[t, 2], delta, delta2, Q)
+        else:
+            for m in range(M):
+                for j in range(m + 1, M):
+                    for s in range(N - 1):
+                        coord += _pair_segment_cost(wp, m, j, s, delta, delta2, Q)
         out[a, 0] = length / cell
         out[a, 1] = threat
         out[a, 2] = yaw_c
@@ -217,17 +239,41 @@ def _geometry_args(model: CostModel) -> tuple:
             float(model.clearance_m))
 
 
-def raw_terms_numba(model: CostModel, X: np.ndarray) -> np.ndarray:
-    """X (n_agents, dim) -> (n_agents, 6) raw terms, fused kernel."""
+def all_pair_segments(M: int, N: int) -> np.ndarray:
+    """(M (M-1) / 2 * (N-1), 3) every (m, j, s), m < j, lexicographic: the unpruned list."""
+    iu, ju = np.triu_indices(M, 1)
+    s = np.tile(np.arange(N - 1), iu.size)
+    return np.ascontiguousarray(np.stack([np.repeat(iu, N - 1), np.repeat(ju, N - 1), s], axis=1).astype(np.int64))
+
+
+#: the coordination term uses the pruned pair list from this many UAVs on.  Below, the all-pairs
+#: loop is as fast (5 UAVs: 88 of 110 pair-segments survive the pruning) and keeps the exact
+#: summation of the earlier kernel (fastmath vectorises that loop, so a pruned sum of the same
+#: terms can differ in the last bit, and the paper scenarios' plans would change)
+PAIR_PRUNE_MIN_UAV = 8
+
+
+def raw_terms_numba(model: CostModel, X: np.ndarray, pairs: np.ndarray | None = None) -> np.ndarray:
+    """X (n_agents, dim) -> (n_agents, 6) raw terms, fused kernel.  ``pairs`` (T, 3) (m, j, s)
+    forces the pruned coordination loop over that list; by default ``model.pair_candidates`` is
+    used from ``PAIR_PRUNE_MIN_UAV`` UAVs on (all pairs below, or when it is None)."""
     enc = model.enc
     X = np.ascontiguousarray(np.atleast_2d(X), dtype=np.float64)
+    prune = pairs is not None
+    if pairs is None and model.pair_candidates is not None and enc.n_uav >= PAIR_PRUNE_MIN_UAV:
+        pairs, prune = model.pair_candidates, True
+    if pairs is None:
+        pairs = np.zeros((0, 3), dtype=np.int64)
+    hi = np.ascontiguousarray(enc.bounds()[:, 1])  # the box is symmetric: |X| <= hi
     return raw_terms_kernel(
         X, np.ascontiguousarray(enc.starts_m), np.ascontiguousarray(enc.goals_m),
         np.ascontiguousarray(enc.along_unit), np.ascontiguousarray(enc.lateral_unit),
         np.ascontiguousarray(enc.step_x_m), float(enc.t_s), *_geometry_args(model),
         float(model.yaw_max_deg), float(model.pitch_max_deg),
         float(model.safety_distance_m), float(model.cell_size_m), float(model.coord_penalty),
+        prune, np.ascontiguousarray(pairs, dtype=np.int64), hi,
     )
+
 
 
 @njit(cache=True)
@@ -267,6 +313,7 @@ def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others,
             px[n, k] = s_xy[0] + n * step * au[0] + yk * lu[0]
             py[n, k] = s_xy[1] + n * step * au[1] + yk * lu[1]
     zone = np.empty(Z, dtype=np.int64)
+    near_j = np.empty(J, dtype=np.int64)
     for n in range(D + 1):
         last = n + 1 == D + 1
         # zones that can touch some segment of this stage: their circle meets the box of the
@@ -282,6 +329,29 @@ def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others,
                     and nfz[i, 1] - rr <= hi_y):
                 zone[nz] = i
                 nz += 1
+        # the planned UAVs that can come within delta_soft during this stage for some transition:
+        # separating axes (this track's direction and its normal) on the relative positions at
+        # both ends, hull over all offsets; the others never score here (exact, same cost)
+        nj = 0
+        for j in range(J):
+            near = True
+            for axis in range(2):
+                ux = au[0] if axis == 0 else lu[0]
+                uy = au[1] if axis == 0 else lu[1]
+                lo = INF
+                hi = -INF
+                for e in range(2):
+                    o = ux * others[j, n + e, 0] + uy * others[j, n + e, 1]
+                    for k in range(K):
+                        pr = ux * px[n + e, k] + uy * py[n + e, k] - o
+                        lo = min(lo, pr)
+                        hi = max(hi, pr)
+                if lo >= delta_soft + 1e-3 or hi <= -delta_soft - 1e-3:
+                    near = False
+                    break
+            if near:
+                near_j[nj] = j
+                nj += 1
         for ka in range(K):
             ca = cost[n, ka]
             if ca >= INF:
@@ -317,7 +387,8 @@ def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others,
                     ey -= t * sy
                     if ex * ex + ey * ey < rr * rr:
                         c += pen
-                for j in range(J):
+                for q in range(nj):
+                    j = near_j[q]
                     r0x = ax - others[j, n, 0]
                     r0y = ay - others[j, n, 1]
                     drx = bx - others[j, n + 1, 0] - r0x

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from gcs_planner.model.costs import (BAND_MARGIN_CELLS, RAW_TERMS, TERMS, CostModel, combine, node_violations,
+                                     pair_segment_candidates,
                                      raw_terms_numpy, sample_terrain, weighted)
 from gcs_planner.model.encoding import Encoding, build_encoding
 from gcs_planner.model.metrics import evaluate_metrics
@@ -245,6 +246,7 @@ def build_problem(scenario: Any, *, backend: str | None = None, t_s: float | Non
         cell_size_m=cell,
         weights=(float(w.length), float(w.threat), float(w.chara), float(w.coord)),
         coord_penalty=float(w.coord_penalty),
+        pair_candidates=pair_segment_candidates(enc, float(lim.safety_distance_m)),
     )
     if backend is None:
         backend = "numba" if _numba_available() else "numpy"
