@@ -158,6 +158,31 @@ def common_timestamp_range(track_length_m: np.ndarray, n_inner: int, speed_min_m
     return float(np.max(l) / (speed_max_mps * (n_inner + 1))), float(np.min(l) / (speed_min_mps * (n_inner + 1)))
 
 
+def assign_goal_slots(starts_m: np.ndarray, goals_m: np.ndarray) -> np.ndarray:
+    """(M,) int: goal slot of each UAV, ``goals_m[slots[m]]`` for the UAV starting at
+    ``starts_m[m]``, minimising the sum of squared horizontal start-goal distances
+    (``scipy.optimize.linear_sum_assignment``).
+
+    For synchronised straight tracks (every UAV leaves and arrives together, as the shared
+    timestamps make them) this matching keeps any two UAVs at least min(start, goal slot
+    separation) / sqrt(2) apart at all times (Turpin, Michael, Kumar, "CAPT", IJRR 2014), so the
+    straight lines never cross.  A formation that only translates gets the identity (the unique
+    optimum: the sum exceeds the identity's by the squared slot offsets).  Ties are broken by
+    scipy's deterministic order."""
+    from scipy.optimize import linear_sum_assignment
+
+    S = np.asarray(starts_m, dtype=float)[:, :2]
+    G = np.asarray(goals_m, dtype=float)[:, :2]
+    d2 = np.sum((S[:, None, :] - G[None, :, :]) ** 2, axis=2)
+    rows, cols = linear_sum_assignment(d2)
+    out = np.empty(S.shape[0], dtype=np.int64)
+    out[rows] = cols
+    # keep the identity where it is as good (rounding must not swap slots of a translation)
+    if d2[np.arange(S.shape[0]), np.arange(S.shape[0])].sum() <= d2[rows, cols].sum():
+        out = np.arange(S.shape[0], dtype=np.int64)
+    return out
+
+
 def build_encoding(starts_m: np.ndarray, goals_m: np.ndarray, *, n_inner: int, speed_min_mps: float,
                    speed_max_mps: float, yaw_max_rad: float, pitch_max_rad: float,
                    t_s: float | None = None, dz_cap_m: float | None = None,

@@ -17,7 +17,7 @@ import numpy as np
 from gcs_planner.model.costs import (BAND_MARGIN_CELLS, RAW_TERMS, TERMS, CostModel, combine, node_violations,
                                      pair_segment_candidates,
                                      raw_terms_numpy, sample_terrain, weighted)
-from gcs_planner.model.encoding import Encoding, build_encoding
+from gcs_planner.model.encoding import Encoding, assign_goal_slots, build_encoding, common_timestamp_range
 from gcs_planner.model.metrics import evaluate_metrics
 from gcs_planner.plan import NoFlyZoneM, Plan
 
@@ -44,6 +44,9 @@ class Problem:
     enc: Encoding
     model: CostModel
     backend: str = "numba"  # "numba" (fused kernel) or "numpy" (reference)
+    #: (M,) goal slot of UAV m (row m of ``scenario.goals_m()``; UAV m = sysid m + 1 starts at
+    #: start slot m); the identity unless :func:`build_problem` assigned the slots
+    goal_slots: np.ndarray | None = None
     counter: list[int] = field(default_factory=lambda: [0])  # rows evaluated through fun/components
 
     # ----------------------------------------------------------------- shape
@@ -172,6 +175,8 @@ class Problem:
         costs["fitness"] = fit
         met = self.metrics(wp)
         met["t_s"] = self.t_s
+        if self.goal_slots is not None:
+            met["goal_slots"] = [int(k) for k in self.goal_slots]
         if extra_metrics:
             met.update(extra_metrics)
         get = (lambda k, d: getattr(result, k, d)) if result is not None else (lambda k, d: d)
@@ -216,18 +221,40 @@ def _deg(obj: Any, name: str) -> float:
     return float(val)
 
 
-def build_problem(scenario: Any, *, backend: str | None = None, t_s: float | None = None) -> Problem:
+def build_problem(scenario: Any, *, backend: str | None = None, t_s: float | None = None,
+                  assign_goals: bool | None = None) -> Problem:
     """The model of ``scenario`` (see SCENARIO_API): encoding with ``t_s`` (default the midpoint of
     the common timestamp range), terrain resampled for the costs, weights and limits.
-    ``backend`` "numba" (default when numba imports) or "numpy"."""
+    ``backend`` "numba" (default when numba imports) or "numpy".
+
+    ``assign_goals``: match the UAVs to the goal slots jointly (:func:`assign_goal_slots`, no
+    crossing straight tracks) instead of UAV m -> goal slot m.  None (default): only for a
+    :class:`gcs_planner.scenario.Scenario`, whose goals are interchangeable formation slots (a
+    replan keeps each vehicle's own goal); the identity is kept if the matched tracks could not
+    share a timestamp.  The matching is in ``Problem.goal_slots`` and the plan's
+    ``metrics["goal_slots"]``."""
     lim = scenario.limits
     src = getattr(scenario, "source", None)
     b = scenario.bounds
     cell = float(getattr(scenario, "cell_size_m", 1.0) or 1.0)
     grid = sample_terrain(scenario.terrain, b.x_min_m, b.x_max_m, b.y_min_m, b.y_max_m, spacing_m=cell)
     band_m = float(lim.alt_max_m) - (float(grid.values_m.min()) + float(lim.clearance_m))
+    starts, goals = np.asarray(scenario.starts_m(), dtype=float), np.asarray(scenario.goals_m(), dtype=float)
+    if assign_goals is None:
+        from gcs_planner.scenario import Scenario
+
+        assign_goals = isinstance(scenario, Scenario)
+    slots = None
+    if assign_goals:
+        slots = assign_goal_slots(starts, goals)
+        lo, hi = common_timestamp_range(np.linalg.norm(goals[slots, :2] - starts[:, :2], axis=1),
+                                        int(scenario.n_waypoints), float(lim.speed_min_mps),
+                                        float(lim.speed_max_mps))
+        if lo > hi * (1 + 1e-12) or (t_s is not None and not lo * (1 - 1e-9) <= t_s <= hi * (1 + 1e-9)):
+            slots = np.arange(len(starts), dtype=np.int64)  # matched tracks cannot share a timestamp
+        goals = goals[slots]
     enc = build_encoding(
-        scenario.starts_m(), scenario.goals_m(), n_inner=int(scenario.n_waypoints),
+        starts, goals, n_inner=int(scenario.n_waypoints),
         speed_min_mps=float(lim.speed_min_mps), speed_max_mps=float(lim.speed_max_mps),
         yaw_max_rad=math.radians(_deg(lim, "yaw_max")), pitch_max_rad=math.radians(_deg(lim, "pitch_max")),
         t_s=t_s, dz_cap_m=max(band_m, 0.0) or None, source=src,
@@ -252,4 +279,4 @@ def build_problem(scenario: Any, *, backend: str | None = None, t_s: float | Non
         backend = "numba" if _numba_available() else "numpy"
     if backend not in ("numba", "numpy"):
         raise ValueError(f"backend must be 'numba' or 'numpy', got {backend!r}")
-    return Problem(scenario=scenario, enc=enc, model=model, backend=backend)
+    return Problem(scenario=scenario, enc=enc, model=model, backend=backend, goal_slots=slots)
