@@ -20,6 +20,7 @@ import argparse
 import copy
 import math
 import os
+import resource
 import statistics
 import time
 import tracemalloc
@@ -27,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs_planner.scenario import Scenario, load_scenario, to_toml
+from gcs_planner.scenario import Scenario, list_scenarios, load_scenario, to_toml
 
 SPACING_M = 400.0
 MARGIN_M = 2000.0
@@ -83,23 +84,34 @@ def main() -> None:
     from gcs_planner.model import build_problem
     from gcs_planner.planner import plan_mission
 
+    print(f"# python benchmarks/fleet_scenarios.py --seeds {args.seeds} --sizes {args.sizes}; "
+          f"load {os.getloadavg()[0]:.2f}", flush=True)
     for M in sizes:
-        sc = fleet_scenario(M)
+        embedded = [n for n, _ in list_scenarios() if n.startswith(f"fleet-{M}uav-")]
+        sc = load_scenario(embedded[0]) if embedded else fleet_scenario(M)  # the embedded one if any
         pb = build_problem(sc)
         plan_mission(sc, seed=99, n_agents=8, n_iter=2, problem=pb)  # compile outside the timing
-        feas, times = 0, []
-        tracemalloc.start()
-        for seed in range(args.seeds):
+        t0 = time.perf_counter()
+        build_problem(sc)  # the model (terrain grid, pair-segment candidates), not in the plan times
+        build_s = time.perf_counter() - t0
+        feas, times, worst = 0, [], (0, 0)
+        for seed in range(args.seeds):  # timed without tracemalloc (it slows allocations)
             t0 = time.perf_counter()
             p = plan_mission(sc, seed=seed, problem=pb)
             times.append(time.perf_counter() - t0)
             feas += p.metrics["feasible"]
+            worst = max(worst, (p.metrics["nfz_crossings"], p.metrics["conflicts"]))
+        tracemalloc.start()  # one more plan, traced: the peak of Python-visible allocations
+        build_problem(sc)
+        plan_mission(sc, seed=0, problem=pb)
         peak = tracemalloc.get_traced_memory()[1] / 2**20
         tracemalloc.stop()
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
         print(f"{sc.name:26s} feasible {feas}/{args.seeds}  median {statistics.median(times):.2f} s  "
-              f"max {max(times):.2f} s  peak traced memory {peak:.0f} MiB  load {os.getloadavg()[0]:.2f}",
+              f"max {max(times):.2f} s  worst (crossings, conflicts) {worst}  build {build_s:.2f} s  "
+              f"pair-segments {len(pb.model.pair_candidates)} of {M * (M - 1) // 2 * (pb.enc.n_nodes - 1)}  "
+              f"peak traced {peak:.0f} MiB  max RSS {rss:.0f} MiB  load {os.getloadavg()[0]:.2f}",
               flush=True)
-
 
 if __name__ == "__main__":
     main()

@@ -6,7 +6,8 @@
 Each round runs one fresh interpreter per tree (alternating, so both see the same machine load)
 that plans every embedded ``paper-*`` scenario with the default planner for seeds 0..S-1 after a
 warm-up plan, and prints the per-scenario median wall time and feasible count.  The ratio
-new / old is the figure to read: absolute times on a shared machine are noisy.
+new / old is the figure to read: absolute times on a shared machine are noisy.  "same plans"
+says whether every seed's plan fitness is identical (bit for bit) in the two trees.
 
 Measures and prints; never passes or fails.
 """
@@ -30,13 +31,14 @@ for name in [n for n, _ in list_scenarios() if n.startswith("paper-")]:
     sc = load_scenario(name)
     pb = build_problem(sc)
     plan_mission(sc, seed=99, problem=pb)
-    ts, feas = [], 0
+    ts, feas, fits = [], 0, []
     for seed in range(int(sys.argv[1])):
         t0 = time.perf_counter()
         p = plan_mission(sc, seed=seed, problem=pb)
         ts.append(time.perf_counter() - t0)
         feas += p.metrics["feasible"]
-    out[name] = [statistics.median(ts), feas]
+        fits.append(p.fitness)
+    out[name] = [statistics.median(ts), feas, fits]
 print(json.dumps(out))
 """
 
@@ -61,7 +63,8 @@ def main() -> None:
     for _ in range(args.rounds):
         for which in ("old", "new"):
             runs[which].append(run(getattr(args, which), args.seeds))
-    print(f"{'scenario':28s} {'old s':>7s} {'new s':>7s} {'new/old':>8s} {'feasible old':>12s} {'new':>5s}")
+    print(f"{'scenario':28s} {'old s':>7s} {'new s':>7s} {'new/old':>8s} {'feasible old':>12s} {'new':>5s} "
+          f"{'same plans':>10s}")
     ratios = []
     for name in runs["old"][0]:
         o = statistics.median(r[name][0] for r in runs["old"])
@@ -70,7 +73,9 @@ def main() -> None:
         fn = sum(r[name][1] for r in runs["new"])
         ratios.append(n / o)
         tot = args.rounds * args.seeds
-        print(f"{name:28s} {o:7.3f} {n:7.3f} {n / o:8.3f} {fo:>8d}/{tot:<3d} {fn:>3d}/{tot}")
+        same = all(r_o[name][2] == r_n[name][2] for r_o, r_n in zip(runs["old"], runs["new"]))
+        print(f"{name:28s} {o:7.3f} {n:7.3f} {n / o:8.3f} {fo:>8d}/{tot:<3d} {fn:>3d}/{tot} "
+              f"{'yes' if same else 'NO':>10s}")
     print(f"median ratio new/old {statistics.median(ratios):.3f}; load {os.getloadavg()[0]:.2f}")
 
 
