@@ -246,6 +246,9 @@ def all_pair_segments(M: int, N: int) -> np.ndarray:
     return np.ascontiguousarray(np.stack([np.repeat(iu, N - 1), np.repeat(ju, N - 1), s], axis=1).astype(np.int64))
 
 
+_NO_PAIRS = np.zeros((0, 3), dtype=np.int64)
+_NO_BOUNDS = np.zeros(0)
+
 #: the coordination term uses the pruned pair list from this many UAVs on.  Below, the all-pairs
 #: loop is as fast (5 UAVs: 88 of 110 pair-segments survive the pruning) and keeps the exact
 #: summation of the earlier kernel (fastmath vectorises that loop, so a pruned sum of the same
@@ -262,9 +265,10 @@ def raw_terms_numba(model: CostModel, X: np.ndarray, pairs: np.ndarray | None = 
     prune = pairs is not None
     if pairs is None and model.pair_candidates is not None and enc.n_uav >= PAIR_PRUNE_MIN_UAV:
         pairs, prune = model.pair_candidates, True
-    if pairs is None:
-        pairs = np.zeros((0, 3), dtype=np.int64)
-    hi = np.ascontiguousarray(enc.bounds()[:, 1])  # the box is symmetric: |X| <= hi
+    if prune:
+        hi = np.ascontiguousarray(enc.bounds()[:, 1])  # the box is symmetric: |X| <= hi
+    else:
+        pairs, hi = _NO_PAIRS, _NO_BOUNDS
     return raw_terms_kernel(
         X, np.ascontiguousarray(enc.starts_m), np.ascontiguousarray(enc.goals_m),
         np.ascontiguousarray(enc.along_unit), np.ascontiguousarray(enc.lateral_unit),
