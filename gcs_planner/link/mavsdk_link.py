@@ -29,10 +29,12 @@ from __future__ import annotations
 
 import asyncio
 import json
+import threading
 import logging
 import math
 import time
 import weakref
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -52,6 +54,39 @@ from gcs_planner.link.url import ConnectionUrl
 log = logging.getLogger(__name__)
 _mavsdk_log = logging.getLogger(__name__ + ".mavsdk")
 _routed = False
+#: how long close() waits for MAVSDK calls still running in the executor before destroying MAVSDK [s]
+CLOSE_DRAIN_S = 10.0
+
+
+class _CountingExecutor(ThreadPoolExecutor):
+    """The loop's default executor for MAVSDK's blocking calls, counting the calls in flight."""
+
+    def __init__(self, *args: Any, **kw: Any):
+        super().__init__(*args, **kw)
+        self._busy = 0
+        self._busy_lock = threading.Lock()
+
+    @property
+    def busy(self) -> int:
+        return self._busy
+
+    def submit(self, fn, /, *args, **kwargs):  # type: ignore[override]
+        with self._busy_lock:
+            self._busy += 1
+        try:
+            fut = super().submit(fn, *args, **kwargs)
+        except BaseException:
+            with self._busy_lock:
+                self._busy -= 1
+            raise
+        fut.add_done_callback(self._done)
+        return fut
+
+    def _done(self, _fut: Any) -> None:
+        with self._busy_lock:
+            self._busy -= 1
+
+
 _EXECUTORS: "weakref.WeakKeyDictionary[asyncio.AbstractEventLoop, Any]" = weakref.WeakKeyDictionary()
 
 
@@ -128,8 +163,6 @@ class MavsdkLink(Link):
 
     # ----------------------------------------------------------------- lifecycle
     async def open(self, timeout_s: float = 5.0) -> None:
-        from concurrent.futures import ThreadPoolExecutor
-
         from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 
         _route_mavsdk_logging()
@@ -138,7 +171,7 @@ class MavsdkLink(Link):
         # vehicles never queue the setpoint calls behind them.  Once per event loop.
         loop = asyncio.get_running_loop()
         if loop not in _EXECUTORS:
-            _EXECUTORS[loop] = ThreadPoolExecutor(max_workers=64, thread_name_prefix="mavsdk")
+            _EXECUTORS[loop] = _CountingExecutor(max_workers=64, thread_name_prefix="mavsdk")
             loop.set_default_executor(_EXECUTORS[loop])
         config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
         config.system_id = self._gcs_sysid
@@ -176,6 +209,18 @@ class MavsdkLink(Link):
             s.tasks.clear()
         self._records.clear()
         self._traffic_sources.clear()
+        # MAVSDK's blocking calls still running in the executor (a stream-rate request the vehicle
+        # never answered: its task was cancelled, the thread was not) return by MAVSDK's own command
+        # timeout while the instance lives; destroyed under them they never return, and the event
+        # loop's shutdown then waits on those threads forever.  So: wait for them (bounded), then destroy.
+        ex = _EXECUTORS.get(asyncio.get_running_loop())
+        if isinstance(ex, _CountingExecutor):
+            deadline = time.monotonic() + CLOSE_DRAIN_S
+            while ex.busy and time.monotonic() < deadline:
+                await asyncio.sleep(0.05)
+            if ex.busy:
+                log.warning("%s: %d MAVSDK calls still running after %.0f s; closing anyway", self.url, ex.busy,
+                            CLOSE_DRAIN_S)
         m, self._m = self._m, None
         m.destroy()
 

@@ -5,10 +5,10 @@ crashes; the flight either completes or ends with the project's clean error; eve
 vehicles received from the tool is finite and inside the plan's limits; the mock keeps running.
 Real UDP over 127.0.0.1; ports 26480-26499.
 
-The mavsdk backend is not in this test: under the same fire MAVSDK's own view of the vehicle is
-spoofed (a forged heartbeat reads "disarmed": the take-off is refused, a clean FlightError), and
-closing the link afterwards then hangs on MAVSDK calls still blocked in its executor.  Recorded as
-open in issue 15's note; signing (which MAVSDK 4 cannot do) is the protection for such links."""
+With the mavsdk backend, MAVSDK's own view of the vehicle can be spoofed by the forged heartbeats
+(a take-off refused as "disarmed" was seen once: a clean FlightError, allowed here); closing the
+link must still return (it hung on MAVSDK calls left blocked in the executor before close() waited
+for them)."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ from tests.fuzz.packets import Injector  # noqa: E402
 from tests.live.helpers import ensure_avoidance_param, homes_for, lanes_plan, run_loop  # noqa: E402
 
 
-@pytest.mark.parametrize("backend, port", [("pymavlink", 26480)])
+@pytest.mark.parametrize("backend, port", [("pymavlink", 26480), ("mavsdk", 26490)])
 def test_fly_with_hostile_frames_at_the_tools_port(backend, port):
     plan = lanes_plan(2, length_m=36.0, speed_mps=6.0, spacing_m=14.0, alt_m=4.0, safety_m=5.0)
     cfg = LiveConfig(onboard_avoidance=OnboardAvoidance.KEEP, flight_timeout_s=40.0)
