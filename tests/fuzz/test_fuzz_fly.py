@@ -53,11 +53,14 @@ def test_fly_with_hostile_frames_at_the_tools_port(backend, port):
         assert fleet.loop_error is None and fleet._thread.is_alive()
         assert all(np.all(np.isfinite(v.position_ned_m)) for v in fleet.vehicles)
     assert sum(inj.sent for inj in injectors) > 300  # the tool really was under fire (50 frames/s a link)
-    if isinstance(outcome, GcsPlannerError):
+    if backend == "pymavlink":  # the pymavlink link ignores the forged heartbeats: the flight completes
+        assert not isinstance(outcome, GcsPlannerError), outcome
+        assert outcome.all_arrived and not outcome.interrupted
+        assert setpoints, "the tool sent no setpoint"
+    elif isinstance(outcome, GcsPlannerError):  # MAVSDK's view may be spoofed: a clean one-line failure
         assert str(outcome) and "\n" not in str(outcome)
     else:
         assert not outcome.interrupted
-    assert setpoints, "the tool sent no setpoint"
     v_max = plan.speed_max_mps + 1e-6
     for m in setpoints:
         v = (m.vx, m.vy, m.vz)
