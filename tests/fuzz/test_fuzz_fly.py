@@ -3,7 +3,7 @@ unknown ids, valid messages with NaN / huge values, sysid 0, spoofed heartbeats 
 absurd modes) sent into the tool's own ``udpin`` port while it flies two mock vehicles.  Nothing
 crashes; the flight either completes or ends with the project's clean error; every setpoint the
 vehicles received from the tool is finite and inside the plan's limits; the mock keeps running.
-Real UDP over 127.0.0.1; ports 26480-26499.
+Real UDP over 127.0.0.1; ports 26600-26619.
 
 With the mavsdk backend, MAVSDK's own view of the vehicle can be spoofed by the forged heartbeats
 (a take-off refused as "disarmed" was seen once: a clean FlightError, allowed here); closing the
@@ -28,7 +28,7 @@ from tests.fuzz.packets import Injector  # noqa: E402
 from tests.live.helpers import ensure_avoidance_param, homes_for, lanes_plan, run_loop  # noqa: E402
 
 
-@pytest.mark.parametrize("backend, port", [("pymavlink", 26480), ("mavsdk", 26490)])
+@pytest.mark.parametrize("backend, port", [("pymavlink", 26600), ("mavsdk", 26610)])
 def test_fly_with_hostile_frames_at_the_tools_port(backend, port):
     plan = lanes_plan(2, length_m=36.0, speed_mps=6.0, spacing_m=14.0, alt_m=4.0, safety_m=5.0)
     cfg = LiveConfig(onboard_avoidance=OnboardAvoidance.KEEP, flight_timeout_s=40.0)
