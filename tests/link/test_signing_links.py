@@ -8,6 +8,8 @@ mock's per-vehicle counters prove every rejection.
 
 from __future__ import annotations
 
+import re
+
 import os
 import socket
 import stat
@@ -177,10 +179,12 @@ def test_signed_upload_passes_unsigned_and_wrong_key_fail_in_one_line(tmp_path, 
 
         r = runner.invoke(app, ["upload", str(out), *urls, "--timeout", "5"])  # no key
         assert r.exit_code == 5
-        assert _one_line_error(r) == "error: vehicle 1 signs its messages: pass --signing-key"
+        # the first of the two vehicles heard names itself: either may come first
+        assert re.fullmatch(r"error: vehicle [12] signs its messages: pass --signing-key", _one_line_error(r))
         r = runner.invoke(app, ["upload", str(out), *urls, "--timeout", "5", "--signing-key", str(other)])
         assert r.exit_code == 5
-        assert "vehicle 1 signs its messages with a different key: check --signing-key" in _one_line_error(r)
+        assert re.search(r"vehicle [12] signs its messages with a different key: check --signing-key",
+                         _one_line_error(r))
         assert "bad signature dropped" in r.stderr  # the tool's own counters
         # the tools stopped at the vehicles' first heartbeat: nothing of theirs was acted on (what the
         # mock drops is shown message by message in the mock test below)
@@ -321,7 +325,7 @@ def test_the_bar_mock_cli_with_a_key_then_upload_with_and_without_it(tmp_path, k
         assert r.exit_code == 0 and r.stdout.count(" ok ") == 2, r.output + r.stderr
         r = runner.invoke(app, ["upload", str(out), *urls])
         assert r.exit_code == 5 and r.stdout == ""
-        assert r.stderr == "error: vehicle 1 signs its messages: pass --signing-key\n"
+        assert re.fullmatch(r"error: vehicle [12] signs its messages: pass --signing-key\n", r.stderr)
     finally:
         proc.terminate()
         proc.communicate(timeout=10)
