@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from gcs_planner.link.base import open_link  # noqa: E402
+from gcs_planner.link import open_link  # noqa: E402
 from gcs_planner.live.loop import LiveConfig, LiveLoop  # noqa: E402
 from gcs_planner.live.state import VehicleState  # noqa: E402
 from sitl_mock.fleet import MockFleet  # noqa: E402

@@ -130,7 +130,7 @@ def _close_record(rec, plan, loop, report, exc: BaseException | None) -> None:
 
 async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool, rec=None, held: dict | None = None,
                zones_file=None, replan_dir=None, replans: list | None = None, signing=None):
-    from gcs_planner.link.base import open_link
+    from gcs_planner.link import open_link
     from gcs_planner.live.loop import LiveLoop, assign_links
     from gcs_planner.live.status import StatusDisplay
 

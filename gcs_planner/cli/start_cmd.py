@@ -198,7 +198,7 @@ def _close_record(rec, report) -> None:
 
 async def _start(manifest, vms, urls: list[str], backend: str, cfg, quiet: bool, signing=None, rec=None):
     from gcs_planner.errors import PlanFileError
-    from gcs_planner.link.base import open_link
+    from gcs_planner.link import open_link
     from gcs_planner.live.loop import assign_links
     from gcs_planner.live.mission_run import MissionStart
     from gcs_planner.live.route import fence_shapes, route_of

@@ -295,27 +295,3 @@ async def bounded(aw: Awaitable[T], timeout_s: float, what: str) -> T:
         return await asyncio.wait_for(aw, timeout=max(timeout_s, 0.0))
     except (asyncio.TimeoutError, TimeoutError):
         raise LinkTimeout(f"{what}: no answer within {timeout_s:.1f} s") from None
-
-
-def open_link(url: str, backend: str = "pymavlink", *, gcs_sysid: int = 255, signing: Any = None) -> Link:
-    """Factory: a :class:`Link` for ``url`` (any form ``gcs_planner.link.url`` accepts).
-
-    ``backend`` is ``"pymavlink"`` or ``"mavsdk"``.  The link is not opened yet.  ``signing``: a
-    :class:`gcs_planner.link.signing.SigningConfig` (MAVLink 2 signing), pymavlink only: MAVSDK's
-    Python binding has no signing (ConfigError).
-    """
-    from gcs_planner.errors import ConfigError
-    from gcs_planner.link.url import parse_url
-
-    parsed = parse_url(url)
-    if signing is not None and backend == "mavsdk":
-        raise ConfigError(MAVSDK_NO_SIGNING, field="signing-key")
-    if backend == "pymavlink":
-        from gcs_planner.link.pymavlink_link import PymavlinkLink
-
-        return PymavlinkLink(parsed, gcs_sysid=gcs_sysid, signing=signing)
-    if backend == "mavsdk":
-        from gcs_planner.link.mavsdk_link import MavsdkLink
-
-        return MavsdkLink(parsed, gcs_sysid=gcs_sysid)
-    raise ConfigError(f"unknown backend {backend!r} (mavsdk, pymavlink)", field="backend")

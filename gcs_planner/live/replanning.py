@@ -25,7 +25,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable
+from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
@@ -34,12 +34,24 @@ from gcs_planner.live.state import VehicleState
 from gcs_planner.plan import NoFlyZoneM, Plan
 from gcs_planner.scenario.zones import zone_top_default
 
-if TYPE_CHECKING:  # pragma: no cover
-    from gcs_planner.live.loop import LiveLoop
-
 log = logging.getLogger(__name__)
 
 EventFn = Callable[..., None]  # on_event(kind, t_plan_s, sysid | None, **fields)
+
+
+class ReplanHost(Protocol):
+    """What the replanner reads and calls on its loop (:class:`~gcs_planner.live.loop.LiveLoop` is
+    one): passed in, so this module never imports the loop that owns it."""
+
+    plan: Plan  # the plan being flown
+    controller: Any  # the DWA controller (``set_zones(zones)`` when it has one)
+    started: bool  # the formation has been started on the plan's clock
+    runs: Sequence[Any]  # per vehicle: ``index``, ``pos_m``, ``vel_mps`` (plan frame), ``sm.state``
+    t_plan_s: float  # the plan clock now [s]
+
+    def switch_plan(self, plan: Plan) -> None:
+        """Fly ``plan`` from now on (every vehicle at one instant)."""
+        ...
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -76,7 +88,7 @@ def _polyline_distance(p: np.ndarray, nodes: np.ndarray) -> float:
 class LiveReplanner:
     """The replanning side of one :class:`~gcs_planner.live.loop.LiveLoop` (see the module docstring)."""
 
-    def __init__(self, loop: "LiveLoop", *, zones_file: str | Path | None = None, out_dir: str | Path | None = None,
+    def __init__(self, loop: ReplanHost, *, zones_file: str | Path | None = None, out_dir: str | Path | None = None,
                  on_event: EventFn | None = None, cfg: ReplanConfig = ReplanConfig()):
         self.loop = loop
         self.cfg = cfg

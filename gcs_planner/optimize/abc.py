@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from gcs_planner.errors import ConfigError
-from gcs_planner.optimize.driver import Solver
+from gcs_planner.optimize.solver import Solver
 
 
 def abc_fitness(f: np.ndarray) -> np.ndarray:

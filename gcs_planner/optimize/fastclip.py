@@ -1,4 +1,4 @@
-"""Clip a population into the box in one numba pass (the driver's ``Evaluator.clip``).
+"""Clip a population into the box in one numba pass (``solver.Evaluator.clip``).
 
 ``clip_rows(X, low, high)`` equals ``np.clip(X, low, high)`` with NaN coordinates set to the low
 bound, value for value; ``np.clip`` with broadcast bounds took ~54 us per 245 x 100 population

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs_planner.optimize.driver import Solver
+from gcs_planner.optimize.solver import Solver
 from gcs_planner.optimize.hunt import hunt
 
 _MEAN = np.full(3, 1.0 / 3.0)  # eq. 26: the plain mean of X_1, X_2, X_3

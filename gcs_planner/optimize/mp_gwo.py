@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from gcs_planner.errors import ConfigError
-from gcs_planner.optimize.driver import Solver
+from gcs_planner.optimize.solver import Solver
 from gcs_planner.optimize.gwo import _MEAN, best_three, linear_convergence_factor
 from gcs_planner.optimize.hunt import hunt
 

@@ -9,7 +9,7 @@ GWO (:mod:`gcs_planner.optimize.gwo`) with three changes, each with a named read
   read literally with i counted from 0: a(0) = 1.9866, a(I-1) = 2 / (1 + exp(5 - 10 / I))
   (0.0158 for I = 60); the limit value 2 / (1 + e^5) = 0.0134 is reached at i = I.  The same
   a(i) is used in the leader moves of eq. 28 ("one a per iteration"); the move made after the
-  evaluation of iteration i uses a(i) (Mirjalili's loop, see :mod:`driver`).
+  evaluation of iteration i uses a(i) (Mirjalili's loop, see :mod:`~gcs_planner.optimize.solver`).
 * **eq. 28, leaders explore themselves** (``move_leaders``)::
 
       X_alpha' = X_alpha + 2 a rand (X_r1 - X_r2)     r1 != r2 two random wolves of the pack
@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 
 from gcs_planner.errors import ConfigError
-from gcs_planner.optimize.driver import Solver
+from gcs_planner.optimize.solver import Solver
 from gcs_planner.optimize.gwo import best_three
 from gcs_planner.optimize.hunt import hunt
 

@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from gcs_planner.errors import ConfigError
-from gcs_planner.optimize.driver import Solver
+from gcs_planner.optimize.solver import Solver
 
 INERTIA = ("constant", "linear", "damped")
 BOUNDARY = ("absorb", "reflect", "random")

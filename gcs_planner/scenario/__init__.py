@@ -12,6 +12,7 @@ load_scenario``).
 """
 
 from gcs_planner.scenario.embedded import embedded_names, list_scenarios, load_scenario, scenario_toml_text
+from gcs_planner.scenario.reader import scenario_from_dict
 from gcs_planner.scenario.schema import (DEFAULT_COORD_PENALTY, DEFAULT_SCENARIO, Bounds, CostWeights, Formation,
                                          FormationKind, GeoOrigin, NoFlyZone, Scenario, VehicleLimits)
 from gcs_planner.scenario.writer import to_toml
@@ -30,6 +31,7 @@ __all__ = [
     "embedded_names",
     "list_scenarios",
     "load_scenario",
+    "scenario_from_dict",
     "scenario_toml_text",
     "to_toml",
 ]

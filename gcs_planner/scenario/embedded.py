@@ -7,19 +7,14 @@ every command uses.
 from __future__ import annotations
 
 import tomllib
-from importlib import resources
 from pathlib import Path
 from typing import Iterator
 
 from gcs_planner.errors import ConfigError
-from gcs_planner.scenario.reader import parse_toml
+from gcs_planner.scenario.reader import embedded_dir, parse_toml
 from gcs_planner.scenario.schema import DEFAULT_SCENARIO, Scenario
 
 __all__ = ["embedded_dir", "embedded_names", "list_scenarios", "load_scenario", "scenario_toml_text"]
-
-def embedded_dir() -> Path:
-    return Path(str(resources.files("gcs_planner.scenario"))) / "embedded"
-
 
 def _embedded_files() -> Iterator[Path]:
     yield from sorted(p for p in embedded_dir().glob("*.toml") if p.is_file())

@@ -8,6 +8,7 @@ Terrain files (grids, GeoTIFF DEMs) named by the tree are read here, relative to
 from __future__ import annotations
 
 import tomllib
+from importlib import resources
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -16,7 +17,7 @@ import numpy as np
 from gcs_planner.errors import ConfigError
 from gcs_planner.plan import GeoOrigin
 from gcs_planner.scenario.schema import (Bounds, CostWeights, Formation, NoFlyZone, Scenario, VehicleLimits,
-                                         _rewrap)
+                                         _rewrap, register_tree_builder)
 from gcs_planner.scenario.terrain import AnalyticTerrain, GridTerrain, Terrain, load_geotiff, load_grid_file
 
 __all__ = ["build", "parse_toml"]
@@ -264,3 +265,30 @@ def parse_toml(text: str, source: str) -> dict[str, Any]:
         raise ConfigError("invalid TOML: nested too deeply", source=source) from None
     except ValueError as exc:  # an integer longer than Python's digit limit
         raise ConfigError(f"invalid TOML: {exc}", source=source) from None
+
+
+def embedded_dir() -> Path:
+    """The folder of the embedded scenarios (package data ``gcs_planner/scenario/embedded``)."""
+    return Path(str(resources.files("gcs_planner.scenario"))) / "embedded"
+
+
+def scenario_from_dict(tree: Mapping[str, Any], source: str | Path = "<dict>", *,
+                       base_dir: str | Path | None = None) -> Scenario:
+    """Build and validate a scenario from a TOML-like tree (what :meth:`Scenario.from_dict` calls).
+
+    ``source`` is used in error messages; relative terrain file paths resolve against
+    ``base_dir`` (default: the embedded folder for ``<embedded:NAME>``, the folder of ``source``
+    if it is a file path, else the cwd).
+    """
+    src = str(source)
+    if base_dir is None:
+        if src.startswith("<embedded:"):
+            base_dir = embedded_dir()
+        elif src.startswith("<"):
+            base_dir = Path.cwd()
+        else:
+            base_dir = Path(src).parent
+    return build(tree, src, Path(base_dir))
+
+
+register_tree_builder(scenario_from_dict)

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -503,16 +503,20 @@ class Scenario:
 
         ``source`` is used in error messages; relative terrain file paths resolve against
         ``base_dir`` (default: the folder of ``source`` if it is a file path, else the cwd).
+        The same as :func:`gcs_planner.scenario.reader.scenario_from_dict`, which does the work:
+        the schema does not import its reader, the reader registers itself here when it is
+        imported (the package ``__init__`` imports it, so it always has been).
         """
-        from gcs_planner.scenario.embedded import embedded_dir
-        from gcs_planner.scenario.reader import build
+        if _TREE_BUILDER is None:  # pragma: no cover - gcs_planner.scenario/__init__ imports the reader
+            raise RuntimeError("gcs_planner.scenario.reader is not imported")
+        return _TREE_BUILDER(tree, source, base_dir=base_dir)
 
-        src = str(source)
-        if base_dir is None:
-            if src.startswith("<embedded:"):
-                base_dir = embedded_dir()
-            elif src.startswith("<"):
-                base_dir = Path.cwd()
-            else:
-                base_dir = Path(src).parent
-        return build(tree, src, Path(base_dir))
+
+#: ``scenario_from_dict`` of :mod:`gcs_planner.scenario.reader`, set by :func:`register_tree_builder`.
+_TREE_BUILDER: Callable[..., Scenario] | None = None
+
+
+def register_tree_builder(builder: Callable[..., Scenario]) -> None:
+    """Install the function behind :meth:`Scenario.from_dict` (the reader calls this at import)."""
+    global _TREE_BUILDER
+    _TREE_BUILDER = builder

@@ -21,7 +21,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from gcs_planner.errors import GcsPlannerError  # noqa: E402
-from gcs_planner.link.base import open_link  # noqa: E402
+from gcs_planner.link import open_link  # noqa: E402
 from gcs_planner.live.loop import LiveConfig, OnboardAvoidance  # noqa: E402
 from sitl_mock.fleet import MockFleet  # noqa: E402
 from tests.fuzz.packets import Injector  # noqa: E402

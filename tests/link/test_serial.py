@@ -17,7 +17,7 @@ import pytest  # noqa: E402
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="pseudo-terminals: Linux")
 pytest.importorskip("termios")  # POSIX ttys (sitl_mock.ptybridge)
 
-from gcs_planner.link import base as link_base  # noqa: E402
+from gcs_planner.link import open_link  # noqa: E402
 from mission_io.items import MissionItem, MissionType  # noqa: E402
 from mission_io.mavconn import MavConn  # noqa: E402
 from mission_io.verified import compare_items, upload_verified  # noqa: E402
@@ -57,7 +57,7 @@ def test_mission_and_fence_upload_over_a_serial_port():
                                                     ("pymavlink", "ardupilot", 23030)])
 def test_live_link_over_a_serial_port(backend, flavour, port):
     async def run():
-        link = link_base.open_link(f"serial://{bridge.device}:115200", backend)
+        link = open_link(f"serial://{bridge.device}:115200", backend)
         await asyncio.wait_for(link.open(5.0), 8.0)
         try:
             got = await asyncio.wait_for(link.wait_heartbeat(1, 5.0), 8.0)
@@ -84,7 +84,7 @@ def test_a_missing_serial_device_is_a_link_error():
         MavConn("serial:///dev/ttyNOPE0:57600").open()
 
     async def run():
-        link = link_base.open_link("serial:///dev/ttyNOPE0:57600", "pymavlink")
+        link = open_link("serial:///dev/ttyNOPE0:57600", "pymavlink")
         await asyncio.wait_for(link.open(2.0), 5.0)
 
     with pytest.raises(LinkError, match="/dev/ttyNOPE0"):

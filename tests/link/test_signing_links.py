@@ -24,7 +24,7 @@ from typer.testing import CliRunner  # noqa: E402
 from gcs_planner.cli.app import app  # noqa: E402
 from gcs_planner.errors import ConfigError  # noqa: E402
 from gcs_planner.link import signing as sg  # noqa: E402
-from gcs_planner.link.base import open_link  # noqa: E402
+from gcs_planner.link import open_link  # noqa: E402
 from gcs_planner.plan import GeoOrigin, Plan  # noqa: E402
 from gcs_planner.plan_file import write_plan  # noqa: E402
 from mission_io.export import export_fleet  # noqa: E402

@@ -15,7 +15,8 @@ os.environ.setdefault("MAVLINK20", "1")
 
 import pytest
 
-from gcs_planner.link.base import Flavour, open_link
+from gcs_planner.link import open_link
+from gcs_planner.link.base import Flavour
 from gcs_planner.live.loop import assign_links
 from sitl_mock.fleet import MockFleet
 

@@ -13,7 +13,7 @@ os.environ.setdefault("MAVLINK20", "1")
 import pytest
 
 from gcs_planner.dwa.traffic import Traffic
-from gcs_planner.link.base import open_link
+from gcs_planner.link import open_link
 from sitl_mock.fleet import MockFleet
 
 TREE = {"obstacle": [{"icao": 0xABC00F, "radius_m": 3.0, "start_m": [0.0, 30.0, 10.0], "velocity_mps": [0.0, 4.0, 0.0]}]}

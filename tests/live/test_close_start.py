@@ -14,7 +14,7 @@ os.environ.setdefault("MAVLINK20", "1")
 
 import pytest
 
-from gcs_planner.link.base import open_link
+from gcs_planner.link import open_link
 from gcs_planner.live.loop import LiveConfig, OnboardAvoidance
 from gcs_planner.live.state import VehicleState
 from sitl_mock.fleet import HOME_SPACING_M, MockFleet

@@ -15,7 +15,8 @@ os.environ.setdefault("MAVLINK20", "1")
 import numpy as np
 import pytest
 
-from gcs_planner.link.base import FlightMode, open_link
+from gcs_planner.link import open_link
+from gcs_planner.link.base import FlightMode
 from gcs_planner.live.loop import ArrivalAction, LiveConfig, OnboardAvoidance
 from gcs_planner.live.state import FailsafeReason, VehicleState
 from sitl_mock.fleet import MockFleet

@@ -12,7 +12,7 @@ os.environ.setdefault("MAVLINK20", "1")
 
 import numpy as np
 
-from gcs_planner.link.base import open_link
+from gcs_planner.link import open_link
 from gcs_planner.live.loop import LiveConfig, LiveLoop
 from gcs_planner.live.record import open_recorder, read_events
 from gcs_planner.plan_file import read_plan

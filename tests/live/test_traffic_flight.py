@@ -15,7 +15,7 @@ os.environ.setdefault("MAVLINK20", "1")
 import numpy as np
 import pytest
 
-from gcs_planner.link.base import open_link
+from gcs_planner.link import open_link
 from gcs_planner.live.loop import LiveConfig
 from gcs_planner.live.state import FailsafeReason, VehicleState
 from sitl_mock.fleet import MockFleet

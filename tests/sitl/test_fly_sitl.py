@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from gcs_planner.geo import geodetic_to_enu
-from gcs_planner.link.base import open_link
+from gcs_planner.link import open_link
 from gcs_planner.plan import GeoOrigin, Plan
 from gcs_planner.plan_file import write_plan
 
