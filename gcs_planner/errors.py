@@ -7,6 +7,7 @@ as one line (no traceback) and exits with ``err.exit_code``::
     ├── ConfigError                 exit 3  scenario / option is malformed or infeasible to fly
     ├── PlanFileError               exit 4  result JSON / fleet manifest unreadable or malformed
     ├── MissionFormatError          exit 4  .plan / .waypoints malformed (carries path and line/key)
+    ├── ZoneFileError               exit 4  a zone / area file (GeoJSON, KML, .plan geoFence) malformed or refused
     ├── LinkError                   exit 5  cannot open / lost a MAVLink link
     │   └── LinkTimeout             exit 5  a bounded wait ran out
     ├── MissionTransferError        exit 6  upload / download / verify failed (vehicle, item, result)
@@ -91,6 +92,23 @@ class MissionFormatError(GcsPlannerError):
         if key:
             where += f": {key}"
         super().__init__(f"{where}: {message}")
+
+
+class ZoneFileError(GcsPlannerError):
+    """A zone or area file (GeoJSON, KML, a ``.plan``'s geoFence) is malformed, or holds a zone
+    that cannot be used (a polygon crossing the antimeridian, self-intersecting, ...).
+
+    Carries ``path`` and ``feature`` ("feature 3 'stadium'", "geoFence.polygons[1]")."""
+
+    exit_code = 4
+
+    def __init__(self, message: str, *, path: str | Path | None = None, feature: str | None = None):
+        self.path = str(path) if path is not None else None
+        self.feature = feature
+        prefix = f"{self.path}: " if self.path else ""
+        if feature:
+            prefix += f"{feature}: "
+        super().__init__(prefix + message)
 
 
 class LinkError(GcsPlannerError):

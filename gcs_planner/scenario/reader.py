@@ -10,127 +10,27 @@ from __future__ import annotations
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
 from gcs_planner.errors import ConfigError
 from gcs_planner.plan import GeoOrigin
+from gcs_planner.scenario.geographic import resolve_geographic
 from gcs_planner.scenario.schema import (Bounds, CostWeights, Formation, NoFlyZone, Scenario, VehicleLimits,
-                                         _rewrap, register_tree_builder)
+                                         register_tree_builder)
+from gcs_planner.scenario.tables import _MISSING, _Table, _tname  # noqa: F401 (_Table: zones.py imports it here)
 from gcs_planner.scenario.terrain import AnalyticTerrain, GridTerrain, Terrain, load_geotiff, load_grid_file
 
 __all__ = ["build", "parse_toml"]
 
-_MISSING = object()
-
-
-class _Table:
-    """Typed, key-checked access to one TOML table; ``path`` is its dotted key ('' at the top)."""
-
-    def __init__(self, tree: Any, path: str, source: str):
-        self.path = path
-        self.source = source
-        if not isinstance(tree, Mapping):
-            raise ConfigError(f"must be a table, got {type(tree).__name__}", source=source, field=path or None)
-        self.tree = tree
-        self.used: set[str] = set()
-
-    def key(self, k: str) -> str:
-        return f"{self.path}.{k}" if self.path else k
-
-    def error(self, k: str, message: str) -> ConfigError:
-        return ConfigError(message, source=self.source, field=self.key(k))
-
-    def has(self, k: str) -> bool:
-        return k in self.tree
-
-    def raw(self, k: str, default: Any = _MISSING) -> Any:
-        self.used.add(k)
-        if k not in self.tree:
-            if default is _MISSING:
-                where = f"[{self.path}]" if self.path else "the top level"
-                raise self.error(k, f"missing required key {k!r} in {where}")
-            return default
-        return self.tree[k]
-
-    def number(self, k: str, default: Any = _MISSING) -> Any:
-        v = self.raw(k, default)
-        if v is default and default is not _MISSING:
-            return v
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise self.error(k, f"must be a number, got {_tname(v)} {v!r}")
-        try:
-            return float(v)
-        except OverflowError:
-            raise self.error(k, f"must be a number a float can hold, got an integer of {len(str(abs(v)))} digits") from None
-
-    def integer(self, k: str, default: Any = _MISSING) -> Any:
-        v = self.raw(k, default)
-        if v is default and default is not _MISSING:
-            return v
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise self.error(k, f"must be an integer, got {_tname(v)} {v!r}")
-        return v
-
-    def string(self, k: str, default: Any = _MISSING) -> Any:
-        v = self.raw(k, default)
-        if v is default and default is not _MISSING:
-            return v
-        if not isinstance(v, str):
-            raise self.error(k, f"must be a string, got {_tname(v)} {v!r}")
-        return v
-
-    def numbers(self, k: str, length: int | None = None, default: Any = _MISSING) -> Any:
-        v = self.raw(k, default)
-        if v is default and default is not _MISSING:
-            return v
-        if not isinstance(v, (list, tuple)) or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v):
-            raise self.error(k, f"must be an array of numbers, got {_tname(v)} {v!r}")
-        if length is not None and len(v) != length:
-            raise self.error(k, f"must have {length} numbers, got {len(v)}")
-        try:
-            return tuple(float(x) for x in v)
-        except OverflowError:
-            raise self.error(k, "holds an integer too large for a float") from None
-
-    def table(self, k: str, default: Any = _MISSING) -> "_Table":
-        v = self.raw(k, default)
-        if v is not _MISSING and v is default:
-            return _Table({}, self.key(k), self.source)
-        if not isinstance(v, Mapping):
-            raise self.error(k, f"must be a table [{self.key(k)}], got {_tname(v)}")
-        return _Table(v, self.key(k), self.source)
-
-    def tables(self, k: str) -> list["_Table"]:
-        v = self.raw(k, [])
-        if not isinstance(v, (list, tuple)):
-            raise self.error(k, f"must be an array of tables [[{self.key(k)}]], got {_tname(v)}")
-        return [_Table(t, f"{self.key(k)}[{i}]", self.source) for i, t in enumerate(v)]
-
-    def done(self) -> None:
-        """Reject keys nobody asked for."""
-        extra = [k for k in self.tree if k not in self.used]
-        if extra:
-            where = f"section [{self.path}]" if self.path else "the top level"
-            allowed = ", ".join(sorted(self.used))
-            raise self.error(extra[0], f"unknown key {extra[0]!r} in {where} (allowed: {allowed})")
-
-    def build(self, factory: Callable[..., Any], **kwargs: Any) -> Any:
-        """``factory(**kwargs)`` with its ConfigErrors placed under this table's key and source."""
-        self.done()
-        try:
-            return factory(**kwargs)
-        except ConfigError as err:
-            raise _rewrap(err, self.path or None, self.source) from None
-
-
-def _tname(v: Any) -> str:
-    return {bool: "boolean", int: "integer", float: "float", str: "string", list: "array",
-            dict: "table"}.get(type(v), type(v).__name__)
-
 
 def build(tree: Mapping[str, Any], source: str, base_dir: Path) -> Scenario:
+    cell = tree.get("cell_size_m", 1.0) if isinstance(tree, Mapping) else 1.0
+    cell = float(cell) if isinstance(cell, (int, float)) and not isinstance(cell, bool) and 0 < cell < 1e9 else 1.0
+    # the geographic form (lat/lon inputs, docs/scenarios.md) becomes the ENU tree first
+    tree, prebuilt = resolve_geographic(
+        tree, source, base_dir, lambda t, origin, bounds: _build_terrain(t, source, base_dir, origin, bounds, cell))
     top = _Table(tree, "", source)
     name = top.string("name", None)
     if name is None:
@@ -181,8 +81,9 @@ def build(tree: Mapping[str, Any], source: str, base_dir: Path) -> Scenario:
         nfz.append(t.build(NoFlyZone, x_m=t.number("x_m"), y_m=t.number("y_m"), radius_m=t.number("radius_m"),
                            height_m=t.number("height_m", limits.alt_max_m)))
 
-    terrain = _build_terrain(top.table("terrain", {"kind": "analytic"}), source, base_dir, origin, bounds,
-                             cell_size_m)
+    terrain_table = top.table("terrain", {"kind": "analytic"})
+    terrain = prebuilt if prebuilt is not None else _build_terrain(terrain_table, source, base_dir, origin, bounds,
+                                                                   cell_size_m)
     top.done()
     return Scenario(
         name=name,

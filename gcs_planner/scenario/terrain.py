@@ -332,6 +332,19 @@ def _fill_nodata(h: np.ndarray) -> np.ndarray:
     return h[tuple(idx)]
 
 
+def dem_height_amsl_m(dem: GeoTiffDem, lat_deg: float, lon_deg: float) -> float:
+    """The DEM's ground height AMSL [m] at one point (bilinear, no-data filled from the nearest
+    sample); ValueError when the point is outside the tile."""
+    fi = (lon_deg - dem.lon0_deg) / dem.dlon_deg
+    fj = (dem.lat0_deg - lat_deg) / dem.dlat_deg
+    rows, cols = dem.heights_amsl_m.shape
+    if not (-0.5 <= fi <= cols - 0.5 and -0.5 <= fj <= rows - 0.5):
+        raise ValueError(f"({lat_deg:.6f}, {lon_deg:.6f}) is outside the DEM (lat "
+                         f"{dem.lat0_deg - (rows - 1) * dem.dlat_deg:.6f}..{dem.lat0_deg:.6f}, lon "
+                         f"{dem.lon0_deg:.6f}..{dem.lon0_deg + (cols - 1) * dem.dlon_deg:.6f} deg)")
+    return float(_bilinear(_fill_nodata(dem.heights_amsl_m), np.asarray(fi), np.asarray(fj)))
+
+
 def dem_to_enu_grid(
     dem: GeoTiffDem,
     origin: GeoOrigin,
