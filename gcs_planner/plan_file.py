@@ -3,13 +3,19 @@
 Layout (format ``gcs-planner/result`` version 1)::
 
     {"format": "gcs-planner/result", "version": 1,
-     "plan": {scenario_name, origin{lat_deg,lon_deg,alt_m}, times_s[N], nfz[...], safety_distance_m,
+     "plan": {scenario_name, origin{lat_deg,lon_deg,alt_m}, times_s[N], nfz[...], polygons[...], area_m,
+              safety_distance_m,
               speed_min_mps, speed_max_mps, sysids, algorithm, algorithm_params, seed, n_agents,
               n_iter, nfev, runtime_s, fitness, costs, metrics, convergence_best, convergence_mean,
               success, message, scenario},
      "vehicles": [{"index": i, "sysid": s,
                    "waypoints_m": [[x, y, z], ...],               # local ENU [m]
                    "waypoints_geo": [[lat_deg, lon_deg, alt_amsl_m], ...]}]}
+
+``polygons``: ``[{"outer_m": [[x, y], ...], "holes_m": [[[x, y], ...], ...], "floor_m": null | z,
+"ceiling_m": z, "name": "..."}]`` (ENU [m], the prisms of :class:`PolygonZoneM`); ``area_m``:
+``[[x, y], ...]`` the operating area ([] = none).  Files written before polygon zones existed have
+neither key and read as none.
 
 Writing is atomic (temp file + rename).  Reading rejects malformed files with a
 :class:`PlanFileError` naming the file and the key.
@@ -27,7 +33,7 @@ from typing import Any, Callable
 import numpy as np
 
 from gcs_planner.errors import PlanFileError
-from gcs_planner.plan import GeoOrigin, NoFlyZoneM, Plan
+from gcs_planner.plan import GeoOrigin, NoFlyZoneM, Plan, PolygonZoneM, clean_ring, rings_problem
 
 FORMAT = "gcs-planner/result"
 VERSION = 1
@@ -100,6 +106,8 @@ def plan_to_dict(plan: Plan, geodetic: Callable[[np.ndarray], np.ndarray] | None
         "nfz": [
             {"x_m": z.x_m, "y_m": z.y_m, "radius_m": z.radius_m, "height_m": z.height_m} for z in plan.nfz
         ],
+        "polygons": [polygon_to_dict(z) for z in plan.polygons],
+        "area_m": [list(p) for p in plan.area_m],
         "safety_distance_m": plan.safety_distance_m,
         "speed_min_mps": plan.speed_min_mps,
         "speed_max_mps": plan.speed_max_mps,
@@ -127,6 +135,39 @@ def plan_to_dict(plan: Plan, geodetic: Callable[[np.ndarray], np.ndarray] | None
             {"index": i, "sysid": sysid, "waypoints_m": wp, "waypoints_geo": geodetic(wp)}
         )
     return json_ready({"format": FORMAT, "version": VERSION, "plan": head, "vehicles": vehicles})
+
+
+def polygon_to_dict(zone: PolygonZoneM) -> dict[str, Any]:
+    """The JSON tree of one polygon zone (the ``polygons`` entries of result.json)."""
+    return {"outer_m": [list(p) for p in zone.outer_m], "holes_m": [[list(p) for p in h] for h in zone.holes_m],
+            "floor_m": zone.floor_m, "ceiling_m": zone.ceiling_m, "name": zone.name}
+
+
+def polygon_from_dict(tree: Any, path: str | Path = "<dict>", key: str = "polygons[0]") -> PolygonZoneM:
+    """Inverse of :func:`polygon_to_dict`, topology checked (:func:`gcs_planner.plan.rings_problem`);
+    a :class:`PlanFileError` names ``key`` and what is wrong."""
+    path = Path(path)
+    if not isinstance(tree, dict):
+        raise PlanFileError("expected an object", path=path, key=key)
+    extra = sorted(set(tree) - {"outer_m", "holes_m", "floor_m", "ceiling_m", "name"})
+    if extra:
+        raise PlanFileError(f"unknown key {extra[0]!r}", path=path, key=key)
+    try:
+        zone = PolygonZoneM(
+            outer_m=_get(tree, "outer_m", list, path, f"{key}."),
+            holes_m=tuple(_get(tree, "holes_m", list, path, f"{key}.", [])),
+            floor_m=_get(tree, "floor_m", float, path, f"{key}.", None),
+            ceiling_m=_get(tree, "ceiling_m", float, path, f"{key}."),
+            name=_get(tree, "name", str, path, f"{key}.", ""),
+        )
+    except PlanFileError as exc:
+        if exc.path is not None:
+            raise
+        raise PlanFileError(str(exc).removeprefix("polygons: "), path=path, key=key) from None
+    problem = rings_problem(zone.rings())
+    if problem:
+        raise PlanFileError(problem, path=path, key=key)
+    return zone
 
 
 def write_plan(plan: Plan, path: str | Path) -> Path:
@@ -196,12 +237,25 @@ def plan_from_dict(tree: Any, path: str | Path = "<dict>") -> Plan:
             )
             for k, z in enumerate(_get(head, "nfz", list, path, "plan.", []))
         )
+        polygons = tuple(polygon_from_dict(z, path, f"plan.polygons[{k}]")
+                         for k, z in enumerate(_get(head, "polygons", list, path, "plan.", [])))
+        area = _get(head, "area_m", list, path, "plan.", [])
+        if area:
+            try:
+                area = clean_ring(area)
+            except ValueError as exc:
+                raise PlanFileError(str(exc), path=path, key="plan.area_m") from None
+            problem = rings_problem((area,))
+            if problem:
+                raise PlanFileError(problem.replace("the outer ring", "the area"), path=path, key="plan.area_m")
         return Plan(
             scenario_name=_get(head, "scenario_name", str, path, "plan."),
             origin=origin,
             waypoints_m=np.stack(wps),
             times_s=np.asarray(_get(head, "times_s", list, path, "plan."), dtype=float),
             nfz=nfz,
+            polygons=polygons,
+            area_m=tuple(area),
             safety_distance_m=_get(head, "safety_distance_m", float, path, "plan.", 0.0),
             speed_min_mps=_get(head, "speed_min_mps", float, path, "plan.", 0.0),
             speed_max_mps=_get(head, "speed_max_mps", float, path, "plan.", 0.0),

@@ -193,6 +193,8 @@ class Problem:
             times_s=self.times_s,
             nfz=tuple(NoFlyZoneM(x_m=float(a), y_m=float(b), radius_m=float(r), height_m=float(h))
                       for a, b, r, h in self.model.nfz),
+            polygons=tuple(getattr(sc, "plan_polygons", lambda: ())()),
+            area_m=tuple(getattr(sc, "area_m", ())),
             safety_distance_m=float(lim.safety_distance_m),
             speed_min_mps=float(lim.speed_min_mps),
             speed_max_mps=float(lim.speed_max_mps),

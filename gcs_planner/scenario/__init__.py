@@ -14,7 +14,8 @@ load_scenario``).
 from gcs_planner.scenario.embedded import embedded_names, list_scenarios, load_scenario, scenario_toml_text
 from gcs_planner.scenario.reader import scenario_from_dict
 from gcs_planner.scenario.schema import (DEFAULT_COORD_PENALTY, DEFAULT_SCENARIO, Bounds, CostWeights, Formation,
-                                         FormationKind, GeoOrigin, NoFlyZone, Scenario, VehicleLimits)
+                                         FormationKind, GeoOrigin, NoFlyZone, PolygonZone, Scenario,
+                                         VehicleLimits)
 from gcs_planner.scenario.writer import to_toml
 
 __all__ = [
@@ -26,6 +27,7 @@ __all__ = [
     "FormationKind",
     "GeoOrigin",
     "NoFlyZone",
+    "PolygonZone",
     "Scenario",
     "VehicleLimits",
     "embedded_names",

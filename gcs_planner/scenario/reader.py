@@ -16,11 +16,11 @@ import numpy as np
 
 from gcs_planner.errors import ConfigError
 from gcs_planner.plan import GeoOrigin
-from gcs_planner.scenario.schema import (Bounds, CostWeights, Formation, NoFlyZone, Scenario, VehicleLimits,
-                                         _rewrap, register_tree_builder)
+from gcs_planner.scenario.schema import (Bounds, CostWeights, Formation, NoFlyZone, PolygonZone, Scenario,
+                                         VehicleLimits, _rewrap, register_tree_builder)
 from gcs_planner.scenario.terrain import AnalyticTerrain, GridTerrain, Terrain, load_geotiff, load_grid_file
 
-__all__ = ["build", "parse_toml"]
+__all__ = ["build", "parse_toml", "polygon_zone"]
 
 _MISSING = object()
 
@@ -94,6 +94,22 @@ class _Table:
         except OverflowError:
             raise self.error(k, "holds an integer too large for a float") from None
 
+    def points(self, k: str, default: Any = _MISSING) -> Any:
+        """An array of [x, y] number pairs (a ring) as a tuple of float pairs."""
+        v = self.raw(k, default)
+        if v is default and default is not _MISSING:
+            return v
+        return _points(v, self, k)
+
+    def rings(self, k: str, default: Any = _MISSING) -> Any:
+        """An array of rings (each an array of [x, y] pairs)."""
+        v = self.raw(k, default)
+        if v is default and default is not _MISSING:
+            return v
+        if not isinstance(v, (list, tuple)):
+            raise self.error(k, f"must be an array of rings [[[x, y], ...], ...], got {_tname(v)}")
+        return tuple(_points(r, self, f"{k}[{i}]") for i, r in enumerate(v))
+
     def table(self, k: str, default: Any = _MISSING) -> "_Table":
         v = self.raw(k, default)
         if v is not _MISSING and v is default:
@@ -123,6 +139,21 @@ class _Table:
             return factory(**kwargs)
         except ConfigError as err:
             raise _rewrap(err, self.path or None, self.source) from None
+
+
+def _points(v: Any, t: _Table, k: str) -> tuple[tuple[float, float], ...]:
+    if not isinstance(v, (list, tuple)):
+        raise t.error(k, f"must be an array of [x, y] points, got {_tname(v)} {v!r}")
+    out = []
+    for i, p in enumerate(v):
+        if (not isinstance(p, (list, tuple)) or len(p) != 2
+                or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in p)):
+            raise t.error(f"{k}[{i}]", f"must be [x, y] (two numbers), got {p!r}")
+        try:
+            out.append((float(p[0]), float(p[1])))
+        except OverflowError:
+            raise t.error(f"{k}[{i}]", "holds an integer too large for a float") from None
+    return tuple(out)
 
 
 def _tname(v: Any) -> str:
@@ -181,6 +212,13 @@ def build(tree: Mapping[str, Any], source: str, base_dir: Path) -> Scenario:
         nfz.append(t.build(NoFlyZone, x_m=t.number("x_m"), y_m=t.number("y_m"), radius_m=t.number("radius_m"),
                            height_m=t.number("height_m", limits.alt_max_m)))
 
+    polygons = [polygon_zone(t, limits.alt_max_m) for t in top.tables("nfz_polygon")]
+    area: tuple = ()
+    if top.has("area"):
+        t = top.table("area")
+        area = t.points("points_m")
+        t.done()
+
     terrain = _build_terrain(top.table("terrain", {"kind": "analytic"}), source, base_dir, origin, bounds,
                              cell_size_m)
     top.done()
@@ -190,6 +228,8 @@ def build(tree: Mapping[str, Any], source: str, base_dir: Path) -> Scenario:
         bounds=bounds,
         terrain=terrain,
         nfz=tuple(nfz),
+        polygons=tuple(polygons),
+        area_m=area,
         formation=formation,
         start_m=start_m,
         goal_m=goal_m,
@@ -200,6 +240,14 @@ def build(tree: Mapping[str, Any], source: str, base_dir: Path) -> Scenario:
         cell_size_m=cell_size_m,
         source=source,
     )
+
+
+def polygon_zone(t: _Table, ceiling_default_m: float | None) -> PolygonZone:
+    """One ``[[nfz_polygon]]`` table (ENU form: ``points_m``, optional ``holes_m``, ``floor_m``,
+    ``ceiling_m`` defaulting to ``ceiling_default_m``, optional ``name``) -> a :class:`PolygonZone`."""
+    ceiling = t.number("ceiling_m") if ceiling_default_m is None else t.number("ceiling_m", ceiling_default_m)
+    return t.build(PolygonZone, name=t.string("name", ""), outer_m=t.points("points_m"),
+                   holes_m=t.rings("holes_m", ()), floor_m=t.number("floor_m", None), ceiling_m=ceiling)
 
 
 _TERRAIN_KINDS = ("analytic", "grid", "geotiff")

@@ -32,7 +32,8 @@ import numpy as np
 
 from gcs_planner.errors import ConfigError
 from gcs_planner.scenario.formation import FormationKind, heading_deg_between, min_pairwise_distance_m, slots_enu
-from gcs_planner.plan import GeoOrigin, NoFlyZoneM
+from gcs_planner.plan import (GeoOrigin, NoFlyZoneM, PolygonZoneM, Ring, clean_ring, oriented_ring, points_in_ring,
+                              rings_problem)
 from gcs_planner.scenario.terrain import Terrain
 
 __all__ = [
@@ -44,6 +45,7 @@ __all__ = [
     "FormationKind",
     "GeoOrigin",
     "NoFlyZone",
+    "PolygonZone",
     "Scenario",
     "VehicleLimits",
 ]
@@ -129,6 +131,79 @@ class NoFlyZone:
     def to_plan(self) -> NoFlyZoneM:
         """The same zone as the :class:`~gcs_planner.plan.NoFlyZoneM` a Plan carries."""
         return NoFlyZoneM(x_m=self.x_m, y_m=self.y_m, radius_m=self.radius_m, height_m=self.height_m)
+
+
+def _ring(value: Any, name: str, *, ccw: bool) -> Ring:
+    try:
+        return oriented_ring(clean_ring(value), ccw=ccw)
+    except ValueError as exc:
+        raise ConfigError(str(exc), field=name) from None
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PolygonZone:
+    """A vertical polygonal prism: forbidden horizontally inside ``outer_m`` and outside every hole
+    of ``holes_m``, for frame z between ``floor_m`` (None: from the ground) and ``ceiling_m``.
+
+    Validated: finite, >= 3 distinct vertices per ring, every ring simple (no self-intersection),
+    holes strictly inside the outer ring and apart from each other, ceiling above floor.  Rings are
+    stored cleaned (closing vertex dropped) and oriented (outer counter-clockwise, holes clockwise).
+    """
+
+    outer_m: Ring  # (x_m east, y_m north) vertices [m]
+    holes_m: tuple[Ring, ...] = ()  # free rings inside outer_m [m]
+    floor_m: float | None = None  # bottom [m, frame z]; None = from the ground
+    ceiling_m: float  # top [m, frame z]
+    name: str = ""  # for messages, figures and fence names
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str):
+            raise ConfigError(f"must be a string, got {self.name!r}", field="name")
+        _set(self, "outer_m", _ring(self.outer_m, "points_m", ccw=True))
+        holes = self.holes_m
+        if isinstance(holes, (str, bytes)) or not hasattr(holes, "__len__"):
+            raise ConfigError(f"must be an array of rings, got {holes!r}", field="holes_m")
+        _set(self, "holes_m", tuple(_ring(h, f"holes_m[{k}]", ccw=False) for k, h in enumerate(holes)))
+        _set(self, "ceiling_m", _finite(self.ceiling_m, "ceiling_m"))
+        if self.floor_m is not None:
+            _set(self, "floor_m", _finite(self.floor_m, "floor_m"))
+            if not self.ceiling_m > self.floor_m:
+                raise ConfigError(f"{self.ceiling_m} must be above floor_m {self.floor_m}", field="ceiling_m")
+        problem = rings_problem((self.outer_m, *self.holes_m))
+        if problem:
+            raise ConfigError(problem, field="holes_m" if "hole" in problem else "points_m")
+
+    @property
+    def floor_or_ground_m(self) -> float:
+        """The bottom as a number: ``floor_m``, or -inf from the ground."""
+        return -math.inf if self.floor_m is None else self.floor_m
+
+    def contains(self, pts_m: np.ndarray) -> np.ndarray:
+        """(n, 3) points [m] -> (n,) True strictly inside the prism (horizontally inside the outer
+        ring and outside the holes, floor < z < ceiling)."""
+        p = np.asarray(pts_m, dtype=float).reshape(-1, 3)
+        inside = points_in_ring(p[:, :2], self.outer_m)
+        for h in self.holes_m:
+            inside &= ~points_in_ring(p[:, :2], h)
+        return inside & (p[:, 2] > self.floor_or_ground_m) & (p[:, 2] < self.ceiling_m)
+
+    def to_plan(self) -> PolygonZoneM:
+        """The same zone as the :class:`~gcs_planner.plan.PolygonZoneM` a Plan carries."""
+        return PolygonZoneM(outer_m=self.outer_m, holes_m=self.holes_m, floor_m=self.floor_m,
+                            ceiling_m=self.ceiling_m, name=self.name)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``[[nfz_polygon]]`` table (ENU form; ``holes_m`` and ``floor_m`` only when set)."""
+        out: dict[str, Any] = {}
+        if self.name:
+            out["name"] = self.name
+        out["points_m"] = [list(p) for p in self.outer_m]
+        if self.holes_m:
+            out["holes_m"] = [[list(p) for p in h] for h in self.holes_m]
+        if self.floor_m is not None:
+            out["floor_m"] = self.floor_m
+        out["ceiling_m"] = self.ceiling_m
+        return out
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -280,6 +355,8 @@ class Scenario:
     n_waypoints: int  # D intermediate nodes per UAV (D + 1 segments), >= 1
     weights: CostWeights = field(default_factory=CostWeights)
     origin: GeoOrigin
+    polygons: tuple[PolygonZone, ...] = ()  # polygonal-prism no-fly zones, beside the cylinders ``nfz``
+    area_m: Ring = ()  # operating area [m], an inclusion polygon (paths stay inside); empty = none
     cell_size_m: float = 1.0  # size of one paper "cell" [m] (for reports comparing with the paper)
     source: str = field(default="<dict>", compare=False)
 
@@ -310,6 +387,19 @@ class Scenario:
             if not isinstance(z, NoFlyZone):
                 raise ConfigError(f"must be a NoFlyZone, got {type(z).__name__}", field=f"nfz[{i}]")
         _set(self, "nfz", nfz)
+        polygons = tuple(self.polygons)
+        for i, z in enumerate(polygons):
+            if not isinstance(z, PolygonZone):
+                raise ConfigError(f"must be a PolygonZone, got {type(z).__name__}", field=f"nfz_polygon[{i}]")
+        _set(self, "polygons", polygons)
+        if len(self.area_m):
+            area = _ring(self.area_m, "area.points_m", ccw=True)
+            problem = rings_problem((area,))
+            if problem:
+                raise ConfigError(problem.replace("the outer ring", "the area"), field="area.points_m")
+            _set(self, "area_m", area)
+        else:
+            _set(self, "area_m", ())
         _set(self, "start_m", _xyz(self.start_m, "start_m"))
         _set(self, "goal_m", _xyz(self.goal_m, "goal_m"))
         if isinstance(self.n_waypoints, bool) or not isinstance(self.n_waypoints, (int, np.integer)):
@@ -372,6 +462,23 @@ class Scenario:
                         f"no-fly zone nfz[{i}] (centre ({z.x_m}, {z.y_m}) m, radius {z.radius_m} m)",
                         source=src, field=which,
                     )
+            for i, pz in enumerate(self.polygons):
+                hit = pz.contains(slots)
+                if hit.any():
+                    k = int(np.argmax(hit))
+                    raise ConfigError(
+                        f"slot {k} (sysid {k + 1}) at ({slots[k, 0]:.1f}, {slots[k, 1]:.1f}, {slots[k, 2]:.1f}) m "
+                        f"is inside no-fly zone nfz_polygon[{i}]{f' ({pz.name})' if pz.name else ''}",
+                        source=src, field=which,
+                    )
+            if self.area_m:
+                out = ~points_in_ring(slots[:, :2], self.area_m)
+                if out.any():
+                    k = int(np.argmax(out))
+                    raise ConfigError(
+                        f"slot {k} (sysid {k + 1}) at ({slots[k, 0]:.1f}, {slots[k, 1]:.1f}) m is outside the "
+                        f"operating area [area]", source=src, field=which,
+                    )
         t_min, t_max = self._timestamp_bounds()
         if not t_min <= t_max:
             raise ConfigError(
@@ -423,6 +530,10 @@ class Scenario:
     def plan_nfz(self) -> tuple[NoFlyZoneM, ...]:
         """The no-fly zones as :class:`~gcs_planner.plan.NoFlyZoneM` (what a Plan carries)."""
         return tuple(z.to_plan() for z in self.nfz)
+
+    def plan_polygons(self) -> tuple[PolygonZoneM, ...]:
+        """The polygon zones as :class:`~gcs_planner.plan.PolygonZoneM` (what a Plan carries)."""
+        return tuple(z.to_plan() for z in self.polygons)
 
     def straight_lengths_m(self) -> np.ndarray:
         """(M,) horizontal straight distance l_m from each UAV's start slot to its goal slot [m]."""
@@ -494,6 +605,8 @@ class Scenario:
             },
             "terrain": self.terrain.to_dict(),
             "nfz": [{"x_m": z.x_m, "y_m": z.y_m, "radius_m": z.radius_m, "height_m": z.height_m} for z in self.nfz],
+            **({"nfz_polygon": [z.to_dict() for z in self.polygons]} if self.polygons else {}),
+            **({"area": {"points_m": [list(p) for p in self.area_m]}} if self.area_m else {}),
         }
 
     @classmethod
