@@ -55,7 +55,8 @@ from gcs_planner.errors import ConfigError
 from gcs_planner.geo import geodetic_to_enu
 from gcs_planner.plan import GeoOrigin
 from gcs_planner.scenario.schema import Bounds
-from gcs_planner.scenario.sources.rings import RingError, check_polygon, clean_ring, point_in_ring
+from gcs_planner.plan import points_in_ring
+from gcs_planner.scenario.sources.rings import RingError, check_polygon, clean_ring
 from gcs_planner.scenario.tables import _Table
 from gcs_planner.scenario.terrain import Terrain, dem_height_amsl_m, read_geotiff_dem
 
@@ -149,7 +150,7 @@ def _terrain_range(terrain: Terrain, xy: np.ndarray, holes: list[np.ndarray] | N
             edges.append((r[None] * (1 - u) + nxt[None] * u).reshape(-1, 2))
         lo, hi = xy.min(axis=0), xy.max(axis=0)
         gx, gy = np.meshgrid(np.linspace(lo[0], hi[0], _GRID), np.linspace(lo[1], hi[1], _GRID))
-        inside = point_in_ring(gx, gy, xy)
+        inside = points_in_ring(np.stack([gx.ravel(), gy.ravel()], axis=1), xy).reshape(gx.shape)
         pts = np.concatenate(edges + [np.stack([gx[inside], gy[inside]], axis=1)])
     h = np.asarray(terrain.height_m(pts[:, 0], pts[:, 1]), dtype=float)
     return float(h.min()), float(h.max())
@@ -355,11 +356,6 @@ def resolve_geographic(tree: Mapping[str, Any], source: str, base_dir: Path,
                 z["holes_m"] = [[[_round(x), _round(y)] for x, y in h] for h in hxy]
             if floor is not None:
                 z["floor_m"] = floor
-            if ceiling is None:  # absent: the scenario's ceiling, as a cylinder's height_m
-                lim = tree.get("limits")
-                top_m = lim.get("alt_max_m") if isinstance(lim, Mapping) else None
-                if isinstance(top_m, (int, float)) and not isinstance(top_m, bool):
-                    ceiling = float(top_m)
             if ceiling is not None:
                 z["ceiling_m"] = ceiling
             polys[i] = z

@@ -17,12 +17,12 @@ import numpy as np
 from gcs_planner.errors import ConfigError
 from gcs_planner.plan import GeoOrigin
 from gcs_planner.scenario.geographic import resolve_geographic
-from gcs_planner.scenario.schema import (Bounds, CostWeights, Formation, NoFlyZone, Scenario, VehicleLimits,
-                                         register_tree_builder)
+from gcs_planner.scenario.schema import (Bounds, CostWeights, Formation, NoFlyZone, PolygonZone, Scenario,
+                                         VehicleLimits, register_tree_builder)
 from gcs_planner.scenario.tables import _MISSING, _Table, _tname  # noqa: F401 (_Table: zones.py imports it here)
 from gcs_planner.scenario.terrain import AnalyticTerrain, GridTerrain, Terrain, load_geotiff, load_grid_file
 
-__all__ = ["build", "parse_toml"]
+__all__ = ["build", "parse_toml", "polygon_zone"]
 
 
 def build(tree: Mapping[str, Any], source: str, base_dir: Path) -> Scenario:
@@ -81,6 +81,13 @@ def build(tree: Mapping[str, Any], source: str, base_dir: Path) -> Scenario:
         nfz.append(t.build(NoFlyZone, x_m=t.number("x_m"), y_m=t.number("y_m"), radius_m=t.number("radius_m"),
                            height_m=t.number("height_m", limits.alt_max_m)))
 
+    polygons = [polygon_zone(t, limits.alt_max_m) for t in top.tables("nfz_polygon")]
+    area: tuple = ()
+    if top.has("area"):
+        t = top.table("area")
+        area = t.points("points_m")
+        t.done()
+
     terrain_table = top.table("terrain", {"kind": "analytic"})
     terrain = prebuilt if prebuilt is not None else _build_terrain(terrain_table, source, base_dir, origin, bounds,
                                                                    cell_size_m)
@@ -91,6 +98,8 @@ def build(tree: Mapping[str, Any], source: str, base_dir: Path) -> Scenario:
         bounds=bounds,
         terrain=terrain,
         nfz=tuple(nfz),
+        polygons=tuple(polygons),
+        area_m=area,
         formation=formation,
         start_m=start_m,
         goal_m=goal_m,
@@ -101,6 +110,14 @@ def build(tree: Mapping[str, Any], source: str, base_dir: Path) -> Scenario:
         cell_size_m=cell_size_m,
         source=source,
     )
+
+
+def polygon_zone(t: _Table, ceiling_default_m: float | None) -> PolygonZone:
+    """One ``[[nfz_polygon]]`` table (ENU form: ``points_m``, optional ``holes_m``, ``floor_m``,
+    ``ceiling_m`` defaulting to ``ceiling_default_m``, optional ``name``) -> a :class:`PolygonZone`."""
+    ceiling = t.number("ceiling_m") if ceiling_default_m is None else t.number("ceiling_m", ceiling_default_m)
+    return t.build(PolygonZone, name=t.string("name", ""), outer_m=t.points("points_m"),
+                   holes_m=t.rings("holes_m", ()), floor_m=t.number("floor_m", None), ceiling_m=ceiling)
 
 
 _TERRAIN_KINDS = ("analytic", "grid", "geotiff")

@@ -87,6 +87,22 @@ class _Table:
         except OverflowError:
             raise self.error(k, "holds an integer too large for a float") from None
 
+    def points(self, k: str, default: Any = _MISSING) -> Any:
+        """An array of [x, y] number pairs (a ring) as a tuple of float pairs."""
+        v = self.raw(k, default)
+        if v is default and default is not _MISSING:
+            return v
+        return _points(v, self, k)
+
+    def rings(self, k: str, default: Any = _MISSING) -> Any:
+        """An array of rings (each an array of [x, y] pairs)."""
+        v = self.raw(k, default)
+        if v is default and default is not _MISSING:
+            return v
+        if not isinstance(v, (list, tuple)):
+            raise self.error(k, f"must be an array of rings [[[x, y], ...], ...], got {_tname(v)}")
+        return tuple(_points(r, self, f"{k}[{i}]") for i, r in enumerate(v))
+
     def table(self, k: str, default: Any = _MISSING) -> "_Table":
         v = self.raw(k, default)
         if v is not _MISSING and v is default:
@@ -116,6 +132,21 @@ class _Table:
             return factory(**kwargs)
         except ConfigError as err:
             raise _rewrap(err, self.path or None, self.source) from None
+
+
+def _points(v: Any, t: _Table, k: str) -> tuple[tuple[float, float], ...]:
+    if not isinstance(v, (list, tuple)):
+        raise t.error(k, f"must be an array of [x, y] points, got {_tname(v)} {v!r}")
+    out = []
+    for i, p in enumerate(v):
+        if (not isinstance(p, (list, tuple)) or len(p) != 2
+                or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in p)):
+            raise t.error(f"{k}[{i}]", f"must be [x, y] (two numbers), got {p!r}")
+        try:
+            out.append((float(p[0]), float(p[1])))
+        except OverflowError:
+            raise t.error(f"{k}[{i}]", "holds an integer too large for a float") from None
+    return tuple(out)
 
 
 def _tname(v: Any) -> str:

@@ -1,5 +1,5 @@
-"""Polygon rings in geographic coordinates: cleaning, the checks every zone reader applies, and the
-planar geometry those checks need (pure numpy, no I/O).
+"""Polygon rings in geographic coordinates: cleaning and the checks every zone reader applies (pure
+numpy, no I/O; the planar topology test is :func:`gcs_planner.plan.rings_problem`).
 
 A ring is a tuple of ``(lat_deg, lon_deg)`` vertices without the repeated closing vertex.  Every
 reader turns the file's coordinates into rings with :func:`clean_ring` and checks polygons with
@@ -28,14 +28,15 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["LatLon", "Ring", "RingError", "check_polygon", "clean_ring", "local_xy_m", "oriented",
-           "point_in_ring", "signed_area"]
+from gcs_planner.plan import ring_area_m2, rings_problem
+
+__all__ = ["LatLon", "Ring", "RingError", "check_polygon", "clean_ring", "local_xy_m", "oriented"]
 
 LatLon = tuple[float, float]
 Ring = tuple[LatLon, ...]
 
 EARTH_RADIUS_M = 6_371_008.8  # mean Earth radius [m], for the local checking plane only
-MAX_VERTICES = 20_000  # per ring: the checks are O(n^2) in blocks; fences hold far fewer
+MAX_VERTICES = 20_000  # per ring (fences hold far fewer)
 
 
 class RingError(ValueError):
@@ -96,110 +97,25 @@ def local_xy_m(rings: Sequence[Ring], lat0_deg: float | None = None, lon0_deg: f
     return out
 
 
-def signed_area(xy: np.ndarray) -> float:
-    """Shoelace area of an (n, 2) ring: > 0 counter-clockwise (x east, y north)."""
-    x, y = xy[:, 0], xy[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-
-
-def point_in_ring(px: np.ndarray, py: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """Even-odd inside test of points (any shape) against an (n, 2) ring; boundary points may go
-    either way."""
-    px = np.asarray(px, dtype=float)
-    py = np.asarray(py, dtype=float)
-    x1, y1 = xy[:, 0], xy[:, 1]
-    x2, y2 = np.roll(x1, -1), np.roll(y1, -1)
-    p = px[..., None]
-    q = py[..., None]
-    straddle = (y1 > q) != (y2 > q)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xi = x1 + (q - y1) * (x2 - x1) / (y2 - y1)
-    return (np.count_nonzero(straddle & (p < xi), axis=-1) % 2) == 1
-
-
-def _orient(ax, ay, bx, by, cx, cy):
-    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-
-
-def _on_segment(ax, ay, bx, by, cx, cy):
-    """c within the bounding box of segment ab (given that it is collinear with it)."""
-    return ((np.minimum(ax, bx) <= cx) & (cx <= np.maximum(ax, bx))
-            & (np.minimum(ay, by) <= cy) & (cy <= np.maximum(ay, by)))
-
-
-def _crossing_pairs(a: np.ndarray, b: np.ndarray, eps: float, *, same: bool) -> tuple[int, int] | None:
-    """First (i, j) with edge i of ring ``a`` meeting edge j of ring ``b`` (closed segments); with
-    ``same`` (a is b) adjacent edges meet at their shared vertex and only count when they double
-    back.  Blocks of rows keep the memory at O(block x n)."""
-    a0, a1 = a, np.roll(a, -1, axis=0)
-    b0, b1 = b, np.roll(b, -1, axis=0)
-    n, m = len(a), len(b)
-    block = max(1, 4_000_000 // max(m, 1))
-    for s in range(0, n, block):
-        i = np.arange(s, min(n, s + block))[:, None]
-        j = np.arange(m)[None, :]
-        p0x, p0y, p1x, p1y = a0[i, 0], a0[i, 1], a1[i, 0], a1[i, 1]
-        q0x, q0y, q1x, q1y = b0[j, 0], b0[j, 1], b1[j, 0], b1[j, 1]
-        o1 = _orient(p0x, p0y, p1x, p1y, q0x, q0y)
-        o2 = _orient(p0x, p0y, p1x, p1y, q1x, q1y)
-        o3 = _orient(q0x, q0y, q1x, q1y, p0x, p0y)
-        o4 = _orient(q0x, q0y, q1x, q1y, p1x, p1y)
-        z1, z2, z3, z4 = (np.abs(o) <= eps for o in (o1, o2, o3, o4))
-        s1, s2, s3, s4 = (np.sign(np.where(np.abs(o) <= eps, 0.0, o)) for o in (o1, o2, o3, o4))
-        hit = (s1 * s2 < 0) & (s3 * s4 < 0)
-        hit |= z1 & _on_segment(p0x, p0y, p1x, p1y, q0x, q0y)
-        hit |= z2 & _on_segment(p0x, p0y, p1x, p1y, q1x, q1y)
-        hit |= z3 & _on_segment(q0x, q0y, q1x, q1y, p0x, p0y)
-        hit |= z4 & _on_segment(q0x, q0y, q1x, q1y, p1x, p1y)
-        if same:
-            hit &= j > i  # each pair once, no edge with itself
-            nxt = (j == i + 1) | ((i == 0) & (j == n - 1))
-            # adjacent edges share a vertex: a crossing only if they are collinear and double back
-            dx1, dy1 = p1x - p0x, p1y - p0y
-            dx2, dy2 = q1x - q0x, q1y - q0y
-            back = (np.abs(dx1 * dy2 - dy1 * dx2) <= eps) & (dx1 * dx2 + dy1 * dy2 < 0)
-            hit = np.where(nxt, back & (j > i), hit)
-        ii, jj = np.nonzero(hit)
-        if ii.size:
-            return int(ii[0] + s), int(jj[0])
-    return None
-
-
-def _eps(*xy: np.ndarray) -> float:
-    scale = max(float(np.max(np.abs(np.concatenate(xy)))), 1.0)
-    return 1e-9 * scale * scale
-
-
 def check_polygon(outer: Ring, holes: Sequence[Ring] = (), what: str = "") -> None:
     """Raise :class:`RingError` unless ``outer`` and each hole are simple rings of non-zero area,
-    every hole lies strictly inside ``outer`` and no two holes overlap or touch."""
-    rings = [outer, *holes]
-    xys = local_xy_m(rings)
-    eps = _eps(*xys)
-    names = [f"{what} outer ring".strip()] + [f"{what} hole {k}".strip() for k in range(len(holes))]
-    for name, xy in zip(names, xys):
-        hit = _crossing_pairs(xy, xy, eps, same=True)
-        if hit is not None:
-            i, j = hit
-            raise RingError(f"{name} intersects itself (edge {i} meets edge {j}): a zone must be a simple polygon")
-        if abs(signed_area(xy)) <= eps:
-            raise RingError(f"{name} has zero area (its vertices are on one line)")
-    out_xy = xys[0]
-    for k, hole in enumerate(xys[1:]):
-        if _crossing_pairs(hole, out_xy, eps, same=False) is not None or not point_in_ring(
-                hole[:, 0], hole[:, 1], out_xy).all():
-            raise RingError(f"{names[k + 1]} is not strictly inside the outer ring")
-        for m in range(k):
-            other = xys[1 + m]
-            if (_crossing_pairs(hole, other, eps, same=False) is not None
-                    or point_in_ring(hole[:1, 0], hole[:1, 1], other).any()
-                    or point_in_ring(other[:1, 0], other[:1, 1], hole).any()):
-                raise RingError(f"{names[k + 1]} overlaps {names[m + 1]}")
+    every hole lies strictly inside ``outer`` and no two rings touch (the exact test of
+    :func:`gcs_planner.plan.rings_problem`, on the local plane)."""
+    xys = local_xy_m([outer, *holes])
+    problem = rings_problem([tuple(map(tuple, xy)) for xy in xys])
+    if problem is not None:
+        problem = problem.replace("the outer ring", "outer ring")
+        simple = "hole" in problem and "inside" in problem  # a hole outside, or inside another hole
+        raise RingError(f"{what} {problem}".strip() + ("" if simple else ": a zone must be a simple polygon"))
+    for k, xy in enumerate(xys):
+        if abs(ring_area_m2(xy)) <= 1e-6:
+            name = "outer ring" if k == 0 else f"hole {k - 1}"
+            raise RingError(f"{what} {name} has zero area (its vertices are on one line)".strip())
 
 
 def oriented(outer: Ring, holes: Sequence[Ring] = ()) -> tuple[Ring, tuple[Ring, ...]]:
     """The outer ring counter-clockwise and every hole clockwise (x east, y north)."""
     xys = local_xy_m([outer, *holes])
-    out = outer if signed_area(xys[0]) > 0 else tuple(reversed(outer))
-    hs = tuple(h if signed_area(xy) < 0 else tuple(reversed(h)) for h, xy in zip(holes, xys[1:]))
+    out = outer if ring_area_m2(xys[0]) > 0 else tuple(reversed(outer))
+    hs = tuple(h if ring_area_m2(xy) < 0 else tuple(reversed(h)) for h, xy in zip(holes, xys[1:]))
     return out, hs
