@@ -159,6 +159,17 @@ def validate_plan_tree(tree: Any, path: str | Path | None = None, *, strict: boo
             c.fail(f"{where}params", f"params 5/6 out of the int32 range of frame {frame}: {lat}, {lon}")
 
     # geoFence
+    _check_geofence(c, fence)
+
+    # rallyPoints
+    c.version(rally, "rallyPoints.", 2)
+    for k, pt in enumerate(c.get(rally, "points", "rallyPoints.", "list")):
+        c.numbers(pt, f"rallyPoints.points[{k}]", 3)
+        c.latlon(pt[0], pt[1], f"rallyPoints.points[{k}]")
+
+
+def _check_geofence(c: _Checker, fence: dict) -> None:
+    """The ``geoFence`` object: version 2, circles and polygons version 1, centres, radii, points."""
     c.version(fence, "geoFence.", 2)
     circles = c.get(fence, "circles", "geoFence.", "list")
     polygons = c.get(fence, "polygons", "geoFence.", "list")
@@ -189,11 +200,19 @@ def validate_plan_tree(tree: Any, path: str | Path | None = None, *, strict: boo
     if "breachReturn" in fence:
         c.numbers(fence["breachReturn"], "geoFence.breachReturn", 3)
 
-    # rallyPoints
-    c.version(rally, "rallyPoints.", 2)
-    for k, pt in enumerate(c.get(rally, "points", "rallyPoints.", "list")):
-        c.numbers(pt, f"rallyPoints.points[{k}]", 3)
-        c.latlon(pt[0], pt[1], f"rallyPoints.points[{k}]")
+
+def validate_plan_fence_tree(tree: Any, path: str | Path | None = None) -> None:
+    """Check only what a ``.plan`` read for its fence needs: ``fileType``, ``version`` and the
+    ``geoFence`` rules of :func:`validate_plan_tree` (the mission may hold anything QGC saves,
+    survey ComplexItems included)."""
+    c = _Checker(path, False)
+    if not isinstance(tree, dict):
+        c.fail("(top level)", "expected a JSON object")
+    ft = c.get(tree, "fileType", "", "str")
+    if ft != "Plan":
+        c.fail("fileType", f"unknown fileType {ft!r} (want 'Plan')")
+    c.version(tree, "", 1)
+    _check_geofence(c, c.get(tree, "geoFence", "", "dict"))
 
 
 def _no_constant(name: str):

@@ -19,6 +19,7 @@ app = typer.Typer(
 _COMMAND_MODULES = (
     "plan_cmd",  # plan
     "scenarios_cmd",  # scenarios
+    "scenario_cmd",  # scenario (build one from zone files and lat/lon)
     "export_cmd",  # export, show
     "transfer_cmd",  # upload, download
     "simulate_cmd",  # simulate

@@ -22,15 +22,12 @@ from gcs_planner.scenario.schema import (Bounds, CostWeights, Formation, NoFlyZo
 from gcs_planner.scenario.tables import _MISSING, _Table, _tname  # noqa: F401 (_Table: zones.py imports it here)
 from gcs_planner.scenario.terrain import AnalyticTerrain, GridTerrain, Terrain, load_geotiff, load_grid_file
 
-__all__ = ["build", "parse_toml", "polygon_zone"]
+__all__ = ["build", "geographic_tree", "parse_toml", "polygon_zone"]
 
 
 def build(tree: Mapping[str, Any], source: str, base_dir: Path) -> Scenario:
-    cell = tree.get("cell_size_m", 1.0) if isinstance(tree, Mapping) else 1.0
-    cell = float(cell) if isinstance(cell, (int, float)) and not isinstance(cell, bool) and 0 < cell < 1e9 else 1.0
     # the geographic form (lat/lon inputs, docs/scenarios.md) becomes the ENU tree first
-    tree, prebuilt = resolve_geographic(
-        tree, source, base_dir, lambda t, origin, bounds: _build_terrain(t, source, base_dir, origin, bounds, cell))
+    tree, prebuilt = geographic_tree(tree, source, base_dir=base_dir)
     top = _Table(tree, "", source)
     name = top.string("name", None)
     if name is None:
@@ -210,3 +207,16 @@ def scenario_from_dict(tree: Mapping[str, Any], source: str | Path = "<dict>", *
 
 
 register_tree_builder(scenario_from_dict)
+
+
+def geographic_tree(tree: Mapping[str, Any], source: str | Path = "<dict>", *, base_dir: str | Path | None = None
+                    ) -> tuple[Mapping[str, Any], Terrain | None]:
+    """The ENU tree of a geographic-form tree (origin and bounds filled in, heights in frame z)
+    and the terrain built for it; an ENU tree comes back unchanged with None.  What
+    :func:`scenario_from_dict` does first (:mod:`~gcs_planner.scenario.geographic`)."""
+    src = str(source)
+    base = Path(base_dir) if base_dir is not None else (Path.cwd() if src.startswith("<") else Path(src).parent)
+    cell = tree.get("cell_size_m", 1.0) if isinstance(tree, Mapping) else 1.0
+    cell = float(cell) if isinstance(cell, (int, float)) and not isinstance(cell, bool) and 0 < cell < 1e9 else 1.0
+    return resolve_geographic(tree, src, base,
+                              lambda t, origin, bounds: _build_terrain(t, src, base, origin, bounds, cell))

@@ -21,7 +21,7 @@ from gcs_planner.errors import ZoneFileError
 from gcs_planner.scenario.sources.features import (feature_label, make_circle, make_polygon, read_text_file, refuse,
                                                    zone_file)
 from gcs_planner.scenario.sources.model import GeoCircle, GeoPolygon, ZoneFile
-from gcs_planner.scenario.sources.props import PropertyError, ZoneProps, read_props
+from gcs_planner.scenario.sources.props import PropertyError, ZoneProps, guess_name, read_props
 from gcs_planner.scenario.sources.rings import RingError
 
 __all__ = ["parse_geojson", "read_geojson"]
@@ -121,7 +121,8 @@ class _Reader:
         try:
             props = read_props(props_tree)
         except PropertyError as exc:
-            raise refuse(exc, self.path, label) from None
+            raise refuse(exc, self.path, feature_label("feature", index, guess_name(props_tree))
+                         if index is not None else label) from None
         if not props.name and isinstance(f.get("id"), (str, int)) and not isinstance(f.get("id"), bool):
             props.name = str(f["id"])
         where = feature_label("feature", index, props.name) if index is not None else (

@@ -31,7 +31,7 @@ from typing import Any, Mapping
 
 from gcs_planner.scenario.sources.model import AltRef, Height
 
-__all__ = ["PropertyError", "ZoneProps", "read_props"]
+__all__ = ["PropertyError", "ZoneProps", "guess_name", "read_props"]
 
 FT_M = 0.3048
 
@@ -114,6 +114,16 @@ def _unit(v: Any, key: str) -> float:
     if s == "fl":
         raise PropertyError(f"property {key!r} = {v!r}: flight levels are not supported: give metres or feet")
     raise PropertyError(f"property {key!r} = {v!r}: unknown unit (M or FT)")
+
+
+def guess_name(props: Mapping[str, Any] | None) -> str:
+    """The feature's name by the name keys, without checking anything else (for messages about
+    properties that fail :func:`read_props`)."""
+    names = {_norm(str(k)): v for k, v in dict(props or {}).items()}
+    for n in _NAME:
+        if names.get(n) not in (None, ""):
+            return str(names[n]).strip()
+    return ""
 
 
 def read_props(props: Mapping[str, Any] | None) -> ZoneProps:

@@ -104,7 +104,7 @@ def check_polygon(outer: Ring, holes: Sequence[Ring] = (), what: str = "") -> No
     xys = local_xy_m([outer, *holes])
     problem = rings_problem([tuple(map(tuple, xy)) for xy in xys])
     if problem is not None:
-        problem = problem.replace("the outer ring", "outer ring")
+        problem = problem[4:] if problem.startswith("the outer ring") else problem
         simple = "hole" in problem and "inside" in problem  # a hole outside, or inside another hole
         raise RingError(f"{what} {problem}".strip() + ("" if simple else ": a zone must be a simple polygon"))
     for k, xy in enumerate(xys):
