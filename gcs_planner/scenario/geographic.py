@@ -289,8 +289,9 @@ def resolve_geographic(tree: Mapping[str, Any], source: str, base_dir: Path,
                 if isinstance(n, int) and isinstance(s, (int, float)) and not isinstance(n, bool) and 0 < n <= 254:
                     extent = float(n) * float(s)
             margin = max(MIN_MARGIN_M, 0.1 * span, extent)
-        bounds = Bounds(x_min_m=math.floor(lo[0] - margin), x_max_m=math.ceil(hi[0] + margin),
-                        y_min_m=math.floor(lo[1] - margin), y_max_m=math.ceil(hi[1] + margin))
+        lo, hi = np.round(lo - margin, 3), np.round(hi + margin, 3)  # the points are written to 1 mm
+        bounds = Bounds(x_min_m=math.floor(lo[0]), x_max_m=math.ceil(hi[0]), y_min_m=math.floor(lo[1]),
+                        y_max_m=math.ceil(hi[1]))
         out["bounds"] = {"x_min_m": bounds.x_min_m, "x_max_m": bounds.x_max_m, "y_min_m": bounds.y_min_m,
                          "y_max_m": bounds.y_max_m}
 
