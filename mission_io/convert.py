@@ -31,9 +31,11 @@ goes to the ground under the goal, found the same way (see :func:`ground_heights
 Relative altitudes (frame 3) are geodetic altitude minus home AMSL; AMSL (frame 0) on request.
 Altitudes and speeds are rounded to 1 mm and 1 mm/s, home lat/lon to 1e-7 deg (the wire's unit).
 
-Fence: every no-fly zone becomes an exclusion circle (5004).  An onboard fence has no height, so a
-leg that crosses a zone's disc (over its top, or through it) would breach it: ``over_zone``
-decides (:class:`OverZonePolicy`).
+Fence: every cylinder becomes an exclusion circle (5004), the operating area an inclusion polygon
+(5001) and every polygon zone the exclusion polygon of its outer ring (5002), one item per vertex,
+param1 = the vertex count (:mod:`mission_io.fence_zones`).  An onboard fence has no height, so a leg
+that crosses a zone's column (over its top, under its floor, inside a hole, or through it) or
+leaves the area would breach it: ``over_zone`` decides (:class:`OverZonePolicy`).
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ from mission_io.mission import (
     MAV_TYPE_FIXED_WING, MAV_TYPE_QUADROTOR, AltitudeFrame, EndAction, HomePosition, VehicleMission, build_items,
     parse_flavour, renumber,
 )
+from mission_io.fence_zones import AREA, FenceCrossing, polygon_crossings, polygon_fence_items, polygon_text
 from mission_io.plan_json import fence_item
 
 log = logging.getLogger(__name__)
@@ -134,6 +137,9 @@ class VehicleExport:
     breached_zones: tuple[int, ...]
     warnings: tuple[str, ...]
     ground_source: str = "zero"  # where home's ground height came from: given | terrain | zero
+    fence_crossings: tuple[FenceCrossing, ...] = ()  # legs entering a polygon fence's column (or leaving the area)
+    excluded_polygons: tuple[int, ...] = ()  # plan.polygons indices (AREA = -1: the area) left out of the fence
+    breached_polygons: tuple[int, ...] = ()  # kept although the path enters their column
 
 
 def zone_crossings(plan: Plan) -> tuple[ZoneCrossing, ...]:
@@ -281,9 +287,10 @@ def convert_vehicle(
     goal_ground_z_m: float | None = None,
     accept_radius_m: float | None = None,
     excluded: Sequence[int] = (),
+    excluded_polygons: Sequence[int] = (),
 ) -> tuple[VehicleMission, tuple[LegTiming, ...], tuple[str, ...]]:
     """Vehicle ``i`` of ``plan`` -> its mission, leg timings and warnings (fence without the
-    ``excluded`` zones)."""
+    ``excluded`` cylinders and ``excluded_polygons``)."""
     flav = options.flavour
     sysid = plan.vehicle_sysids[i]
     P = plan.waypoints_m[i]  # (N, 3)
@@ -355,7 +362,8 @@ def convert_vehicle(
     else:
         body.append(MissionItem(seq=0, frame=int(Frame.MISSION), command=int(Cmd.NAV_RETURN_TO_LAUNCH)))
 
-    fence = []
+    # polygons (the area, then the zones) before circles: the order a .plan reads back in (MAVSDK's too)
+    fence = polygon_fence_items(plan, excluded=tuple(excluded_polygons))
     for z_idx, zone in enumerate(plan.nfz):
         if z_idx in excluded:
             continue
@@ -393,16 +401,26 @@ def convert_plan(plan: Plan, options: ConvertOptions | None = None) -> tuple[Veh
     ground, goal_ground, ground_source = ground_heights(plan, options)
     radius = acceptance_radius(plan, options)
     crossings = zone_crossings(plan)
-    if crossings and options.over_zone is OverZonePolicy.ERROR:
-        x = crossings[0]
-        how = "passes over the top of" if x.over else "passes through"
-        more = f" ({len(crossings) - 1} more crossing(s))" if len(crossings) > 1 else ""
+    fence_x = polygon_crossings(plan)
+    if (crossings or fence_x) and options.over_zone is OverZonePolicy.ERROR:
+        more_n = len(crossings) + len(fence_x) - 1
+        more = f" ({more_n} more crossing(s))" if more_n else ""
+        if crossings:
+            x = crossings[0]
+            how = "passes over the top of" if x.over else "passes through"
+            what, leg, sysid = _zone_text(plan, x.zone), x.leg, x.sysid
+        else:
+            f = fence_x[0]
+            what, leg, sysid = polygon_text(plan, f.polygon), f.leg, f.sysid
+            how = _FENCE_HOW[f.how]
         raise ConfigError(
-            f"uav{x.sysid} (sysid {x.sysid}) leg {x.leg} {how} {_zone_text(plan, x.zone)}{more}; an onboard fence "
-            f"has no height, so that fence would be breached: choose --over-zone exclude (leave the zone out of "
-            f"that vehicle's fence) or --over-zone include (keep it and accept the breach)",
+            f"uav{sysid} (sysid {sysid}) leg {leg} {how} {what}{more}; an onboard fence has no height (it is the "
+            f"zone's whole column), so that fence would be breached: choose --over-zone exclude (leave the zone out "
+            f"of that vehicle's fence) or --over-zone include (keep it and accept the breach)",
             field="over_zone",
         )
+    act = ("left out of its fence" if options.over_zone is OverZonePolicy.EXCLUDE
+           else "kept in its fence: the vehicle will breach it")
     out = []
     for i in range(plan.n_vehicles):
         mine = tuple(x for x in crossings if x.vehicle == i)
@@ -411,21 +429,33 @@ def convert_plan(plan: Plan, options: ConvertOptions | None = None) -> tuple[Veh
         for z in zones:
             kinds = {"over" if x.over else "through" for x in mine if x.zone == z}
             how = "passes over" if kinds == {"over"} else "passes through"
-            act = ("left out of its fence" if options.over_zone is OverZonePolicy.EXCLUDE
-                   else "kept in its fence: the vehicle will breach it")
             warnings.append(f"uav{plan.vehicle_sysids[i]} {how} {_zone_text(plan, z)}: {act}")
+        mine_f = tuple(x for x in fence_x if x.vehicle == i)
+        polys = tuple(sorted({x.polygon for x in mine_f}))
+        for k in polys:
+            hows = sorted({x.how for x in mine_f if x.polygon == k}, key=list(_FENCE_HOW).index)
+            warnings.append(f"uav{plan.vehicle_sysids[i]} {' and '.join(_FENCE_HOW[h] for h in hows)} "
+                            f"{polygon_text(plan, k)}: {act}")
         excluded = zones if options.over_zone is OverZonePolicy.EXCLUDE else ()
         breached = zones if options.over_zone is OverZonePolicy.INCLUDE else ()
+        excluded_p = polys if options.over_zone is OverZonePolicy.EXCLUDE else ()
+        breached_p = polys if options.over_zone is OverZonePolicy.INCLUDE else ()
         mission, legs, leg_warnings = convert_vehicle(
             plan, i, options, ground_z_m=float(ground[i]), goal_ground_z_m=float(goal_ground[i]),
-            accept_radius_m=radius, excluded=excluded,
+            accept_radius_m=radius, excluded=excluded, excluded_polygons=excluded_p,
         )
         warnings.extend(leg_warnings)
         for w in warnings:
             log.warning("%s", w)
         out.append(VehicleExport(index=i, mission=mission, legs=legs, crossings=mine, excluded_zones=excluded,
-                                 breached_zones=breached, warnings=tuple(warnings), ground_source=ground_source))
+                                 breached_zones=breached, warnings=tuple(warnings), ground_source=ground_source,
+                                 fence_crossings=mine_f, excluded_polygons=excluded_p, breached_polygons=breached_p))
     return tuple(out)
+
+
+# how a leg meets a polygon fence (mission_io.fence_zones.FenceCrossing.how) in messages
+_FENCE_HOW = {"over": "passes over", "under": "passes under", "hole": "flies inside a hole of",
+              "through": "passes through", "outside": "leaves"}
 
 
 def flown_times_s(mission: VehicleMission) -> np.ndarray:

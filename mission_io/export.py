@@ -137,7 +137,8 @@ def build_manifest(
             files={kind: name for kind, (name, _) in files.items()}, takeoff_offset_s=0.0,
             arrival_time_s=plan.arrival_time_s, n_items=len(m.items), n_fence_items=len(m.fence_items),
             n_rally_items=len(m.rally_items), legs=ve.legs, excluded_zones=ve.excluded_zones,
-            breached_zones=ve.breached_zones, warnings=ve.warnings,
+            breached_zones=ve.breached_zones, warnings=ve.warnings, excluded_polygons=ve.excluded_polygons,
+            breached_polygons=ve.breached_polygons,
         ))
     return FleetManifest(
         scenario_name=plan.scenario_name,

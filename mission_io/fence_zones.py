@@ -16,7 +16,10 @@ or the ``.plan`` reader's :class:`~gcs_planner.errors.MissionFormatError`, both 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from gcs_planner.errors import ZoneFileError
 from gcs_planner.scenario.sources import read_geojson, read_kml
@@ -26,7 +29,8 @@ from gcs_planner.scenario.sources.props import PropertyError, ZoneProps
 from gcs_planner.scenario.sources.rings import RingError
 from mission_io.validate import load_plan_json, validate_plan_fence_tree
 
-__all__ = ["ZONE_SUFFIXES", "read_plan_fence", "read_zone_file"]
+__all__ = ["AREA", "ZONE_SUFFIXES", "FenceCrossing", "polygon_crossings", "polygon_fence_items", "read_plan_fence",
+           "read_zone_file"]
 
 ZONE_SUFFIXES = {".geojson": "geojson", ".json": "geojson", ".kml": "kml", ".kmz": "kml", ".plan": "plan"}
 
@@ -91,3 +95,166 @@ def read_zone_file(path: str | Path) -> ZoneFile:
     if kind == "kml":
         return read_kml(path)
     return read_plan_fence(path)
+
+
+# ---------------------------------------------------------------------------------------------
+# zones as fences (export)
+#
+# A MAVLink fence is 2-D: an exclusion polygon forbids its whole column, from the ground up, and
+# an inclusion polygon allows only its column.  A polygon zone is exported as the exclusion
+# polygon of its outer ring (a hole cannot be fenced: the fence keeps out of the hole too), the
+# operating area as the inclusion polygon.  :func:`polygon_crossings` finds every leg whose track
+# enters a fence's column although the planned path stays out of the prism (over its ceiling,
+# under its floor, inside a hole) or goes through it, and every leg that leaves the area: the
+# export's --over-zone policy decides about those, as it does for the cylinders.
+
+AREA = -1  # the polygon index standing for the operating area in crossings and fleet.json
+
+
+def _geodetic(plan, xy: np.ndarray) -> np.ndarray:
+    """(n, 2) plan ENU [m] -> (n, 2) (lat_deg, lon_deg) of the points' feet (pymap3d, as every
+    exported position: ``mission_io.convert.plan_geodetic``)."""
+    from gcs_planner.geo import enu_to_geodetic
+
+    p = np.zeros((len(xy), 3))
+    p[:, :2] = xy
+    return enu_to_geodetic(p, plan.origin)[:, :2]
+
+
+def polygon_fence_items(plan, *, excluded: tuple[int, ...] = ()) -> list:
+    """Fence items (seq 0, to be renumbered) of the plan's area (inclusion, 5001) and polygon zones
+    (exclusion, 5002), one item per vertex of the outer ring in its order (counter-clockwise seen
+    from above), param1 = the vertex count, frame GLOBAL, z 0; ``excluded`` polygon indices (and
+    :data:`AREA`) are left out."""
+    from mission_io.items import Cmd
+    from mission_io.plan_json import fence_item
+
+    out = []
+    rings = []
+    if len(plan.area_m) and AREA not in excluded:
+        rings.append((Cmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION, plan.area_m))
+    rings += [(Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION, z.outer_m) for k, z in enumerate(plan.polygons)
+              if k not in excluded]
+    for cmd, ring in rings:
+        geo = _geodetic(plan, np.asarray(ring, dtype=float))
+        out += [fence_item(cmd, float(lat), float(lon), param1=float(len(geo))) for lat, lon in geo]
+    return out
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FenceCrossing:
+    """A leg whose horizontal track enters a polygon fence's column (or leaves the area)."""
+
+    vehicle: int  # vehicle index
+    sysid: int
+    polygon: int  # plan.polygons index, or AREA
+    leg: int  # leg index k (node k -> k + 1)
+    how: str  # "over" / "under" / "hole" (planned outside the prism), "through" (inside it), "outside" (the area)
+
+    @property
+    def planned(self) -> bool:
+        """True when the plan itself stays out of the zone (over / under / in a hole)."""
+        return self.how in ("over", "under", "hole")
+
+
+def _breaks(a: np.ndarray, b: np.ndarray, rings) -> np.ndarray:
+    """Sorted parameters t in [0, 1] where segment a-b meets an edge of any ring (plus 0 and 1)."""
+    ts = [0.0, 1.0]
+    d = b - a
+    for ring in rings:
+        p = np.asarray(ring, dtype=float)
+        q = np.roll(p, -1, axis=0)
+        e = q - p
+        den = d[0] * e[:, 1] - d[1] * e[:, 0]
+        w = p - a
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / den
+            u = (w[:, 0] * d[1] - w[:, 1] * d[0]) / den
+        ok = (den != 0) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
+        ts += t[ok].tolist()
+    return np.unique(np.clip(np.asarray(ts), 0.0, 1.0))
+
+
+def _leg_polygon(a: np.ndarray, b: np.ndarray, zone) -> str | None:
+    """How leg a-b ((3,) points) meets polygon ``zone``'s fence column: None (stays out of it),
+    "through", "over", "under", "hole" (see :class:`FenceCrossing`)."""
+    from gcs_planner.plan import points_in_ring
+
+    t = _breaks(a[:2], b[:2], zone.rings())
+    if len(t) < 2:
+        t = np.array([0.0, 1.0])
+    mids = 0.5 * (t[:-1] + t[1:])
+    samples = np.concatenate([t, mids])  # the breaks (on edges: in the column) and the pieces between
+    xy = a[:2] + np.outer(samples, b[:2] - a[:2])
+    z = a[2] + samples * (b[2] - a[2])
+    in_outer = points_in_ring(xy, zone.outer_m)
+    in_outer[: len(t)] |= _on_ring(xy[: len(t)], zone.outer_m)
+    if not in_outer.any():
+        return None
+    in_region = in_outer.copy()
+    for h in zone.holes_m:
+        in_region &= ~points_in_ring(xy, h)
+    if not in_region.any():
+        return "hole"
+    zr = z[in_region]
+    floor = zone.floor_or_ground_m
+    # z is linear along the leg: the pieces' ends bound it
+    if zr.min() >= zone.ceiling_m:
+        return "over"
+    if zr.max() <= floor:
+        return "under"
+    return "through"
+
+
+def _on_ring(xy: np.ndarray, ring) -> np.ndarray:
+    """(n,) True where a point lies on an edge of ``ring`` (within 1 mm)."""
+    p = np.asarray(ring, dtype=float)
+    q = np.roll(p, -1, axis=0)
+    e = q - p
+    w = xy[:, None, :] - p[None]
+    s = np.clip(np.sum(w * e, axis=-1) / np.maximum(np.sum(e * e, axis=-1), 1e-12), 0.0, 1.0)
+    d = np.linalg.norm(w - s[..., None] * e[None], axis=-1)
+    return np.any(d <= 1e-3, axis=1)
+
+
+def _leaves_area(a: np.ndarray, b: np.ndarray, area) -> bool:
+    from gcs_planner.plan import points_in_ring
+
+    t = _breaks(a[:2], b[:2], (area,))
+    mids = 0.5 * (t[:-1] + t[1:])
+    samples = np.concatenate([t, mids]) if len(t) > 1 else t
+    xy = a[:2] + np.outer(samples, b[:2] - a[:2])
+    inside = points_in_ring(xy, area) | _on_ring(xy, area)
+    return not bool(inside.all())
+
+
+def polygon_crossings(plan) -> tuple[FenceCrossing, ...]:
+    """Every (vehicle, polygon or area, leg) whose track enters a polygon fence's column or leaves
+    the operating area."""
+    out = []
+    sysids = plan.vehicle_sysids
+    wp = plan.waypoints_m
+    for m in range(plan.n_vehicles):
+        for leg in range(wp.shape[1] - 1):
+            a, b = wp[m, leg], wp[m, leg + 1]
+            if len(plan.area_m) and _leaves_area(a, b, plan.area_m):
+                out.append(FenceCrossing(vehicle=m, sysid=int(sysids[m]), polygon=AREA, leg=leg, how="outside"))
+            for k, zone in enumerate(plan.polygons):
+                lo, hi = np.minimum(a[:2], b[:2]), np.maximum(a[:2], b[:2])
+                r = np.asarray(zone.outer_m)
+                if (hi < r.min(axis=0)).any() or (lo > r.max(axis=0)).any():
+                    continue  # bounding boxes apart
+                how = _leg_polygon(a, b, zone)
+                if how is not None:
+                    out.append(FenceCrossing(vehicle=m, sysid=int(sysids[m]), polygon=k, leg=leg, how=how))
+    return tuple(out)
+
+
+def polygon_text(plan, k: int) -> str:
+    """``polygon zone 2 'stadium' (8 vertices, ceiling 120 m)`` / ``the operating area`` for messages."""
+    if k == AREA:
+        return f"the operating area ({len(plan.area_m)} vertices)"
+    z = plan.polygons[k]
+    name = f" {z.name!r}" if z.name else ""
+    floor = "" if z.floor_m is None else f"floor {z.floor_m:g} m, "
+    return f"polygon zone {k}{name} ({len(z.outer_m)} vertices, {floor}ceiling {z.ceiling_m:g} m)"

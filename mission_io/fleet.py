@@ -17,7 +17,9 @@ Layout (format ``gcs-planner/fleet`` version 1)::
                    "legs": [{index, from_node, to_node, start_s, end_s, length_m, horizontal_length_m,
                              climb_rate_mps, planned_speed_mps, ground_speed_mps, commanded_speed_mps,
                              hold_s, waypoint_seq}],
-                   "excluded_zones": [k, ...], "breached_zones": [k, ...], "warnings": [...]}]}
+                   "excluded_zones": [k, ...], "breached_zones": [k, ...], "warnings": [...],
+                   "excluded_polygons": [k, ...], "breached_polygons": [k, ...]}]}   (k = -1: the area;
+                   both written only when not empty)
 """
 
 from __future__ import annotations
@@ -72,6 +74,8 @@ class FleetVehicle:
     excluded_zones: tuple[int, ...] = ()  # plan NFZ indices left out of this vehicle's fence
     breached_zones: tuple[int, ...] = ()  # plan NFZ indices kept although the path crosses them
     warnings: tuple[str, ...] = ()
+    excluded_polygons: tuple[int, ...] = ()  # plan.polygons indices (-1: the operating area) left out of the fence
+    breached_polygons: tuple[int, ...] = ()  # plan.polygons indices (-1: the area) kept although the path enters them
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -102,6 +106,9 @@ def manifest_to_dict(m: FleetManifest) -> dict[str, Any]:
             "legs": [{k: getattr(leg, k) for k in LegTiming.__slots__} for leg in v.legs],
             "excluded_zones": list(v.excluded_zones), "breached_zones": list(v.breached_zones),
             "warnings": list(v.warnings),
+            # only when set: manifests of plans without polygon zones stay as they were
+            **({"excluded_polygons": list(v.excluded_polygons)} if v.excluded_polygons else {}),
+            **({"breached_polygons": list(v.breached_polygons)} if v.breached_polygons else {}),
         })
     return json_ready({
         "format": FORMAT, "version": VERSION, "scenario_name": m.scenario_name, "origin": m.origin,
@@ -133,6 +140,16 @@ def _req(tree: dict, key: str, kind, path, where: str):
             raise PlanFileError(f"an integer of {len(str(abs(v)))} digits is too large", path=path, key=f"{where}{key}") from None
     if not isinstance(v, kind) or (kind in (int, float) and isinstance(v, bool)):
         raise PlanFileError(f"expected {kind.__name__}, got {type(v).__name__}", path=path, key=f"{where}{key}")
+    return v
+
+
+def _opt_ints(tree: dict, key: str, path, where: str) -> list[int]:
+    """An optional list of integers (absent in manifests written before the key existed)."""
+    if key not in tree:
+        return []
+    v = _req(tree, key, list, path, where)
+    if any(isinstance(k, bool) or not isinstance(k, int) for k in v):
+        raise PlanFileError("expected a list of integers", path=path, key=f"{where}{key}")
     return v
 
 
@@ -181,6 +198,8 @@ def manifest_from_dict(tree: Any, path: str | Path = "<dict>") -> FleetManifest:
             excluded_zones=tuple(_req(v, "excluded_zones", list, path, w)),
             breached_zones=tuple(_req(v, "breached_zones", list, path, w)),
             warnings=tuple(_req(v, "warnings", list, path, w)),
+            excluded_polygons=tuple(_opt_ints(v, "excluded_polygons", path, w)),
+            breached_polygons=tuple(_opt_ints(v, "breached_polygons", path, w)),
         ))
     return FleetManifest(
         scenario_name=_req(tree, "scenario_name", str, path, ""),

@@ -155,13 +155,14 @@ def tree_to_mission(
         ))
     fence = []
     geo = tree["geoFence"]
+    # polygons first, then circles: the order MAVSDK's QGC importer gives
+    for poly in geo["polygons"]:
+        cmd = Cmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION if poly["inclusion"] else Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+        fence.extend(_fence_item(cmd, pt, param1=float(len(poly["polygon"]))) for pt in poly["polygon"])
     for circ in geo["circles"]:
         c = circ["circle"]
         cmd = Cmd.NAV_FENCE_CIRCLE_INCLUSION if circ["inclusion"] else Cmd.NAV_FENCE_CIRCLE_EXCLUSION
         fence.append(_fence_item(cmd, c["center"], param1=float(c["radius"])))
-    for poly in geo["polygons"]:
-        cmd = Cmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION if poly["inclusion"] else Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION
-        fence.extend(_fence_item(cmd, pt, param1=float(len(poly["polygon"]))) for pt in poly["polygon"])
     rally = [
         MissionItem(seq=0, frame=int(Frame.GLOBAL_RELATIVE_ALT), command=int(Cmd.NAV_RALLY_POINT), autocontinue=0,
                     x=deg_to_e7(pt[0]), y=deg_to_e7(pt[1]), z=float(pt[2]), mission_type=int(MissionType.RALLY))

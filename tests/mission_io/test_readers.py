@@ -23,8 +23,9 @@ def test_reads_qgc_written_plan():
     assert [it.command for it in m.items] == [22, 178, 16, 16, 20]
     assert m.items[2].frame == 0 and m.items[2].z == 548.5 and m.items[1].param2 == 7.5
     assert m.items[0].x == 473977420 and m.items[0].param4 != m.items[0].param4  # null -> NaN
-    assert [f.command for f in m.fence_items] == [5004] + [5001] * 4
-    assert all(f.param1 == 4.0 for f in m.fence_items[1:]) and m.fence_items[0].param1 == 20.0
+    # polygons first, then circles (the order MAVSDK's importer gives too)
+    assert [f.command for f in m.fence_items] == [5001] * 4 + [5004]
+    assert all(f.param1 == 4.0 for f in m.fence_items[:4]) and m.fence_items[4].param1 == 20.0
     (r,) = m.rally_items
     assert (r.command, r.frame, r.z, r.mission_type) == (5100, 3, 30.0, 2)
     assert (m.cruise_speed_mps, m.hover_speed_mps) == (15.0, 5.0)
