@@ -60,6 +60,7 @@ from mission_io.mission import (
 )
 from mission_io.fence_zones import AREA, FenceCrossing, polygon_crossings, polygon_fence_items, polygon_text
 from mission_io.plan_json import fence_item
+from mission_io.storage import fence_storage_problem
 
 log = logging.getLogger(__name__)
 
@@ -444,6 +445,9 @@ def convert_plan(plan: Plan, options: ConvertOptions | None = None) -> tuple[Veh
             plan, i, options, ground_z_m=float(ground[i]), goal_ground_z_m=float(goal_ground[i]),
             accept_radius_m=radius, excluded=excluded, excluded_polygons=excluded_p,
         )
+        full = fence_storage_problem(mission.fence_items, options.flavour)
+        if full:
+            raise ConfigError(f"uav{plan.vehicle_sysids[i]}: {full}", field="fence")
         warnings.extend(leg_warnings)
         for w in warnings:
             log.warning("%s", w)

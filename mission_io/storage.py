@@ -15,13 +15,23 @@ NAV_LAND param4 NaN               1                                             
 DO_CHANGE_SPEED frame 2           frame 0 (params exact)                                 no
 mission item 0 (home)             the vehicle's own home; all zeros until home is set    note
 fence circle 5003/5004            exact                                                  -
+fence polygon 5001/5002           vertex order, lat/lon, param1 (count) exact; z, param2-4,  -
+                                  autocontinue 0; frame 3 (relative) held as frame 0
+fence store                       Σ polygons (2 + 8 x vertices) + 13 per circle <= 554   refused
+                                  bytes (a store 2 bytes over the budget crashed
+                                  ArduCopter SITL: "PANIC: Fence corrupt (offset=560)")
 rally point z                     truncated to whole metres (15.55 -> 15)                yes
 lat/lon degE7                     exact                                                  -
 ================================  =====================================================  =======
 
 Anything the reference does not list (other commands, fence polygons, other params) is assumed
 kept as sent: a difference there fails the verification, which is what a sitl run will show if
-the assumption is wrong.  PX4 (and generic) keep what they are sent (measured on PX4 SITL).
+the assumption is wrong.  PX4 (and generic) keep what they are sent (measured on PX4 SITL; fence
+items come back in frame 5, GLOBAL_INT, for the frame 0 sent: the same frame; a fence polygon vertex
+sent in frame 3 comes back in frame 5 too, its z kept, param2..4 and autocontinue 0), at most 64 fence
+items (65 are refused with MAV_MISSION_NO_SPACE).  :func:`fence_storage_problem` checks a fence
+against both stores before it is sent (measured on ArduCopter and PX4 SITL,
+``tests/conformance/polygon_fence.py``).
 
 :func:`stored_form` gives the item as the vehicle will hold it; :func:`held_mismatch` compares
 that with what the vehicle holds at the precision it keeps (altitudes to within one storage step
@@ -43,13 +53,17 @@ from typing import Iterable
 from mission_io.items import FRAME_CANON as _FRAME_CANON
 from mission_io.items import Autopilot, Cmd, Frame, MissionItem, MissionType
 
-__all__ = ["StorageNote", "flavour_label", "held_mismatch", "keeps_exactly", "storage_notes", "stored_form"]
+__all__ = ["AP_FENCE_BYTES", "PX4_FENCE_ITEMS", "StorageNote", "fence_storage_bytes", "fence_storage_problem",
+           "flavour_label", "held_mismatch", "keeps_exactly", "storage_notes", "stored_form"]
 
 _XY_TOL_E7 = 1  # rounding vs truncation of degE7 by another client [degE7]
 _Z_TOL_EXACT_M = 1e-3  # float32 on the wire [m]
 _Z_STEP_AP_M = 0.01  # ArduPilot's altitude storage step [m]
 _PARAM_TOL = 1e-4  # relative, float32 on the wire
 _CHANGED = 1e-6  # a sent value differing from its stored form by more than this was not kept
+
+AP_FENCE_BYTES = 554  # ArduCopter's fence store, as measured: the largest store it kept [bytes]
+PX4_FENCE_ITEMS = 64  # PX4's fence capacity: 65 items are refused with MAV_MISSION_NO_SPACE [items]
 
 
 def _flavour(flavour: Autopilot | int | None) -> Autopilot:
@@ -102,6 +116,8 @@ def stored_form(item: MissionItem, flavour: Autopilot | int | None, *, home_at_s
     ``home_at_seq0``: mission item 0 is home (ArduPilot) and not modelled (the vehicle writes its
     own home there); the item comes back unchanged.  Shapes: one item in, one item out."""
     it = replace(item, frame=_FRAME_CANON.get(item.frame, item.frame), current=0)
+    if it.mission_type == MissionType.FENCE and it.command in _POLYGON_VERTEX:
+        return _fence_vertex(it, flavour)
     if keeps_exactly(flavour):
         return it
     mt = it.mission_type
@@ -122,6 +138,20 @@ def stored_form(item: MissionItem, flavour: Autopilot | int | None, *, home_at_s
     if mt == MissionType.RALLY and it.command == Cmd.NAV_RALLY_POINT:
         return replace(it, z=_trunc(it.z))
     return it  # fence: exact
+
+
+_POLYGON_VERTEX = (Cmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION, Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
+
+
+def _fence_vertex(it: MissionItem, flavour: Autopilot | int | None) -> MissionItem:
+    """A fence polygon vertex as held (both measured on SITL: lat/lon, param1 and the order exact;
+    param2..4 and autocontinue read back 0; any global frame reads back as frame 0 / 5, the one
+    PX4 hands back for frame 3 too; ArduCopter keeps no altitude (z 0), PX4 keeps z)."""
+    f = _flavour(flavour)
+    if f is Autopilot.GENERIC:
+        return it
+    return replace(it, frame=int(Frame.GLOBAL), param2=0.0, param3=0.0, param4=0.0, autocontinue=0,
+                   z=0.0 if f is Autopilot.ARDUPILOTMEGA else it.z)
 
 
 def _close(a: float, b: float, tol_rel: float) -> bool:
@@ -227,3 +257,42 @@ def storage_notes(items: Iterable[MissionItem], flavour: Autopilot | int | None,
     order = list(_AP_NOTES)
     return tuple(StorageNote(kind=k, text=_AP_NOTES[k][1].format(label=name), n_items=n, example=ex)
                  for k, (n, ex) in sorted(seen.items(), key=lambda kv: order.index(kv[0])))
+
+
+# ------------------------------------------------------------------------------------- fence
+def fence_storage_bytes(items: Iterable[MissionItem]) -> int:
+    """The bytes a fence takes in ArduCopter's store: 2 + 8 per vertex for each polygon (a type and
+    a count byte, two int32 per vertex), 13 per circle (type, lat, lon, float radius), fitted to the
+    measurements of ``tests/conformance/polygon_fence.py`` (1 x 69 vertices, 2 x 34, 4 x 17,
+    67 vertices + 1 circle, 42 circles kept; 70, 2 x 35, 68 + 1 circle, 43 circles refused)."""
+    items = list(items)
+    n, k = 0, 0
+    while k < len(items):
+        it = items[k]
+        if it.command in (Cmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION, Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION):
+            m = max(1, int(it.param1)) if math.isfinite(it.param1) else 1
+            n += 2 + 8 * m
+            k += m
+        else:
+            n += 13
+            k += 1
+    return n
+
+
+def fence_storage_problem(items: Iterable[MissionItem], flavour: Autopilot | int | None) -> str | None:
+    """Why ``flavour``'s fence store cannot take ``items`` (None: it can).  PX4: at most
+    :data:`PX4_FENCE_ITEMS` items; ArduPilot: :func:`fence_storage_bytes` at most
+    :data:`AP_FENCE_BYTES` (past it the upload is refused, and just past it ArduCopter SITL
+    crashed)."""
+    items = list(items)
+    f = _flavour(flavour)
+    if f is Autopilot.PX4 and len(items) > PX4_FENCE_ITEMS:
+        return (f"{len(items)} fence items, PX4 keeps at most {PX4_FENCE_ITEMS} (it refuses the upload with "
+                f"MAV_MISSION_NO_SPACE): simplify the polygons or leave zones out")
+    if f is Autopilot.ARDUPILOTMEGA:
+        b = fence_storage_bytes(items)
+        if b > AP_FENCE_BYTES:
+            return (f"the fence needs {b} bytes of ArduCopter's {AP_FENCE_BYTES}-byte fence store (2 + 8 per polygon "
+                    f"vertex, 13 per circle): simplify the polygons or leave zones out (an upload just over the "
+                    f"budget crashed ArduCopter SITL)")
+    return None

@@ -30,7 +30,7 @@ from gcs_planner.errors import GcsPlannerError, MissionTransferError
 from mission_io.items import MissionItem, MissionType
 from mission_io.mavconn import MavConn, mavlink
 from mission_io.mission import VehicleMission
-from mission_io.storage import flavour_label, held_mismatch, storage_notes, stored_form
+from mission_io.storage import fence_storage_problem, flavour_label, held_mismatch, storage_notes, stored_form
 from mission_io.transfer import (DEFAULT_TIMEOUTS, ProgressFn, Timeouts, _checked_items, _fail, _FRAME_CANON,
                                  download, require_capability, upload)
 
@@ -249,6 +249,10 @@ def upload_vehicle(link: MavConn, job: VehicleUpload, *, attempts: int = 3, time
                         continue  # nothing to upload and the vehicle has no such store
                 else:
                     require_capability(link, job.sysid, mt, timeouts=timeouts)
+                if mt is MissionType.FENCE and items:
+                    full = fence_storage_problem(items, info.autopilot)
+                    if full:  # refused before a byte is sent (ArduCopter can crash on an overfull store)
+                        raise MissionTransferError(full, sysid=job.sysid, mission_type="fence")
             cb = (lambda d, tot, _mt=mt: progress(job.sysid, _mt.label, d, tot)) if progress else None
             done.append(upload_verified(link, job.sysid, items, mt, home_at_seq0=home_at_seq0,
                                         flavour=info.autopilot, attempts=attempts, timeouts=timeouts,

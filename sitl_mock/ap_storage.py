@@ -12,9 +12,14 @@ ArduCopter does", "What it stores is not what it was sent"):
 * NaN params of NAV_TAKEOFF (22) read back 0; NAV_LAND (21) param4 NaN reads back 1;
 * DO_CHANGE_SPEED (178) sent in frame MISSION (2) reads back in frame GLOBAL (0), params exact;
 * fence circles (5003/5004): radius and centre exact; lat/lon degE7: exact;
+* fence polygons (5001/5002): vertex order, lat/lon, param1 (the count) exact; frame (3 too) read
+  back 0, z, param2..4 and autocontinue 0; the fence store
+  (:func:`ap_fence_store`) holds, per polygon, a type and a count byte and two int32 per vertex,
+  per circle a type byte, two int32 and a float32 radius, in :data:`AP_FENCE_STORE_BYTES` bytes
+  (measured on ArduCopter SITL, ``tests/conformance/polygon_fence.py``);
 * rally points (5100): altitude kept as an integer number of metres (15.55 -> 15).
 
-What the reference does not list (other commands' params, fence polygon vertices) is kept as sent:
+What the reference does not list (other commands' params) is kept as sent:
 not known, so not invented.  Item 0 (home) and the boot-time refusal are
 :mod:`sitl_mock.mission_server`'s.
 
@@ -34,7 +39,7 @@ import numpy as np
 
 from mission_io.items import MissionItem
 
-__all__ = ["ap_stored"]
+__all__ = ["AP_FENCE_STORE_BYTES", "ap_fence_store", "ap_stored"]
 
 _F100 = np.float32(100.0)
 _F001 = np.float32(0.01)
@@ -80,4 +85,33 @@ def ap_stored(it: MissionItem) -> MissionItem:
         return replace(it, z=_alt_m(_alt_cm(it.z)))
     if it.mission_type == 2 and it.command == 5100:
         return replace(it, z=float(_c_int(it.z)))
+    if it.mission_type == 1 and it.command in (5001, 5002):
+        # the store keeps a vertex's lat/lon and its polygon's count, nothing else
+        return replace(it, frame=_GLOBAL_FRAME, z=0.0, param2=0.0, param3=0.0, param4=0.0, autocontinue=0)
     return it
+
+
+AP_FENCE_STORE_BYTES = 554  # the largest fence store ArduCopter SITL kept [bytes]
+
+
+def ap_fence_store(items: list[MissionItem]) -> bytes | None:
+    """The fence as ArduCopter's store lays it out (polygon: type, count, int32 lat/lon per vertex;
+    circle: type, int32 lat, lon, float32 radius), or None when it does not fit in
+    :data:`AP_FENCE_STORE_BYTES`."""
+    import struct
+
+    out = bytearray()
+    k = 0
+    while k < len(items):
+        it = items[k]
+        if it.command in (5001, 5002):
+            n = max(1, _c_int(it.param1))
+            verts = items[k:k + n]
+            out += struct.pack("<BB", 98 if it.command == 5001 else 97, n & 0xFF)
+            for v in verts:
+                out += struct.pack("<ii", v.x, v.y)
+            k += n
+        else:
+            out += struct.pack("<Biif", 93 if it.command == 5003 else 92, it.x, it.y, it.param1)
+            k += 1
+    return bytes(out) if len(out) <= AP_FENCE_STORE_BYTES else None

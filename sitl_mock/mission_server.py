@@ -17,7 +17,13 @@ ArduCopter does"):
 * refuses a mission upload with MAV_MISSION_NO_SPACE for its first :attr:`MissionServer.
   refuse_uploads_s` after boot (real: "the first second or so"; default 1 s).  No STATUSTEXT
   goes with it: the reference does not record one.  Fence and rally uploads are not refused (not
-  measured).
+  measured);
+* refuses a fence too large for its store at its last item with MAV_MISSION_ERROR
+  (:func:`sitl_mock.ap_storage.ap_fence_store`; ArduCopter SITL does, and crashed just past the
+  budget), and a fence of 100 items or more at MISSION_COUNT with MAV_MISSION_NO_SPACE.
+
+PX4 keeps at most 64 fence items (65: MAV_MISSION_NO_SPACE at MISSION_COUNT) and hands fence items
+sent in frame 0 back in frame 5 (GLOBAL_INT), as PX4 SITL does.
 
 Both figures are per vehicle (``fleet.vehicles[i].missions.home_set_s = 35``) and count from the
 fleet's start (the vehicle's ``boot_s``).  Faults (item rejection, QGC MockLink failure modes)
@@ -28,11 +34,11 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 from mission_io.items import MissionItem, MissionType
-from sitl_mock.ap_storage import ap_stored
+from sitl_mock.ap_storage import ap_fence_store, ap_stored
 from sitl_mock.faults import MissionFailure
 from sitl_mock.modes import Flavour
 
@@ -49,7 +55,8 @@ MISSION_TYPE_ALL = 255
 RETRY_S = 0.25  # re-request an item after this long without it
 GIVE_UP_S = 5.0  # abandon an upload after this long without progress
 
-MAX_ITEMS = {MissionType.MISSION: 500, MissionType.FENCE: 64, MissionType.RALLY: 20}
+MAX_ITEMS = {MissionType.MISSION: 500, MissionType.FENCE: 64, MissionType.RALLY: 20}  # PX4 SITL: 64 fence items
+AP_FENCE_COUNT_MAX = 99  # ArduCopter SITL: 100 fence items refused at MISSION_COUNT, 70 passed it (NO_SPACE)
 AP_REFUSE_UPLOADS_S = 1.0  # ArduCopter refuses mission uploads (NO_SPACE) this long after boot [s]
 AP_HOME_SET_S = 0.0  # ArduCopter's home (mission item 0) reads zeros until this long after boot [s]
 
@@ -158,6 +165,8 @@ class MissionServer:
             self._ack(link, peer, mtype, NO_SPACE)  # ArduCopter's first second after boot
             return
         limit = MAX_ITEMS[MissionType(mtype)] + (1 if self._ap_home(mtype) else 0)
+        if self.v.flavour is Flavour.ARDUPILOT and mtype == MissionType.FENCE:
+            limit = AP_FENCE_COUNT_MAX  # ArduCopter's limit is its store's bytes (checked at the last item)
         if count > limit:
             self._ack(link, peer, mtype, NO_SPACE)
             return
@@ -229,6 +238,12 @@ class MissionServer:
             self._abort()
             return
         up.items.append(item)
+        if (self.v.flavour is Flavour.ARDUPILOT and mtype == MissionType.FENCE and seq == up.count - 1
+                and ap_fence_store(up.items) is None):
+            # ArduCopter refuses a fence too large for its store at the last item (MAV_MISSION_ERROR)
+            self._ack(link, peer, mtype, ERROR)
+            self._abort()
+            return
         if self.v.flavour is Flavour.ARDUPILOT:
             lst = self.held[mtype]
             stored = self._home_item() if (mtype == 0 and seq == 0) else ap_stored(item)
@@ -302,6 +317,12 @@ class MissionServer:
 
     def _store(self, mtype: int, items: list[MissionItem]) -> None:
         items = [it.with_seq(i) for i, it in enumerate(items)]
+        if self.v.flavour is Flavour.PX4 and mtype == MissionType.FENCE:
+            # PX4 hands fence items back in frame 5 (GLOBAL_INT) for the frame 0 sent, polygon vertices
+            # for frame 3 too, with param2..4 and autocontinue 0 (PX4 SITL)
+            items = [replace(it, frame=5) if it.frame == 0 else it for it in items]
+            items = [replace(it, frame=5, param2=0.0, param3=0.0, param4=0.0, autocontinue=0)
+                     if it.command in (5001, 5002) else it for it in items]
         if self._ap_home(mtype):
             items = [self._home_item()] + items[1:]
         self.held[mtype] = items
