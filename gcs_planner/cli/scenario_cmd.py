@@ -147,6 +147,7 @@ def scenario_command(
     speed_min: Optional[float] = typer.Option(None, "--speed-min", help="limits.speed_min_mps (default: the base's)."),
     speed_max: Optional[float] = typer.Option(None, "--speed-max", help="limits.speed_max_mps (default: the base's)."),
     name: Optional[str] = typer.Option(None, "--name", help="Scenario name (default: the output file's stem)."),
+    description: Optional[str] = typer.Option(None, "--description", help="One line (default: what it holds)."),
 ) -> None:
     """Build a scenario from zone files (GeoJSON, KML, a QGC .plan's fence) and lat/lon start and goal."""
     with user_errors():
@@ -176,7 +177,7 @@ def scenario_command(
         for path in zones:
             zf = read_zone_file(path)
             typer.echo(f"{path}: {len(zf.zones)} zone{'s' if len(zf.zones) != 1 else ''}"
-                       + (f", {len(zf.areas)} area (inclusion fence)" if zf.areas else ""))
+                       + (f", {len(zf.areas)} area" if zf.areas else ""))
             for z in zf.zones:
                 typer.echo(_describe(z, "zone"))
                 zone_items.append((z, str(path)))
@@ -199,8 +200,8 @@ def scenario_command(
 
         tree: dict[str, Any] = {
             "name": name or out.stem,
-            "description": (f"{n_uav} UAVs in {kind} formation around {len(zone_items)} zone(s) from "
-                            + (", ".join(p.name for p in zones) or "no file")),
+            "description": description or (f"{n_uav} UAVs in {kind} formation around {len(zone_items)} zone(s) from "
+                                           + (", ".join(p.name for p in zones) or "no file")),
             "n_waypoints": int(waypoints if waypoints is not None else b["n_waypoints"]),
             "cell_size_m": b["cell_size_m"],
             "start": {"lat_deg": s_lat, "lon_deg": s_lon, **height},
@@ -255,8 +256,8 @@ def scenario_command(
         sc = Scenario.from_dict(tree, src, base_dir=here)
 
         head = (f"# {sc.name}: written by gcs-planner scenario (geographic form, docs/scenarios.md)\n"
-                f"# zones from {', '.join(str(p) for p in zones) or 'no file'}"
-                + (f"; area from {area}" if area is not None else "") + "\n")
+                f"# zones from {', '.join(p.name for p in zones) or 'no file'}"
+                + (f"; area from {area.name}" if area is not None else "") + "\n")
         atomic_write_text(out, head + to_toml(tree))
         bx = sc.bounds
         typer.echo(f"origin {sc.origin.lat_deg:.7f}, {sc.origin.lon_deg:.7f}, {sc.origin.alt_m:g} m AMSL; bounds "

@@ -76,7 +76,7 @@ def test_a_plan_fence_gives_zones_and_the_area(tmp_path):
     res = _run("--zones", p, "--start", START, "--goal", GOAL, "--formation", "diamond:4", "--ground-amsl", 488,
                "-o", out)
     assert res.exit_code == 0, res.output
-    assert "1 area (inclusion fence)" in res.output
+    assert "1 zone, 1 area" in res.output
     sc = load_scenario(out)
     assert len(sc.polygons) == 1 and len(sc.area_m) == 4 and sc.origin.alt_m == 488.0
     b = sc.bounds  # the area's bounding box

@@ -24,20 +24,22 @@ EXPECTED = {
     "fleet-50uav-v-8nfz": (50, 8),
     "fleet-100uav-v-10nfz": (100, 10),
 }
+# polygon sites (geographic form; tests/scenario/test_site.py): (M, cylinders)
+POLYGON_SITES = {"site-airfield-3uav-v": (3, 0)}
 
 
 def test_registry_lists_exactly_the_contract_names():
     names = [n for n, _ in list_scenarios()]
-    assert sorted(names) == sorted(EXPECTED)
+    assert sorted(names) == sorted(EXPECTED | POLYGON_SITES)
     assert DEFAULT_SCENARIO in names
     assert all(desc for _, desc in list_scenarios())
 
 
-@pytest.mark.parametrize("name", sorted(EXPECTED))
+@pytest.mark.parametrize("name", sorted(EXPECTED | POLYGON_SITES))
 def test_embedded_scenario_is_valid(name):
     s = load_scenario(name)
     assert isinstance(s, Scenario) and s.name == name and s.source == f"<embedded:{name}>"
-    assert (s.n_uav, len(s.nfz)) == EXPECTED[name]
+    assert (s.n_uav, len(s.nfz)) == (EXPECTED | POLYGON_SITES)[name]
     t_min, t_max = s.timestamp_range_s()
     assert 0 < t_min <= t_max
     lm = s.straight_lengths_m()
