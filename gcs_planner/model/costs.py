@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs_planner.model.encoding import Encoding
+from gcs_planner.model.polygons import (EMPTY, PolygonSet, area_outside_m, points_inside, polygon_threat_terms,
+                                        segment_exits_area)
 
 RAW_TERMS = ("length", "threat", "yaw", "pitch", "height", "coord")
 TERMS = ("length", "threat", "chara", "coord")  # eq. 18 order (the MP-GWO components)
@@ -94,6 +96,8 @@ class CostModel:
     #: within ``safety_distance_m`` for some row inside the decision bounds
     #: (:func:`pair_segment_candidates`); None = all pairs and segments
     pair_candidates: np.ndarray | None = None
+    polygons: PolygonSet = EMPTY  # the polygonal-prism zones (model/polygons.py), beside the cylinders
+    area: PolygonSet = EMPTY  # the operating area (0 or 1 ring): outside is forbidden
 
     # ---------------------------------------------------------------- helpers
     def node_violation_m(self, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -107,11 +111,17 @@ class CostModel:
         return h, viol
 
     def in_zone(self, p: np.ndarray) -> np.ndarray:
-        """(..., 3) points -> (...) True where strictly inside some no-fly cylinder."""
-        if self.nfz.shape[0] == 0:
-            return np.zeros(p.shape[:-1], dtype=bool)
-        d2 = (p[..., None, 0] - self.nfz[:, 0]) ** 2 + (p[..., None, 1] - self.nfz[:, 1]) ** 2
-        return np.any((d2 < self.nfz[:, 2] ** 2) & (p[..., None, 2] < self.nfz[:, 3]), axis=-1)
+        """(..., 3) points -> (...) True where strictly inside some no-fly cylinder or polygon
+        prism, or outside the operating area."""
+        out = np.zeros(p.shape[:-1], dtype=bool)
+        if self.nfz.shape[0]:
+            d2 = (p[..., None, 0] - self.nfz[:, 0]) ** 2 + (p[..., None, 1] - self.nfz[:, 1]) ** 2
+            out |= np.any((d2 < self.nfz[:, 2] ** 2) & (p[..., None, 2] < self.nfz[:, 3]), axis=-1)
+        if self.polygons.n:
+            out |= points_inside(p, self.polygons).any(axis=-1)
+        if self.area.n:
+            out |= area_outside_m(p, self.area) > 0
+        return out
 
 
 def raw_terms_numpy(model: CostModel, X: np.ndarray) -> np.ndarray:
@@ -171,6 +181,16 @@ def raw_terms_numpy(model: CostModel, X: np.ndarray) -> np.ndarray:
         hit = (dc < r) & (zc < top)
         gc = np.where(hit, THREAT_SCALE * r / np.maximum(dc, THREAT_MIN_DIST_FRAC * r), 0.0).sum(axis=3)
         out[:, 1] = (ls / cell / 5.0 * (g + gc)).sum(axis=(1, 2)) + CROSSING_PENALTY * hit.sum(axis=(1, 2, 3))
+    if model.polygons.n:  # prisms: the same reading with depth against R_k (docs/model.md)
+        gp, crossed = polygon_threat_terms(A.reshape(-1, 3), seg.reshape(-1, 3), model.polygons)
+        out[:, 1] += ((ls.reshape(-1) / cell / 5.0 * gp).reshape(n, -1).sum(axis=1)
+                      + CROSSING_PENALTY * crossed.reshape(n, -1).sum(axis=1))
+    if model.area.n:  # outside the operating area: the band penalty at the same points, a crossing per exit
+        on = area_outside_m(inner, model.area)
+        om = area_outside_m(mid, model.area)
+        out[:, 4] += (np.where(on > 0, HEIGHT_PENALTY * (1.0 + on / cell), 0.0).sum(axis=(1, 2))
+                      + np.where(om > 0, HEIGHT_PENALTY * (1.0 + om / cell), 0.0).sum(axis=(1, 2, 3)))
+        out[:, 1] += CROSSING_PENALTY * segment_exits_area(A, wp[:, :, 1:, :], model.area).sum(axis=(1, 2))
 
     # coordination (eq. 16-17): Q per pair and segment closer than δ at the same time, along the
     # continuous timed segments (closed-form minimum of the relative motion)

@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit
 
 from gcs_planner.model.costs import CROSSING_PENALTY, HEIGHT_PENALTY, THREAT_MIN_DIST_FRAC, THREAT_SCALE, CostModel
+from gcs_planner.model.polygon_kernels import area_node, area_segment, point_in, scratch, zone_threat
 from gcs_planner.optimize.numba_cache import configure as _configure_numba_cache
 
 _configure_numba_cache()  # before the first @njit: cache in the user's folder, not the package
@@ -65,16 +66,21 @@ def _pair_segment_cost(wp, m, j, s, delta, delta2, Q):
 
 @njit(cache=True, error_model="numpy", fastmath=True)
 def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, box, zmax, clr,
+                     pe, pstart, pbox, pfloor, pceil, pdepth, ae, buf,
                      yaw_max, pitch_max, delta, cell, Q, prune, pairs, hi):  # pragma: no cover - compiled
     """(n, 6) raw terms.  With ``prune`` the coordination term of a row inside the bounds
     ``|X| <= hi`` (dim,) sums only the pair-segments ``pairs`` (T, 3) int64 (m, j, s)
     (``costs.pair_segment_candidates``: exact there); without it, or for a row outside the
-    bounds, it loops over all pairs and segments."""
+    bounds, it loops over all pairs and segments.  ``pe .. pdepth`` the polygon zones and ``ae``
+    the operating area's edges as flat arrays (``polygons.PolygonSet``; empty: none), ``buf`` a
+    breakpoint buffer (``polygon_kernels.scratch``)."""
     n = X.shape[0]
     M = S.shape[0]
     D = X.shape[1] // (2 * M)
     N = D + 2
     Z = nfz.shape[0]
+    NP = pfloor.shape[0]
+    ane = ae.shape[0]
     out = np.zeros((n, 6))
     bx0, bx1, by0, by1 = box[0], box[1], box[2], box[3]
     fr = (0.0, 0.25, 0.5, 0.75, 1.0)
@@ -118,6 +124,8 @@ def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, 
                         hgt += HEIGHT_PENALTY * (1.0 + viol / cell)
                     else:
                         hgt += h / cell
+                    if ane > 0:
+                        hgt += area_node(ae, ane, px, py, cell)
                     cur_lat = lat
                     cur_z = z
                 else:
@@ -206,6 +214,21 @@ def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, 
                         if d2 < r2 and az + f * sz < top:
                             g += THREAT_SCALE * r / max(math.sqrt(d2), dmin)
                 threat += ls / cell / 5.0 * g + CROSSING_PENALTY * hits
+                if NP > 0:
+                    gp = 0.0
+                    hp = 0
+                    for k in range(NP):
+                        gk, ck = zone_threat(pe, pstart, pbox, k, pfloor[k], pceil[k], pdepth[k], ax, ay, az, sx,
+                                             sy, sz, buf)
+                        gp += gk
+                        if ck:
+                            hp += 1
+                    threat += ls / cell / 5.0 * gp + CROSSING_PENALTY * hp
+                if ane > 0:
+                    pen, left = area_segment(ae, ane, ax, ay, sx, sy, cell, buf)
+                    hgt += pen
+                    if left:
+                        threat += CROSSING_PENALTY
         coord = 0.0
         inside = prune  # the pruned list is exact only for rows inside the decision bounds
         if prune:
@@ -237,6 +260,13 @@ def _geometry_args(model: CostModel) -> tuple:
     return (np.ascontiguousarray(model.nfz, dtype=np.float64).reshape(-1, 4), g.values_m, g.x0_m, g.y0_m,
             g.dx_m, g.dy_m, np.asarray(model.box_m, dtype=np.float64), float(model.alt_max_m),
             float(model.clearance_m))
+
+
+def _polygon_args(model: CostModel) -> tuple:
+    """The kernels' polygon arguments: the zones' edges, start, box, floor, ceiling, depth, the
+    area's edges and a breakpoint buffer."""
+    ps, ar = model.polygons, model.area
+    return (ps.edges, ps.start, ps.box, ps.floor, ps.ceiling, ps.depth, ar.edges, scratch(ps, ar))
 
 
 def all_pair_segments(M: int, N: int) -> np.ndarray:
@@ -272,7 +302,7 @@ def raw_terms_numba(model: CostModel, X: np.ndarray, pairs: np.ndarray | None = 
     return raw_terms_kernel(
         X, np.ascontiguousarray(enc.starts_m), np.ascontiguousarray(enc.goals_m),
         np.ascontiguousarray(enc.along_unit), np.ascontiguousarray(enc.lateral_unit),
-        np.ascontiguousarray(enc.step_x_m), float(enc.t_s), *_geometry_args(model),
+        np.ascontiguousarray(enc.step_x_m), float(enc.t_s), *_geometry_args(model), *_polygon_args(model),
         float(model.yaw_max_deg), float(model.pitch_max_deg),
         float(model.safety_distance_m), float(model.cell_size_m), float(model.coord_penalty),
         prune, np.ascontiguousarray(pairs, dtype=np.int64), hi,
@@ -422,9 +452,10 @@ def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others,
 
 @njit(cache=True, error_model="numpy", fastmath=True)
 def node_violations_kernel(X, S, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, box, zmax,
-                           clr):  # pragma: no cover - compiled
-    """(n, M, D) True where an inner node is outside the height / x-y band or strictly inside a
-    no-fly cylinder: ``costs.node_violations`` in one pass (same formulas, same booleans)."""
+                           clr, pe, pstart, pbox, pfloor, pceil, pdepth, ae, buf):  # pragma: no cover - compiled
+    """(n, M, D) True where an inner node is outside the height / x-y band, strictly inside a
+    no-fly cylinder or polygon prism, or outside the operating area: ``costs.node_violations`` in
+    one pass (same formulas, same booleans)."""
     n = X.shape[0]
     M = S.shape[0]
     D = X.shape[1] // (2 * M)
@@ -451,6 +482,15 @@ def node_violations_kernel(X, S, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gd
                         if dx * dx + dy * dy < nfz[i, 2] * nfz[i, 2] and z < nfz[i, 3]:
                             bad = True
                             break
+                if not bad:
+                    for i in range(pfloor.shape[0]):
+                        if z > pfloor[i] and z < pceil[i]:
+                            inside, _ = point_in(pe, pstart[i], pstart[i + 1], px, py)
+                            if inside:
+                                bad = True
+                                break
+                if not bad and ae.shape[0] > 0:
+                    bad = area_node(ae, ae.shape[0], px, py, 1.0) > 0.0
                 out[a, m, k] = bad
     return out
 
@@ -462,4 +502,4 @@ def node_violations_numba(model: CostModel, X: np.ndarray) -> np.ndarray:
     return node_violations_kernel(
         X, np.ascontiguousarray(enc.starts_m), np.ascontiguousarray(enc.along_unit),
         np.ascontiguousarray(enc.lateral_unit), np.ascontiguousarray(enc.step_x_m), float(enc.t_s),
-        *_geometry_args(model))
+        *_geometry_args(model), *_polygon_args(model))

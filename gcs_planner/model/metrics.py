@@ -4,7 +4,10 @@ Input: waypoints (M, N, 3) ENU [m] with shared node times (N,) [s].  Unlike the 
 per segment), these are proofs:
 
 * no-fly-zone crossings: exact segment-versus-vertical-cylinder test (2-D segment-circle
-  intersection interval, then the segment's height over that interval against the top);
+  intersection interval, then the segment's height over that interval against the top), and the
+  exact segment-versus-polygonal-prism test (``model.polygons.segment_polygon_hits``: the
+  sub-intervals between the edge crossings, each inside or outside, heights against the floor
+  and the ceiling); leaving the operating area (``area_exits``) likewise;
 * conflicts: minimum distance between two UAVs along the continuous timed segments (within one
   common time interval the relative motion is linear: the closed-form minimum of a quadratic);
 * terrain clearance: sampled densely along every segment (every ``sample_step_m``);
@@ -19,6 +22,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+
+from gcs_planner.model.polygons import EMPTY, PolygonSet, segment_exits_area, segment_polygon_hits
 
 EPS = 1e-9  # tolerance on limits [m, deg, m/s]
 MAX_SAMPLES_PER_SEGMENT = 4096
@@ -86,11 +91,17 @@ def evaluate_metrics(
     speed_max_mps: float = float("inf"),
     cell_size_m: float = 1.0,
     sample_step_m: float | None = None,
+    polygons: PolygonSet = EMPTY,
+    area: PolygonSet = EMPTY,
 ) -> dict[str, Any]:
     """All metrics of one multi-UAV path.
 
     waypoints (M, N, 3) ENU [m]; times (N,) [s]; nfz (Z, 4); ``terrain`` has ``height_m(x, y)``
     (None: flat at 0).  Terrain clearance is sampled every ``sample_step_m`` (default one cell).
+    ``polygons`` the polygonal-prism zones, ``area`` the operating area
+    (:mod:`gcs_planner.model.polygons`; empty: none).  ``nfz_crossings`` counts the (UAV,
+    segment, zone) crossings of cylinders and prisms together; ``nfz_zones_entered`` indexes the
+    cylinders, ``polygon_zones_entered`` the prisms.
     """
     wp = np.asarray(waypoints_m, dtype=float)
     t = np.asarray(times_s, dtype=float)
@@ -104,8 +115,11 @@ def evaluate_metrics(
 
     # no-fly zones
     hits = segment_cylinder_hits(A, B, nfz) if nfz.shape[0] else np.zeros((M, N - 1, 0), dtype=bool)
-    crossings_per_uav = hits.sum(axis=(1, 2))
+    phits = segment_polygon_hits(A, B, polygons)  # (M, S, P)
+    crossings_per_uav = hits.sum(axis=(1, 2)) + phits.sum(axis=(1, 2))
     zones_entered = [sorted(set(np.nonzero(hits[m])[1].tolist())) for m in range(M)]
+    polygons_entered = [sorted(set(np.nonzero(phits[m])[1].tolist())) for m in range(M)]
+    exits = segment_exits_area(A, B, area)  # (M, S)
 
     # conflicts along the continuous segments
     if M > 1:
@@ -160,6 +174,10 @@ def evaluate_metrics(
         "nfz_crossings": n_cross,
         "nfz_crossings_per_uav": crossings_per_uav.astype(int).tolist(),
         "nfz_zones_entered": zones_entered,
+        "polygon_crossings": int(phits.sum()),
+        "polygon_zones_entered": polygons_entered,
+        "area_exits": int(exits.sum()),
+        "area_exits_per_uav": exits.sum(axis=1).astype(int).tolist(),
         "conflicts": n_conflicts,
         "conflict_pairs": n_conflict_pairs,
         "conflicts_per_uav": conflicts_per_uav.astype(int).tolist(),
@@ -181,7 +199,7 @@ def evaluate_metrics(
         "leg_speed_min_mps": float(speed.min()),
         "leg_speed_max_mps": float(speed.max()),
         "arrival_time_s": float(t[-1] - t[0]),
-        "feasible": bool(n_cross == 0 and n_conflicts == 0),
+        "feasible": bool(n_cross == 0 and n_conflicts == 0 and not exits.any()),
     }
     out["constraints_ok"] = bool(
         out["feasible"] and out["terrain_violations"] == 0 and out["altitude_violations"] == 0

@@ -19,6 +19,7 @@ from gcs_planner.model.costs import (BAND_MARGIN_CELLS, RAW_TERMS, TERMS, CostMo
                                      raw_terms_numpy, sample_terrain, weighted)
 from gcs_planner.model.encoding import Encoding, assign_goal_slots, build_encoding, common_timestamp_range
 from gcs_planner.model.metrics import evaluate_metrics
+from gcs_planner.model.polygons import area_set, polygon_set
 from gcs_planner.plan import NoFlyZoneM, Plan
 
 
@@ -155,7 +156,7 @@ class Problem:
             clearance_m=lim.clearance_m, alt_max_m=lim.alt_max_m, yaw_max_deg=lim.yaw_max_deg,
             pitch_max_deg=lim.pitch_max_deg, safety_distance_m=lim.safety_distance_m,
             speed_min_mps=lim.speed_min_mps, speed_max_mps=lim.speed_max_mps,
-            cell_size_m=self.model.cell_size_m,
+            cell_size_m=self.model.cell_size_m, polygons=self.model.polygons, area=self.model.area,
         )
 
     def to_plan(self, x: np.ndarray, result: Any = None, *, algorithm: str = "", seed: int | None = None,
@@ -184,7 +185,8 @@ class Problem:
         mean = np.asarray(get("mean_history", np.zeros(0)), dtype=float)
         ok = bool(met["feasible"])
         msg = "feasible: no no-fly-zone crossing, no conflict" if ok else (
-            f"infeasible: {met['nfz_crossings']} no-fly-zone crossing(s), {met['conflicts']} conflict(s)")
+            f"infeasible: {met['nfz_crossings']} no-fly-zone crossing(s), {met['conflicts']} conflict(s)"
+            + (f", {met['area_exits']} exit(s) from the operating area" if met["area_exits"] else ""))
         lim = sc.limits
         return Plan(
             scenario_name=sc.name,
@@ -193,8 +195,8 @@ class Problem:
             times_s=self.times_s,
             nfz=tuple(NoFlyZoneM(x_m=float(a), y_m=float(b), radius_m=float(r), height_m=float(h))
                       for a, b, r, h in self.model.nfz),
-            polygons=tuple(getattr(sc, "plan_polygons", lambda: ())()),
-            area_m=tuple(getattr(sc, "area_m", ())),
+            polygons=self.model.polygons.zones,
+            area_m=self.model.area.ring_m,
             safety_distance_m=float(lim.safety_distance_m),
             speed_min_mps=float(lim.speed_min_mps),
             speed_max_mps=float(lim.speed_max_mps),
@@ -221,6 +223,14 @@ def _deg(obj: Any, name: str) -> float:
     if val is None:
         return math.degrees(getattr(obj, f"{name}_rad"))
     return float(val)
+
+
+def _plan_polygons(scenario: Any) -> tuple:
+    """The scenario's polygon zones as PolygonZoneM (a Scenario's ``plan_polygons()``, or the
+    ``polygons`` a replan's remaining problem carries)."""
+    if hasattr(scenario, "plan_polygons"):
+        return tuple(scenario.plan_polygons())
+    return tuple(getattr(scenario, "polygons", ()))
 
 
 def build_problem(scenario: Any, *, backend: str | None = None, t_s: float | None = None,
@@ -276,6 +286,8 @@ def build_problem(scenario: Any, *, backend: str | None = None, t_s: float | Non
         weights=(float(w.length), float(w.threat), float(w.chara), float(w.coord)),
         coord_penalty=float(w.coord_penalty),
         pair_candidates=pair_segment_candidates(enc, float(lim.safety_distance_m)),
+        polygons=polygon_set(_plan_polygons(scenario)),
+        area=area_set(tuple(getattr(scenario, "area_m", ()))),
     )
     if backend is None:
         backend = "numba" if _numba_available() else "numpy"

@@ -77,6 +77,8 @@ class FakeScenario:
     name: str = "test"
     source: str = "<test>"
     origin: GeoOrigin = GeoOrigin(lat_deg=47.0, lon_deg=8.0, alt_m=400.0)
+    polygons: tuple = ()  # PolygonZoneM prisms
+    area_m: tuple = ()  # operating area ring
 
     def starts_m(self):
         return np.asarray(self.starts, dtype=float)

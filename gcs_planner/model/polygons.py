@@ -1,0 +1,360 @@
+"""Polygonal-prism no-fly zones and the operating area in the model: flat arrays and the numpy
+reference geometry (the numba twins are in :mod:`gcs_planner.model.polygon_kernels`).
+
+A zone (:class:`gcs_planner.plan.PolygonZoneM`) is forbidden horizontally inside its outer ring and
+outside its holes (the even-odd rule over all its rings' edges), for floor < z < ceiling.  The
+operating area is one ring that paths must stay inside (2-D).  Everything a cost, a test or a
+metric needs reads a :class:`PolygonSet`, built once per problem:
+
+* ``edges`` (E, 4) ``[ax, ay, bx, by]`` [m], every ring's edges, zone after zone;
+* ``start`` (P + 1,) int64: zone k owns ``edges[start[k]:start[k + 1]]``; ``edge_zone`` (E,);
+* ``box`` (P, 4) ``x_min, x_max, y_min, y_max`` [m] of each outer ring;
+* ``floor`` (P,) [m] (-inf: from the ground), ``ceiling`` (P,) [m] (+inf for the area);
+* ``depth`` (P,) [m]: R_k, the largest distance from the boundary of a point inside the zone
+  (its inradius, found on a grid refined twice; the threat reads depth against it, see
+  ``docs/model.md``).
+
+Exact predicates, the same formulas in the same order as the numba helpers (which are compiled
+without fastmath), so both give the same booleans, also for points on edges and vertices:
+
+* a point is *strictly inside* when the even-odd count is odd and its distance to the boundary is
+  > 0 (a point on an edge is outside: the zone is open, as a cylinder's wall is);
+* a segment *crosses* a zone when, between the parameters where its horizontal projection meets
+  the zone's edges, some sub-interval has its midpoint strictly inside and its height range
+  overlapping (floor, ceiling) (open: a segment running exactly at the ceiling or along a wall
+  does not cross).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from gcs_planner.plan import PolygonZoneM, Ring
+
+__all__ = ["EMPTY", "PolygonSet", "area_set", "points_inside", "polygon_set", "polygon_signed_distance_m",
+           "segment_crosses", "segment_exits_area", "segment_polygon_hits", "signed_distance_m"]
+
+CHUNK = 256  # rows per block in the vectorized tests (bounds the (rows, zones, intervals, edges) temporaries)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PolygonSet:
+    """Polygon zones (or the operating area) as flat arrays; see the module docstring."""
+
+    edges: np.ndarray  # (E, 4) float64 ax, ay, bx, by [m]
+    edge_zone: np.ndarray  # (E,) int64 zone of each edge
+    start: np.ndarray  # (P + 1,) int64 first edge of each zone, then E
+    box: np.ndarray  # (P, 4) x_min, x_max, y_min, y_max [m]
+    floor: np.ndarray  # (P,) bottom [m]; -inf from the ground
+    ceiling: np.ndarray  # (P,) top [m]; +inf for the area
+    depth: np.ndarray  # (P,) R_k [m], largest inside distance to the boundary
+    zones: tuple[PolygonZoneM, ...] = ()  # the zones the arrays were built from (empty for the area)
+    ring_m: Ring = ()  # the area's ring (empty for zones)
+
+    @property
+    def n(self) -> int:
+        """P, the number of zones."""
+        return int(self.floor.shape[0])
+
+    @property
+    def max_edges(self) -> int:
+        """The most edges of one zone (0 when empty)."""
+        return int(np.diff(self.start).max()) if self.n else 0
+
+    def padded(self) -> tuple[np.ndarray, np.ndarray]:
+        """(P, Emax, 4) edges per zone and (P, Emax) validity mask (the padding is masked)."""
+        P, emax = self.n, self.max_edges
+        out = np.zeros((P, emax, 4))
+        mask = np.zeros((P, emax), dtype=bool)
+        for k in range(P):
+            e = self.edges[self.start[k]:self.start[k + 1]]
+            out[k, :len(e)] = e
+            mask[k, :len(e)] = True
+        return out, mask
+
+
+def _ring_edges(ring: Ring) -> np.ndarray:
+    a = np.asarray(ring, dtype=float)
+    return np.concatenate([a, np.roll(a, -1, axis=0)], axis=1)
+
+
+def _build(rings_per_zone: Sequence[Sequence[Ring]], floor: Sequence[float], ceiling: Sequence[float],
+           zones: tuple[PolygonZoneM, ...] = (), ring_m: Ring = ()) -> PolygonSet:
+    edges = [np.concatenate([_ring_edges(r) for r in rings]) for rings in rings_per_zone]
+    counts = [len(e) for e in edges]
+    start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    flat = np.ascontiguousarray(np.concatenate(edges) if edges else np.zeros((0, 4)), dtype=np.float64)
+    box = np.array([[np.min(np.asarray(r[0])[:, 0]), np.max(np.asarray(r[0])[:, 0]),
+                     np.min(np.asarray(r[0])[:, 1]), np.max(np.asarray(r[0])[:, 1])] for r in rings_per_zone],
+                   dtype=np.float64).reshape(-1, 4)
+    partial = PolygonSet(edges=flat, edge_zone=np.repeat(np.arange(len(counts)), counts).astype(np.int64),
+                         start=start, box=box, floor=np.asarray(floor, dtype=np.float64).reshape(-1),
+                         ceiling=np.asarray(ceiling, dtype=np.float64).reshape(-1),
+                         depth=np.zeros(len(counts)))
+    depth = np.array([_max_depth(partial, k) for k in range(partial.n)], dtype=np.float64)
+    return PolygonSet(edges=partial.edges, edge_zone=partial.edge_zone, start=start, box=box, floor=partial.floor,
+                      ceiling=partial.ceiling, depth=depth, zones=tuple(zones), ring_m=tuple(ring_m))
+
+
+def polygon_set(zones: Sequence[PolygonZoneM]) -> PolygonSet:
+    """The zones (:class:`~gcs_planner.plan.PolygonZoneM`, rings already cleaned and oriented) as
+    one :class:`PolygonSet`."""
+    if not zones:
+        return EMPTY
+    return _build([z.rings() for z in zones], [z.floor_or_ground_m for z in zones], [z.ceiling_m for z in zones],
+                  zones=tuple(zones))
+
+
+def area_set(area_m: Ring) -> PolygonSet:
+    """The operating area (one ring, or empty) as a :class:`PolygonSet` of 0 or 1 zone."""
+    if not len(area_m):
+        return EMPTY
+    ring = tuple(map(tuple, area_m))
+    return _build([(ring,)], [-math.inf], [math.inf], ring_m=ring)
+
+
+def _max_depth(ps: PolygonSet, k: int, n: int = 48, rounds: int = 3) -> float:
+    """R_k: the largest distance to the boundary of a point strictly inside zone k, on an n x n grid
+    over its box, refined ``rounds - 1`` times around the best node (a lower bound of the
+    inradius, within a grid cell of it)."""
+    x0, x1, y0, y1 = ps.box[k]
+    one = _subset(ps, k)
+    best = 0.0
+    cx, cy, hx, hy = 0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * (x1 - x0), 0.5 * (y1 - y0)
+    for _ in range(rounds):
+        gx, gy = np.meshgrid(np.linspace(cx - hx, cx + hx, n), np.linspace(cy - hy, cy + hy, n))
+        pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        sd = signed_distance_m(pts, one)[:, 0]
+        i = int(np.argmin(sd))
+        if -sd[i] > best:
+            best = float(-sd[i])
+            cx, cy = pts[i]
+        hx, hy = 2.0 * hx / (n - 1), 2.0 * hy / (n - 1)
+    return best if best > 0 else float(max(x1 - x0, y1 - y0) * 1e-3)
+
+
+def _subset(ps: PolygonSet, k: int) -> PolygonSet:
+    e = ps.edges[ps.start[k]:ps.start[k + 1]]
+    return PolygonSet(edges=e, edge_zone=np.zeros(len(e), dtype=np.int64), start=np.array([0, len(e)]),
+                      box=ps.box[k:k + 1], floor=ps.floor[k:k + 1], ceiling=ps.ceiling[k:k + 1],
+                      depth=ps.depth[k:k + 1])
+
+
+EMPTY = PolygonSet(edges=np.zeros((0, 4)), edge_zone=np.zeros(0, dtype=np.int64), start=np.zeros(1, dtype=np.int64),
+                   box=np.zeros((0, 4)), floor=np.zeros(0), ceiling=np.zeros(0), depth=np.zeros(0))
+
+
+# --------------------------------------------------------------------------- points
+
+
+def _point_edge_terms(x: np.ndarray, y: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points (...,) against edges e (..., 4) broadcast: (crossing flag of the even-odd ray test,
+    squared distance to the edge [m^2]).  The formulas of ``polygon_kernels._point_edge``."""
+    ax, ay, bx, by = e[..., 0], e[..., 1], e[..., 2], e[..., 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = ((ay <= y) != (by <= y)) & (x < ax + (y - ay) * (bx - ax) / (by - ay))
+        ex = bx - ax
+        ey = by - ay
+        t = ((x - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey)
+    t = np.minimum(np.maximum(t, 0.0), 1.0)
+    dx = x - (ax + t * ex)
+    dy = y - (ay + t * ey)
+    return cross, dx * dx + dy * dy
+
+
+def _inside_and_distance(x: np.ndarray, y: np.ndarray, ze: np.ndarray, zm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """x, y (..., P) points per zone; ze (P, Emax, 4), zm (P, Emax) -> (strictly inside (..., P),
+    distance to the boundary (..., P) [m])."""
+    cross, d2 = _point_edge_terms(x[..., None], y[..., None], ze)
+    odd = np.count_nonzero(cross & zm, axis=-1) % 2 == 1
+    d2 = np.where(zm, d2, np.inf).min(axis=-1)
+    return odd & (d2 > 0), np.sqrt(d2)
+
+
+def signed_distance_m(pts_xy: np.ndarray, ps: PolygonSet) -> np.ndarray:
+    """(n, 2) points [m] -> (n, P) distance to each zone's boundary [m], negative strictly inside
+    (holes are outside their zone)."""
+    p = np.asarray(pts_xy, dtype=float).reshape(-1, 2)
+    ze, zm = ps.padded()
+    out = np.empty((len(p), ps.n))
+    for s in range(0, len(p), CHUNK):
+        q = p[s:s + CHUNK]
+        ins, d = _inside_and_distance(q[:, 0, None], q[:, 1, None], ze, zm)
+        out[s:s + CHUNK] = np.where(ins, -d, d)
+    return out
+
+
+def polygon_signed_distance_m(pts_xy: np.ndarray, zone: PolygonZoneM) -> np.ndarray:
+    """(n, 2) points [m] -> (n,) exact distance to the zone's boundary [m], negative strictly
+    inside the forbidden region (holes are outside it)."""
+    return signed_distance_m(pts_xy, polygon_set([zone]))[:, 0]
+
+
+def points_inside(pts_m: np.ndarray, ps: PolygonSet) -> np.ndarray:
+    """(..., 3) points [m] -> (..., P) strictly inside each prism (horizontally and floor < z < ceiling)."""
+    p = np.asarray(pts_m, dtype=float)
+    flat = p.reshape(-1, 3)
+    sd = signed_distance_m(flat[:, :2], ps)
+    z = flat[:, 2, None]
+    ins = (sd < 0) & (z > ps.floor) & (z < ps.ceiling)
+    return ins.reshape(p.shape[:-1] + (ps.n,))
+
+
+# --------------------------------------------------------------------------- segments
+
+
+def _breakpoints(ax, ay, sx, sy, ze, zm):
+    """Segments (n, 1) a + t s against each zone's edges: (n, P, K) sorted parameters in [0, 1]
+    where the horizontal projection meets an edge (a collinear edge gives its two ends), with 0
+    and 1, absent ones +inf (K: the most any (segment, zone) has).  The formulas of ``polygon_kernels._breakpoints``."""
+    qx0, qy0 = ze[..., 0], ze[..., 1]  # (P, Emax)
+    wx, wy = ze[..., 2] - qx0, ze[..., 3] - qy0
+    s2 = (sx * sx + sy * sy)[..., None]  # (n, 1, 1)
+    sx3, sy3 = sx[..., None], sy[..., None]
+    ax3, ay3 = ax[..., None], ay[..., None]
+    qpx = qx0 - ax3
+    qpy = qy0 - ay3
+    den = sx3 * wy - sy3 * wx
+    num_u = qpx * sy3 - qpy * sx3
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (qpx * wy - qpy * wx) / den
+        u = num_u / den
+        tc0 = (qpx * sx3 + qpy * sy3) / s2
+        tc1 = ((qpx + wx) * sx3 + (qpy + wy) * sy3) / s2
+    ok = zm & (s2 > 0)
+    proper = ok & (den != 0) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
+    coll = ok & (den == 0) & (num_u == 0)
+    t1 = np.where(proper, t, np.where(coll & (tc0 >= 0) & (tc0 <= 1), tc0, np.inf))
+    t2 = np.where(coll & (tc1 >= 0) & (tc1 <= 1), tc1, np.inf)
+    n = t1.shape[0]
+    ends = np.broadcast_to(np.array([0.0, 1.0]), (n, ze.shape[0], 2))
+    T = np.sort(np.concatenate([ends, t1, t2], axis=-1), axis=-1)
+    return T[..., :max(2, int(np.isfinite(T).sum(axis=-1).max()))]  # drop the all-absent tail
+
+
+def _intervals(a: np.ndarray, s: np.ndarray, ze: np.ndarray, zm: np.ndarray):
+    """Segments a (n, 3) + t s (n, 3): per zone the sub-intervals between breakpoints.
+    Returns (valid (n, P, K), t0, t1, tm (n, P, K), inside (n, P, K) midpoint strictly inside,
+    depth (n, P, K) midpoint distance to the boundary [m])."""
+    T = _breakpoints(a[:, 0, None], a[:, 1, None], s[:, 0, None], s[:, 1, None], ze, zm)
+    valid = np.isfinite(T[..., 1:]) & (T[..., 1:] > T[..., :-1])
+    t0 = np.where(valid, T[..., :-1], 0.0)
+    t1 = np.where(valid, T[..., 1:], 0.0)
+    tm = 0.5 * (t0 + t1)
+    mx = a[:, 0, None, None] + tm * s[:, 0, None, None]
+    my = a[:, 1, None, None] + tm * s[:, 1, None, None]
+    cross, d2 = _point_edge_terms(mx[..., None], my[..., None], ze[None, :, None])
+    odd = np.count_nonzero(cross & zm[None, :, None], axis=-1) % 2 == 1
+    d2 = np.where(zm[None, :, None], d2, np.inf).min(axis=-1)
+    return valid, t0, t1, tm, odd & (d2 > 0) & valid, np.sqrt(d2), d2 > 0
+
+
+def segment_polygon_hits(a_m: np.ndarray, b_m: np.ndarray, ps: PolygonSet) -> np.ndarray:
+    """Exact test of segments against the prisms: a_m, b_m (..., 3) [m] -> (..., P) True where the
+    segment passes through the open interior of the prism (see the module docstring)."""
+    a = np.asarray(a_m, dtype=float)
+    lead = a.shape[:-1]
+    a = a.reshape(-1, 3)
+    b = np.asarray(b_m, dtype=float).reshape(-1, 3)
+    out = np.zeros((len(a), ps.n), dtype=bool)
+    if ps.n == 0:
+        return out.reshape(lead + (0,))
+    ze, zm = ps.padded()
+    for k in range(0, len(a), CHUNK):
+        aa, ss = a[k:k + CHUNK], b[k:k + CHUNK] - a[k:k + CHUNK]
+        _, t0, t1, _, inside, _, _ = _intervals(aa, ss, ze, zm)
+        z0 = aa[:, 2, None, None] + t0 * ss[:, 2, None, None]
+        z1 = aa[:, 2, None, None] + t1 * ss[:, 2, None, None]
+        overlap = (np.minimum(z0, z1) < ps.ceiling[:, None]) & (np.maximum(z0, z1) > ps.floor[:, None])
+        out[k:k + CHUNK] = np.any(inside & overlap, axis=-1) & _prefilter(aa, ss, ps)
+    return out.reshape(lead + (ps.n,))
+
+
+def _prefilter(a: np.ndarray, s: np.ndarray, ps: PolygonSet) -> np.ndarray:
+    """(k, P) True where segment a + t s (k, 3) may touch zone k's prism: its box meets the zone's
+    box and its height range meets (floor, ceiling).  Where False nothing of the segment is
+    inside (the same test as ``polygon_kernels.zone_threat``, so both skip the same pairs)."""
+    ex, ey, ez = a[:, 0] + s[:, 0], a[:, 1] + s[:, 1], a[:, 2] + s[:, 2]
+    x_lo, x_hi = np.minimum(a[:, 0], ex)[:, None], np.maximum(a[:, 0], ex)[:, None]
+    y_lo, y_hi = np.minimum(a[:, 1], ey)[:, None], np.maximum(a[:, 1], ey)[:, None]
+    z_lo, z_hi = np.minimum(a[:, 2], ez)[:, None], np.maximum(a[:, 2], ez)[:, None]
+    b = ps.box
+    return ~((x_hi < b[:, 0]) | (x_lo > b[:, 1]) | (y_hi < b[:, 2]) | (y_lo > b[:, 3])
+             | (z_hi <= ps.floor) | (z_lo >= ps.ceiling))
+
+
+def polygon_threat_terms(a_m: np.ndarray, s_m: np.ndarray, ps: PolygonSet) -> tuple[np.ndarray, np.ndarray]:
+    """Threat of segments a + t s (k, 3) [m] against the prisms: (g (k,), crossed (k,) int).
+
+    ``g`` sums ``THREAT_SCALE R / max(R - depth, THREAT_MIN_DIST_FRAC R)`` over the points strictly
+    inside a prism among the five samples 0, 1/4, .., 1 and the midpoint of every inside
+    sub-interval (the cylinders' sixth point: for a circle, the middle of the chord is the closest
+    point to the axis); ``crossed`` counts the zones the segment crosses (the exact test).  The
+    reference of ``polygon_kernels.zone_threat`` (costs.py weights it like the cylinders)."""
+    from gcs_planner.model.costs import SAMPLE_FRACTIONS, THREAT_MIN_DIST_FRAC, THREAT_SCALE
+
+    a = np.asarray(a_m, dtype=float).reshape(-1, 3)
+    s = np.asarray(s_m, dtype=float).reshape(-1, 3)
+    g = np.zeros(len(a))
+    crossed = np.zeros(len(a), dtype=np.int64)
+    ze, zm = ps.padded()
+    R, fl, ce = ps.depth, ps.floor, ps.ceiling
+    rmin = THREAT_MIN_DIST_FRAC * R
+    for k in range(0, len(a), CHUNK):
+        aa, ss = a[k:k + CHUNK], s[k:k + CHUNK]
+        near = _prefilter(aa, ss, ps)  # (c, P)
+        P5 = aa[:, None, :] + SAMPLE_FRACTIONS[None, :, None] * ss[:, None, :]  # (c, 5, 3)
+        ins, d = _inside_and_distance(P5[..., 0, None], P5[..., 1, None], ze, zm)  # (c, 5, P)
+        zin = (P5[..., 2, None] > fl) & (P5[..., 2, None] < ce)
+        hit = ins & zin & near[:, None, :]
+        g5 = np.where(hit, THREAT_SCALE * R / np.maximum(R - d, rmin), 0.0).sum(axis=(1, 2))
+        _, t0, t1, tm, inside, dm, _ = _intervals(aa, ss, ze, zm)  # (c, P, K)
+        inside &= near[:, :, None]
+        z0 = aa[:, 2, None, None] + t0 * ss[:, 2, None, None]
+        z1 = aa[:, 2, None, None] + t1 * ss[:, 2, None, None]
+        over = (np.minimum(z0, z1) < ce[:, None]) & (np.maximum(z0, z1) > fl[:, None])
+        crossed[k:k + CHUNK] = np.any(inside & over, axis=2).sum(axis=1)
+        zmid = aa[:, 2, None, None] + tm * ss[:, 2, None, None]
+        mid = inside & (zmid > fl[:, None]) & (zmid < ce[:, None])
+        gm = np.where(mid, THREAT_SCALE * R[:, None] / np.maximum(R[:, None] - dm, rmin[:, None]), 0.0).sum(axis=(1, 2))
+        g[k:k + CHUNK] = g5 + gm
+    return g, crossed
+
+
+def segment_crosses(zone: PolygonZoneM, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n, 3), (n, 3) segment ends [m] -> (n,) True where the segment crosses the zone's prism:
+    the exact test the metrics count."""
+    return segment_polygon_hits(a, b, polygon_set([zone]))[..., 0]
+
+
+def segment_exits_area(a_m: np.ndarray, b_m: np.ndarray, area: PolygonSet) -> np.ndarray:
+    """(..., 3) segment ends [m] -> (...) True where the horizontal projection leaves the
+    operating area (some sub-interval's midpoint strictly outside; along the boundary is inside).
+    All False when there is no area."""
+    a = np.asarray(a_m, dtype=float)
+    lead = a.shape[:-1]
+    if area.n == 0:
+        return np.zeros(lead, dtype=bool)
+    a = a.reshape(-1, 3)
+    b = np.asarray(b_m, dtype=float).reshape(-1, 3)
+    ze, zm = area.padded()
+    out = np.zeros(len(a), dtype=bool)
+    for k in range(0, len(a), CHUNK):
+        aa, ss = a[k:k + CHUNK], b[k:k + CHUNK] - a[k:k + CHUNK]
+        valid, _, _, _, inside, _, off_edge = _intervals(aa, ss, ze, zm)
+        out[k:k + CHUNK] = np.any(valid & ~inside & off_edge, axis=(1, 2))
+    return out.reshape(lead)
+
+
+def area_outside_m(pts_m: np.ndarray, area: PolygonSet) -> np.ndarray:
+    """(..., >=2) points [m] -> (...) distance outside the operating area [m] (0 inside or on its
+    boundary, and everywhere when there is no area)."""
+    p = np.asarray(pts_m, dtype=float)
+    if area.n == 0:
+        return np.zeros(p.shape[:-1])
+    sd = signed_distance_m(p.reshape(-1, p.shape[-1])[:, :2], area)[:, 0]
+    return np.maximum(sd, 0.0).reshape(p.shape[:-1])
