@@ -157,97 +157,49 @@ class FenceCrossing:
         return self.how in ("over", "under", "hole")
 
 
-def _breaks(a: np.ndarray, b: np.ndarray, rings) -> np.ndarray:
-    """Sorted parameters t in [0, 1] where segment a-b meets an edge of any ring (plus 0 and 1)."""
-    ts = [0.0, 1.0]
-    d = b - a
-    for ring in rings:
-        p = np.asarray(ring, dtype=float)
-        q = np.roll(p, -1, axis=0)
-        e = q - p
-        den = d[0] * e[:, 1] - d[1] * e[:, 0]
-        w = p - a
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / den
-            u = (w[:, 0] * d[1] - w[:, 1] * d[0]) / den
-        ok = (den != 0) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
-        ts += t[ok].tolist()
-    return np.unique(np.clip(np.asarray(ts), 0.0, 1.0))
-
-
-def _leg_polygon(a: np.ndarray, b: np.ndarray, zone) -> str | None:
-    """How leg a-b ((3,) points) meets polygon ``zone``'s fence column: None (stays out of it),
-    "through", "over", "under", "hole" (see :class:`FenceCrossing`)."""
-    from gcs_planner.plan import points_in_ring
-
-    t = _breaks(a[:2], b[:2], zone.rings())
-    if len(t) < 2:
-        t = np.array([0.0, 1.0])
-    mids = 0.5 * (t[:-1] + t[1:])
-    samples = np.concatenate([t, mids])  # the breaks (on edges: in the column) and the pieces between
-    xy = a[:2] + np.outer(samples, b[:2] - a[:2])
-    z = a[2] + samples * (b[2] - a[2])
-    in_outer = points_in_ring(xy, zone.outer_m)
-    in_outer[: len(t)] |= _on_ring(xy[: len(t)], zone.outer_m)
-    if not in_outer.any():
-        return None
-    in_region = in_outer.copy()
-    for h in zone.holes_m:
-        in_region &= ~points_in_ring(xy, h)
-    if not in_region.any():
-        return "hole"
-    zr = z[in_region]
-    floor = zone.floor_or_ground_m
-    # z is linear along the leg: the pieces' ends bound it
-    if zr.min() >= zone.ceiling_m:
-        return "over"
-    if zr.max() <= floor:
-        return "under"
-    return "through"
-
-
-def _on_ring(xy: np.ndarray, ring) -> np.ndarray:
-    """(n,) True where a point lies on an edge of ``ring`` (within 1 mm)."""
-    p = np.asarray(ring, dtype=float)
-    q = np.roll(p, -1, axis=0)
-    e = q - p
-    w = xy[:, None, :] - p[None]
-    s = np.clip(np.sum(w * e, axis=-1) / np.maximum(np.sum(e * e, axis=-1), 1e-12), 0.0, 1.0)
-    d = np.linalg.norm(w - s[..., None] * e[None], axis=-1)
-    return np.any(d <= 1e-3, axis=1)
-
-
-def _leaves_area(a: np.ndarray, b: np.ndarray, area) -> bool:
-    from gcs_planner.plan import points_in_ring
-
-    t = _breaks(a[:2], b[:2], (area,))
-    mids = 0.5 * (t[:-1] + t[1:])
-    samples = np.concatenate([t, mids]) if len(t) > 1 else t
-    xy = a[:2] + np.outer(samples, b[:2] - a[:2])
-    inside = points_in_ring(xy, area) | _on_ring(xy, area)
-    return not bool(inside.all())
+_COLUMN_TOP_M = 1.0e9  # a fence's column, as a prism [m]
 
 
 def polygon_crossings(plan) -> tuple[FenceCrossing, ...]:
     """Every (vehicle, polygon or area, leg) whose track enters a polygon fence's column or leaves
-    the operating area."""
-    out = []
-    sysids = plan.vehicle_sysids
+    the operating area, by the model's exact tests (:mod:`gcs_planner.model.polygons`: the ones the
+    plan's metrics count): ``through`` where the leg crosses the prism itself; else, where it
+    crosses the column of the outer ring, ``hole`` if it crosses only the column of a hole,
+    ``over`` / ``under`` if it passes above the ceiling / below the floor (by its height where it
+    is over the zone: the leg's mean height against the ceiling when it does both)."""
+    from gcs_planner.model.polygons import area_set, segment_crosses, segment_exits_area
+    from gcs_planner.plan import PolygonZoneM
+
     wp = plan.waypoints_m
-    for m in range(plan.n_vehicles):
-        for leg in range(wp.shape[1] - 1):
-            a, b = wp[m, leg], wp[m, leg + 1]
-            if len(plan.area_m) and _leaves_area(a, b, plan.area_m):
-                out.append(FenceCrossing(vehicle=m, sysid=int(sysids[m]), polygon=AREA, leg=leg, how="outside"))
-            for k, zone in enumerate(plan.polygons):
-                lo, hi = np.minimum(a[:2], b[:2]), np.maximum(a[:2], b[:2])
-                r = np.asarray(zone.outer_m)
-                if (hi < r.min(axis=0)).any() or (lo > r.max(axis=0)).any():
-                    continue  # bounding boxes apart
-                how = _leg_polygon(a, b, zone)
-                if how is not None:
-                    out.append(FenceCrossing(vehicle=m, sysid=int(sysids[m]), polygon=k, leg=leg, how=how))
-    return tuple(out)
+    m_idx, leg_idx = np.meshgrid(np.arange(wp.shape[0]), np.arange(wp.shape[1] - 1), indexing="ij")
+    a = wp[:, :-1].reshape(-1, 3)
+    b = wp[:, 1:].reshape(-1, 3)
+    who = list(zip(m_idx.ravel().tolist(), leg_idx.ravel().tolist()))
+    sysids = plan.vehicle_sysids
+    found: list[tuple[int, int, int, str]] = []  # (vehicle, polygon, leg, how)
+    if len(plan.area_m):
+        out = segment_exits_area(a, b, area_set(plan.area_m))
+        found += [(who[i][0], AREA, who[i][1], "outside") for i in np.flatnonzero(out)]
+    for k, zone in enumerate(plan.polygons):
+        column = PolygonZoneM(outer_m=zone.outer_m, ceiling_m=_COLUMN_TOP_M)
+        in_column = segment_crosses(column, a, b)
+        if not in_column.any():
+            continue
+        through = segment_crosses(zone, a, b)
+        region = segment_crosses(PolygonZoneM(outer_m=zone.outer_m, holes_m=zone.holes_m, ceiling_m=_COLUMN_TOP_M),
+                                 a, b)
+        mean_z = 0.5 * (a[:, 2] + b[:, 2])
+        for i in np.flatnonzero(in_column):
+            if through[i]:
+                how = "through"
+            elif not region[i]:
+                how = "hole"
+            else:
+                how = "over" if mean_z[i] >= zone.ceiling_m else "under"
+            found.append((who[i][0], k, who[i][1], how))
+    found.sort(key=lambda f: (f[0], f[2], f[1]))
+    return tuple(FenceCrossing(vehicle=m, sysid=int(sysids[m]), polygon=k, leg=leg, how=how)
+                 for m, k, leg, how in found)
 
 
 def polygon_text(plan, k: int) -> str:
