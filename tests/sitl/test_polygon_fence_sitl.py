@@ -61,6 +61,7 @@ def _polygons(plan_file: Path) -> list:
 
 
 @pytest.mark.sitl
+@pytest.mark.timeout(600)
 @pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
 def test_upload_verifies_the_polygon_fences_and_they_read_back(tmp_path, flavour, sitl_urls, site_plan):
     urls = sitl_urls(flavour)
@@ -97,6 +98,7 @@ def _tracks(folder: Path):
 
 
 @pytest.mark.sitl
+@pytest.mark.timeout(900)
 @pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
 @pytest.mark.parametrize("command", ["start", "fly"])
 def test_flights_keep_out_of_the_polygon_zones(tmp_path, flavour, command, sitl_urls, site_plan):
@@ -112,7 +114,8 @@ def test_flights_keep_out_of_the_polygon_zones(tmp_path, flavour, command, sitl_
         proc = _run("fly", site_plan, *conn, "--flavour", flavour, "--on-arrival", "land", "--quiet", "--record", record,
                     "--connect-timeout", 60, timeout=900)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("sysid ")]
+    lines = [ln for ln in proc.stdout.splitlines()
+             if ln.startswith("sysid ") and ("fence breaches" in ln or "goal" in ln)]  # the per-vehicle summary
     assert len(lines) == len(urls), proc.stdout
     if command == "start":
         assert all("fence breaches 0" in ln for ln in lines), proc.stdout
