@@ -46,6 +46,7 @@ DP_SEPARATION = 1.2  # construction prefers this multiple of the safety distance
 DP_PENALTY = 1.0e6  # construction cost of a horizontal conflict [m]; the unit of "violations"
 DP_PENALTY_ZONE = 1.0e7  # construction cost of a zone crossing or leaving the box [m] (10 violations)
 DP_PENALTY_SOFT = 1.0e4  # construction cost of a near miss inside DP_SEPARATION [m]
+DP_PENALTY_OVER = 1.0e4  # construction cost of passing over a polygon zone [m] (a detour up to 10 km is preferred)
 PROMOTION_ROUNDS = 3  # re-plans with the boxed-in UAVs first (priority promotion)
 POLISH_ITERS = 10
 POLISH_BATCH = 49
@@ -96,7 +97,7 @@ def _construct(problem: Problem, order: str) -> tuple[np.ndarray, int]:
 
 def _construct_sequence(problem: Problem, sequence: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One prioritised pass in ``sequence``: (row (dim,), unavoidable violations per UAV (M,))."""
-    from gcs_planner.model.kernels import lateral_dp_kernel
+    from gcs_planner.model.kernels import dp_polygon_args, lateral_dp_kernel
 
     enc = problem.enc
     model = problem.model
@@ -107,6 +108,9 @@ def _construct_sequence(problem: Problem, sequence: np.ndarray) -> tuple[np.ndar
     xy_all = np.zeros((M, N, 2))
     margin = 2.0 * cell
     hard = np.zeros(M, dtype=np.int64)
+    modes = polygon_modes(problem, margin)
+    poly_args = dp_polygon_args(model, np.choose(modes, [0.0, DP_PENALTY_OVER, DP_PENALTY_ZONE]) if modes.size
+                                else None)
     for m in sequence:  # prioritised: each UAV avoids the ones planned before it
         step = float(enc.step_x_m[m])
         dy_max = step * math.tan(math.radians(model.yaw_max_deg))
@@ -116,7 +120,7 @@ def _construct_sequence(problem: Problem, sequence: np.ndarray) -> tuple[np.ndar
             ygrid, step, D, dy_max, np.ascontiguousarray(enc.starts_m[m, :2]),
             np.ascontiguousarray(enc.along_unit[m]), np.ascontiguousarray(enc.lateral_unit[m]),
             model.nfz, margin, others, model.safety_distance_m, DP_SEPARATION * model.safety_distance_m,
-            np.asarray(model.box_m, dtype=float), DP_PENALTY_ZONE, DP_PENALTY_SOFT, DP_PENALTY)
+            np.asarray(model.box_m, dtype=float), DP_PENALTY_ZONE, DP_PENALTY_SOFT, DP_PENALTY, *poly_args)
         lat[m, 1:-1] = y
         hard[m] = int(cost // DP_PENALTY)
         xy = (enc.starts_m[m, None, :2] + np.arange(N)[:, None] * step * enc.along_unit[m]
@@ -140,8 +144,69 @@ def _construct_sequence(problem: Problem, sequence: np.ndarray) -> tuple[np.ndar
     flD = model.grid.height_m(P[:, -1, :-1, 0], P[:, -1, :-1, 1]) + model.clearance_m + margin
     need = z[:, -1, None] + (flD - z[:, -1, None]) / (1.0 - f[None, :-1])
     z[:, -2] = np.maximum(z[:, -2], need.max(axis=1))
+    if modes.size:
+        z = _polygon_heights(problem, others, z, modes, margin)
     z[:, 1:-1] = np.minimum(z[:, 1:-1], model.alt_max_m)
     return enc.clip(enc.encode_local(lat[None], z[None]))[0], hard
+
+
+#: how the detour construction treats a polygon zone (:func:`polygon_modes`)
+MODE_UNDER, MODE_OVER, MODE_AROUND = 0, 1, 2
+
+
+def polygon_modes(problem: Problem, margin_m: float) -> np.ndarray:
+    """(P,) how the construction passes each polygon zone: ``MODE_UNDER`` (ignored by the lateral
+    programme, the heights kept below its floor; also a zone lower than the terrain floor or higher
+    than z_max), ``MODE_OVER`` (a transition near it costs ``DP_PENALTY_OVER``, the heights are
+    raised over its ceiling) or ``MODE_AROUND`` (costs ``DP_PENALTY_ZONE``: a detour).
+
+    Under: the floor is at least ``margin`` above the construction's height over the zone (the
+    highest terrain under its box + clearance + ``margin``).  Over: the ceiling + 2 ``margin``
+    is below z_max."""
+    model = problem.model
+    ps = model.polygons
+    modes = np.full(ps.n, MODE_AROUND, dtype=np.int64)
+    for k in range(ps.n):
+        x0, x1, y0, y1 = ps.box[k]
+        gx, gy = np.meshgrid(np.linspace(x0, x1, 17), np.linspace(y0, y1, 17))
+        ground = model.grid.height_m(gx, gy) + model.clearance_m
+        if ps.floor[k] >= ground.max() + 2.0 * margin_m or ps.ceiling[k] <= ground.min() or ps.floor[k] >= model.alt_max_m:
+            modes[k] = MODE_UNDER
+        elif ps.ceiling[k] + 2.0 * margin_m <= model.alt_max_m:
+            modes[k] = MODE_OVER
+    return modes
+
+
+def _polygon_heights(problem: Problem, xy: np.ndarray, z: np.ndarray, modes: np.ndarray, margin_m: float) -> np.ndarray:
+    """Heights (M, N) of the construction adjusted to the polygon zones its horizontal path
+    ``xy`` (M, N, 2) passes: both inner ends of a segment near a ``MODE_OVER`` zone at least
+    ``margin`` over its ceiling, near a ``MODE_UNDER`` zone with a floor at most ``margin`` under
+    it; the raised profile is then the lowest one above those bounds that keeps every step within
+    the encoding's ``dz_max`` (so the clip into the bounds does not undo the climb)."""
+    from gcs_planner.model.polygon_kernels import near_zone_2d
+
+    enc = problem.enc
+    ps = problem.model.polygons
+    M, N = z.shape
+    lo = z.copy()
+    hi = np.full((M, N), np.inf)
+    for m in range(M):
+        for s in range(N - 1):
+            a, b = xy[m, s], xy[m, s + 1]
+            for k in np.nonzero((modes == MODE_OVER) | ((modes == MODE_UNDER) & np.isfinite(ps.floor)))[0]:
+                if not near_zone_2d(ps.edges, ps.start[k], ps.start[k + 1], a[0], a[1], b[0], b[1], margin_m):
+                    continue
+                if modes[k] == MODE_OVER:
+                    lo[m, s:s + 2] = np.maximum(lo[m, s:s + 2], ps.ceiling[k] + margin_m)
+                else:
+                    hi[m, s:s + 2] = np.minimum(hi[m, s:s + 2], ps.floor[k] - margin_m)
+    lo[:, 0], lo[:, -1] = z[:, 0], z[:, -1]  # start and goal are fixed
+    k = np.arange(N - 1)
+    gap = np.abs(k[:, None] - k[None, :])  # (N-1, N-1) node distance
+    env = np.max(lo[:, None, :-1] - gap[None] * enc.dz_max_m[:, None, None], axis=2)  # (M, N-1)
+    out = z.copy()
+    out[:, 1:-1] = np.minimum(np.maximum(env[:, 1:], z[:, 1:-1]), hi[:, 1:-1])
+    return out
 
 
 def seeded_rows(problem: Problem, n_agents: int,

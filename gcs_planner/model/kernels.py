@@ -15,7 +15,8 @@ import numpy as np
 from numba import njit
 
 from gcs_planner.model.costs import CROSSING_PENALTY, HEIGHT_PENALTY, THREAT_MIN_DIST_FRAC, THREAT_SCALE, CostModel
-from gcs_planner.model.polygon_kernels import area_node, area_segment, point_in, scratch, zone_threat
+from gcs_planner.model.polygon_kernels import (area_node, area_segment, leaves_area, near_zone_2d, point_in, scratch,
+                                              zone_threat)
 from gcs_planner.optimize.numba_cache import configure as _configure_numba_cache
 
 _configure_numba_cache()  # before the first @njit: cache in the user's folder, not the package
@@ -269,6 +270,16 @@ def _polygon_args(model: CostModel) -> tuple:
     return (ps.edges, ps.start, ps.box, ps.floor, ps.ceiling, ps.depth, ar.edges, scratch(ps, ar))
 
 
+def dp_polygon_args(model: CostModel, pcost: np.ndarray | None = None) -> tuple:
+    """The detour programme's polygon arguments: the zones' edges, start, box, the cost per
+    transition near each zone ``pcost`` (P,) [m] (default 0: every zone ignored), the area's
+    edges and a breakpoint buffer."""
+    ps, ar = model.polygons, model.area
+    if pcost is None:
+        pcost = np.zeros(ps.n)
+    return (ps.edges, ps.start, ps.box, np.ascontiguousarray(pcost, dtype=np.float64), ar.edges, scratch(ps, ar))
+
+
 def all_pair_segments(M: int, N: int) -> np.ndarray:
     """(M (M-1) / 2 * (N-1), 3) every (m, j, s), m < j, lexicographic: the unpruned list."""
     iu, ju = np.triu_indices(M, 1)
@@ -312,7 +323,7 @@ def raw_terms_numba(model: CostModel, X: np.ndarray, pairs: np.ndarray | None = 
 
 @njit(cache=True)
 def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others, delta, delta_soft, box, pen,
-                      pen_soft, pen_pair):  # pragma: no cover
+                      pen_soft, pen_pair, pe, pstart, pbox, pcost, ae, buf):  # pragma: no cover
     """Dynamic programme over the lateral offsets of one UAV (the detour construction).
 
     ygrid (K,) candidate lateral offsets [m]; nodes n = 0..D+1 at along-track n * step [m], node 0
@@ -322,7 +333,11 @@ def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others,
     UAV (``others`` (J, D+2, 2) ENU) horizontally closer than ``delta`` along the timed segment, or
     ``pen_soft`` if only closer than ``delta_soft`` + ``pen`` if the end node leaves the box.  With
     ``pen_pair < pen`` the programme prefers a horizontal conflict (which a height difference can
-    still resolve) to a zone crossing (which nothing but a detour resolves).  Returns the offsets (D,) of the cheapest path and its cost.
+    still resolve) to a zone crossing (which nothing but a detour resolves).  Polygon zones
+    ``pe, pstart, pbox`` (``polygons.PolygonSet``) cost ``pcost[k]`` per transition that comes
+    within ``margin`` of zone k's interior (``polygon_kernels.near_zone_2d``; 0: the zone is
+    ignored, passed under); leaving the operating area ``ae`` (its edges; empty: none), by the
+    segment or its end node, costs ``pen``.  Returns the offsets (D,) of the cheapest path and its cost.
     """
     K = ygrid.shape[0]
     Z = nfz.shape[0]
@@ -348,6 +363,9 @@ def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others,
             py[n, k] = s_xy[1] + n * step * au[1] + yk * lu[1]
     zone = np.empty(Z, dtype=np.int64)
     near_j = np.empty(J, dtype=np.int64)
+    NP = pcost.shape[0]
+    pzone = np.empty(NP, dtype=np.int64)
+    ane = ae.shape[0]
     for n in range(D + 1):
         last = n + 1 == D + 1
         # zones that can touch some segment of this stage: their circle meets the box of the
@@ -363,6 +381,12 @@ def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others,
                     and nfz[i, 1] - rr <= hi_y):
                 zone[nz] = i
                 nz += 1
+        npz = 0
+        for i in range(NP):
+            if (pcost[i] > 0 and pbox[i, 1] + margin >= lo_x and pbox[i, 0] - margin <= hi_x
+                    and pbox[i, 3] + margin >= lo_y and pbox[i, 2] - margin <= hi_y):
+                pzone[npz] = i
+                npz += 1
         # the planned UAVs that can come within delta_soft during this stage for some transition:
         # separating axes (this track's direction and its normal) on the relative positions at
         # both ends, hull over all offsets; the others never score here (exact, same cost)
@@ -439,6 +463,17 @@ def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others,
                         c += pen_soft
                 if bx < box[0] or bx > box[1] or by < box[2] or by > box[3]:
                     c += pen
+                for q in range(npz):
+                    i = pzone[q]
+                    if (min(ax, bx) - margin > pbox[i, 1] or max(ax, bx) + margin < pbox[i, 0]
+                            or min(ay, by) - margin > pbox[i, 3] or max(ay, by) + margin < pbox[i, 2]):
+                        continue
+                    if near_zone_2d(pe, pstart[i], pstart[i + 1], ax, ay, bx, by, margin):
+                        c += pcost[i]
+                if ane > 0:
+                    inside_b, d_b = point_in(ae, 0, ane, bx, by)
+                    if (not inside_b and d_b > 0.0) or leaves_area(ae, ane, ax, ay, sx, sy, buf):
+                        c += pen
                 if ca + c < cost[n + 1, kb]:
                     cost[n + 1, kb] = ca + c
                     back[n + 1, kb] = ka

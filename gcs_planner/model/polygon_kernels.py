@@ -174,13 +174,9 @@ def area_node(edges, e1, x, y, cell):  # pragma: no cover - compiled
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
-def area_segment(edges, e1, ax, ay, sx, sy, cell, buf):  # pragma: no cover - compiled
-    """(band penalty of the seven inner samples 1/8 .. 7/8 outside the area, whether the segment
-    leaves it: some sub-interval's midpoint strictly outside)."""
-    pen = 0.0
-    for q in range(7):
-        f = (q + 1) * 0.125
-        pen += area_node(edges, e1, ax + f * sx, ay + f * sy, cell)
+def leaves_area(edges, e1, ax, ay, sx, sy, buf):  # pragma: no cover - compiled
+    """Segment a + t s leaves the area edges[0:e1]: some sub-interval's midpoint strictly outside
+    (running along the boundary stays in)."""
     n = breakpoints(edges, 0, e1, ax, ay, sx, sy, buf)
     for i in range(n - 1):
         t0 = buf[i]
@@ -189,8 +185,58 @@ def area_segment(edges, e1, ax, ay, sx, sy, cell, buf):  # pragma: no cover - co
             tm = 0.5 * (t0 + t1)
             inside, d = point_in(edges, 0, e1, ax + tm * sx, ay + tm * sy)
             if not inside and d > 0.0:
-                return pen, True
-    return pen, False
+                return True
+    return False
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def area_segment(edges, e1, ax, ay, sx, sy, cell, buf):  # pragma: no cover - compiled
+    """(band penalty of the seven inner samples 1/8 .. 7/8 outside the area, whether the segment
+    leaves it)."""
+    pen = 0.0
+    for q in range(7):
+        f = (q + 1) * 0.125
+        pen += area_node(edges, e1, ax + f * sx, ay + f * sy, cell)
+    return pen, leaves_area(edges, e1, ax, ay, sx, sy, buf)
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _seg_point_d2(ax, ay, bx, by, x, y):  # pragma: no cover - compiled
+    ex = bx - ax
+    ey = by - ay
+    l2 = ex * ex + ey * ey
+    t = ((x - ax) * ex + (y - ay) * ey) / l2 if l2 > 0 else 0.0
+    t = min(max(t, 0.0), 1.0)
+    dx = x - (ax + t * ex)
+    dy = y - (ay + t * ey)
+    return dx * dx + dy * dy
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def near_zone_2d(edges, e0, e1, ax, ay, bx, by, margin):  # pragma: no cover - compiled
+    """The horizontal segment a-b comes within ``margin`` [m] of zone edges[e0:e1]'s interior: it
+    starts strictly inside, or passes within ``margin`` of the boundary (meets it: distance 0).
+    A segment inside a hole and ``margin`` from its wall is clear."""
+    inside, _ = point_in(edges, e0, e1, ax, ay)
+    if inside:
+        return True
+    m2 = margin * margin
+    for k in range(e0, e1):
+        cx = edges[k, 0]
+        cy = edges[k, 1]
+        dx = edges[k, 2]
+        dy = edges[k, 3]
+        o1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+        o2 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
+        o3 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
+        o4 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
+        if ((o1 > 0) != (o2 > 0)) and ((o3 > 0) != (o4 > 0)) and o1 != 0 and o2 != 0 and o3 != 0 and o4 != 0:
+            return True  # proper crossing
+        d2 = min(min(_seg_point_d2(ax, ay, bx, by, cx, cy), _seg_point_d2(ax, ay, bx, by, dx, dy)),
+                 min(_seg_point_d2(cx, cy, dx, dy, ax, ay), _seg_point_d2(cx, cy, dx, dy, bx, by)))
+        if d2 < m2:
+            return True
+    return False
 
 
 def scratch(*sets) -> np.ndarray:

@@ -13,7 +13,7 @@ import pytest
 
 from gcs_planner.model import build_problem
 from gcs_planner.model.costs import combine, pair_segment_candidates, raw_terms_numpy, weighted
-from gcs_planner.model.kernels import all_pair_segments, lateral_dp_kernel, raw_terms_numba
+from gcs_planner.model.kernels import all_pair_segments, dp_polygon_args, lateral_dp_kernel, raw_terms_numba
 from gcs_planner.scenario import load_scenario
 
 from _model_scenarios import FakeScenario, make_scenario
@@ -106,7 +106,7 @@ def test_construction_ignores_planned_uavs_that_cannot_come_near():
                                  np.ascontiguousarray(enc.along_unit[0]),
                                  np.ascontiguousarray(enc.lateral_unit[0]), m.nfz, 20.0,
                                  np.ascontiguousarray(others), 250.0, 300.0,
-                                 np.asarray(m.box_m, dtype=float), 1e7, 1e4, 1e6)
+                                 np.asarray(m.box_m, dtype=float), 1e7, 1e4, 1e6, *dp_polygon_args(m))
 
     alone_y, alone_c = run(np.zeros((0, N, 2)))
     far = np.stack([along + [0.0, 4000.0], along + [600.0, 0.0], along - [0.0, 4000.0]])  # abreast / ahead
