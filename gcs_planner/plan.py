@@ -343,3 +343,28 @@ class Plan:
         u = ((t - t0) / (self.times_s[k + 1] - t0))[None, :, None]
         p = self.waypoints_m[:, k, :] * (1 - u) + self.waypoints_m[:, k + 1, :] * u
         return p[:, 0, :] if scalar else p
+
+
+def split_zones(zones: Any) -> tuple[tuple[NoFlyZoneM, ...], tuple[PolygonZoneM, ...]]:
+    """A mixed sequence of :class:`NoFlyZoneM` and :class:`PolygonZoneM` (what a replan, the live
+    loop's zone set or a zone event holds) -> (cylinders, polygons), each in its order.  A (Z, 4)
+    array is cylinders (x_m, y_m, radius_m, height_m)."""
+    if isinstance(zones, np.ndarray):
+        arr = np.asarray(zones, dtype=float).reshape(-1, 4)
+        return tuple(NoFlyZoneM(x_m=float(a), y_m=float(b), radius_m=float(r), height_m=float(h))
+                     for a, b, r, h in arr), ()
+    cyl, poly = [], []
+    for z in zones:
+        if isinstance(z, PolygonZoneM):
+            poly.append(z)
+        elif isinstance(z, NoFlyZoneM):
+            cyl.append(z)
+        else:
+            raise TypeError(f"a zone must be a NoFlyZoneM or a PolygonZoneM, got {type(z).__name__}")
+    return tuple(cyl), tuple(poly)
+
+
+def nfz_array(zones: Any) -> np.ndarray:
+    """(Z, 4) x_m, y_m, radius_m, height_m of the cylinders among ``zones`` (polygons skipped)."""
+    cyl, _ = split_zones(zones)
+    return np.array([[z.x_m, z.y_m, z.radius_m, z.height_m] for z in cyl], dtype=float).reshape(-1, 4)

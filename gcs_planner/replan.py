@@ -46,7 +46,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from gcs_planner.errors import FlightError, GcsPlannerError
-from gcs_planner.plan import NoFlyZoneM, Plan
+from gcs_planner.plan import NoFlyZoneM, Plan, PolygonZoneM, split_zones
 
 __all__ = ["REPLAN_BUDGET", "Replan", "ReplanError", "ReplanState", "escape_points", "replan", "replan_event",
            "vehicles_in_zones", "zones_array", "plan_world"]
@@ -101,40 +101,86 @@ class Replan:
     params: dict[str, Any] = field(default_factory=dict)
 
 
-def zones_array(zones: Sequence[NoFlyZoneM] | np.ndarray) -> np.ndarray:
-    """(Z, 4) x_m, y_m, radius_m, height_m from NoFlyZoneM objects (or an array)."""
+Zones = Sequence[NoFlyZoneM | PolygonZoneM] | np.ndarray  # a zone set: cylinders and polygons, or a (Z, 4) array
+
+
+def zones_array(zones: Zones) -> np.ndarray:
+    """(Z, 4) x_m, y_m, radius_m, height_m of the cylinders among ``zones`` (or an array)."""
     if isinstance(zones, np.ndarray):
         return np.asarray(zones, dtype=float).reshape(-1, 4)
-    return np.array([[z.x_m, z.y_m, z.radius_m, z.height_m] for z in zones], dtype=float).reshape(-1, 4)
+    cyl, _ = split_zones(zones)
+    return np.array([[z.x_m, z.y_m, z.radius_m, z.height_m] for z in cyl], dtype=float).reshape(-1, 4)
 
 
-def vehicles_in_zones(pos_m: np.ndarray, zones: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
-    """(M,) index of the first zone (grown by ``margin_m``) containing each position, -1 if none."""
+def _polygons(zones: Zones) -> tuple[PolygonZoneM, ...]:
+    return () if isinstance(zones, np.ndarray) else split_zones(zones)[1]
+
+
+def vehicles_in_zones(pos_m: np.ndarray, zones: Zones, margin_m: float = 0.0) -> np.ndarray:
+    """(M,) index of the first zone (grown by ``margin_m``) containing each position, -1 if none.
+    Indices count the cylinders first, then the polygons (``Z + k`` is polygon k)."""
     p = np.asarray(pos_m, dtype=float).reshape(-1, 3)
     z = zones_array(zones)
-    if z.shape[0] == 0:
+    polys = _polygons(zones)
+    cols = []
+    if z.shape[0]:
+        r = np.hypot(p[:, None, 0] - z[None, :, 0], p[:, None, 1] - z[None, :, 1])
+        cols.append((r < z[None, :, 2] + margin_m) & (p[:, None, 2] < z[None, :, 3] + margin_m))
+    if polys:
+        from gcs_planner.model.polygons import polygon_set, signed_distance_m
+
+        ps = polygon_set(polys)
+        sd = signed_distance_m(p[:, :2], ps)
+        cols.append((sd < margin_m) & (p[:, None, 2] > ps.floor - margin_m) & (p[:, None, 2] < ps.ceiling + margin_m))
+    if not cols:
         return np.full(p.shape[0], -1)
-    r = np.hypot(p[:, None, 0] - z[None, :, 0], p[:, None, 1] - z[None, :, 1])
-    inside = (r < z[None, :, 2] + margin_m) & (p[:, None, 2] < z[None, :, 3] + margin_m)
+    inside = np.concatenate(cols, axis=1)
     return np.where(inside.any(axis=1), np.argmax(inside, axis=1), -1)
 
 
-def escape_points(pos_m: np.ndarray, zones: np.ndarray, *, margin_m: float, alt_max_m: float = math.inf,
+def _zone_label(zones: Zones, k: int) -> str:
+    z = zones_array(zones).shape[0]
+    if k < z:
+        return f"no-fly zone {k}"
+    return f"polygon zone {_polygons(zones)[k - z].label(k - z)}"
+
+
+def escape_points(pos_m: np.ndarray, zones: Zones, *, margin_m: float, alt_max_m: float = math.inf,
                   heading: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The shortest way out of the zones: (points (M, 3), inside (M,) bool).
 
-    A vehicle inside a zone goes radially out through the nearest wall to ``margin_m`` beyond it
-    (``heading`` (M, 2) breaks the tie at the very centre), or straight up to ``margin_m`` over
-    the top when that is shorter and stays under ``alt_max_m``; repeated (at most 4 times) while
-    the point lands in another zone.  Vehicles outside every zone keep their position."""
+    A vehicle inside a cylinder goes radially out through the nearest wall to ``margin_m`` beyond
+    it (``heading`` (M, 2) breaks the tie at the very centre), inside a polygon prism to
+    ``margin_m`` beyond the nearest point of its boundary (a hole's wall included: the hole is
+    free), or straight up to ``margin_m`` over the top when that is shorter and stays under
+    ``alt_max_m``; repeated (at most 4 times) while the point lands in another zone.  Vehicles
+    outside every zone keep their position."""
     p = np.asarray(pos_m, dtype=float).reshape(-1, 3).copy()
     z = zones_array(zones)
-    inside0 = vehicles_in_zones(p, z) >= 0
+    polys = _polygons(zones)
+    ps = None
+    if polys:
+        from gcs_planner.model.polygons import closest_boundary_points, polygon_set
+
+        ps = polygon_set(polys)
+    inside0 = vehicles_in_zones(p, zones) >= 0
     for _ in range(4):
-        k = vehicles_in_zones(p, z)
+        k = vehicles_in_zones(p, zones)
         if not np.any(k >= 0):
             break
         for i in np.nonzero(k >= 0)[0]:
+            if k[i] >= z.shape[0]:  # a polygon prism
+                kp = int(k[i]) - z.shape[0]
+                q = closest_boundary_points(p[i, None, :2], ps, kp)[0]
+                d = q - p[i, :2]
+                n = float(np.hypot(*d)) or 1.0
+                out_h = n + margin_m
+                out_v = ps.ceiling[kp] + margin_m - p[i, 2]
+                if out_v < out_h and ps.ceiling[kp] + margin_m <= alt_max_m:
+                    p[i, 2] = ps.ceiling[kp] + margin_m
+                else:
+                    p[i, :2] = q + d / n * margin_m
+                continue
             zx, zy, zr, zh = z[k[i]]
             d = p[i, :2] - (zx, zy)
             n = float(np.hypot(*d))
@@ -150,7 +196,7 @@ def escape_points(pos_m: np.ndarray, zones: np.ndarray, *, margin_m: float, alt_
     return p, inside0
 
 
-def _clear_exit(p: np.ndarray, exit0: np.ndarray, others: np.ndarray, zones: np.ndarray, margin_m: float,
+def _clear_exit(p: np.ndarray, exit0: np.ndarray, others: np.ndarray, zones: Zones, margin_m: float,
                 safety_m: float) -> np.ndarray:
     """The shortest way out of the zone around ``p`` (3,) whose exit point also keeps 1.2 x
     ``safety_m`` from ``others`` (K, 3) and is in no zone: the nearest exit ``exit0`` if it does,
@@ -162,7 +208,25 @@ def _clear_exit(p: np.ndarray, exit0: np.ndarray, others: np.ndarray, zones: np.
     if ok(exit0):
         return exit0
     k = int(vehicles_in_zones(p, zones)[0])
-    zx, zy, zr, _ = zones[k]
+    zarr = zones_array(zones)
+    if k < 0:
+        return exit0
+    if k >= zarr.shape[0]:  # a polygon: along the ray in each direction to where it leaves, + margin
+        from gcs_planner.model.polygons import polygon_set, ray_exit_m
+
+        ps = polygon_set(_polygons(zones))
+        kp = k - zarr.shape[0]
+        base = math.atan2(exit0[1] - p[1], exit0[0] - p[0])
+        best, best_d = exit0, math.inf
+        for a in base + np.radians(np.arange(15.0, 181.0, 15.0))[:, None] * np.array([1.0, -1.0]):
+            for ang in a:
+                u = np.array([math.cos(ang), math.sin(ang)])
+                d = ray_exit_m(p[:2], u, ps, kp) + margin_m
+                q = np.array([p[0] + d * u[0], p[1] + d * u[1], p[2]])
+                if d < best_d and ok(q):
+                    best, best_d = q, d
+        return best
+    zx, zy, zr, _ = zarr[k]
     base = math.atan2(exit0[1] - zy, exit0[0] - zx)
     best, best_d = exit0, math.inf
     for a in base + np.radians(np.arange(15.0, 181.0, 15.0))[:, None] * np.array([1.0, -1.0]):
@@ -202,6 +266,7 @@ class _World:
         self.cell_size_m = 1.0
         self.n_waypoints = plan.waypoints_m.shape[1] - 2
         self.nfz = plan.nfz
+        self.area_m = plan.area_m
 
     def to_dict(self) -> dict[str, Any]:
         return {}
@@ -215,6 +280,7 @@ def plan_world(plan: Plan) -> Any:
 
         tree = dict(plan.scenario)
         tree["nfz"] = []  # the zones come with each replan (a new zone may cover a start slot)
+        tree.pop("nfz_polygon", None)
         try:
             return Scenario.from_dict(tree, f"<plan:{plan.scenario_name}>")
         except GcsPlannerError:
@@ -226,8 +292,9 @@ class _Remaining:
     """The remaining problem as a scenario: ``world`` with other starts, goals, zones and D."""
 
     def __init__(self, world: Any, starts: np.ndarray, goals: np.ndarray, zones: np.ndarray, n_inner: int,
-                 limits: Any):
+                 limits: Any, polygons: tuple[PolygonZoneM, ...] = ()):
         self._world, self._starts, self._goals, self._zones = world, starts, goals, zones
+        self._polygons = polygons
         self.n_waypoints, self.limits = n_inner, limits
 
     def __getattr__(self, name: str) -> Any:
@@ -242,12 +309,30 @@ class _Remaining:
     def nfz_array(self) -> np.ndarray:
         return self._zones
 
+    def plan_polygons(self) -> tuple[PolygonZoneM, ...]:
+        return self._polygons
+
     def to_dict(self) -> dict[str, Any]:
         tree = self._world.to_dict()
         if tree:
             tree["nfz"] = [{"x_m": float(a), "y_m": float(b), "radius_m": float(r), "height_m": float(h)}
                            for a, b, r, h in self._zones]
+            tree.pop("nfz_polygon", None)
+            if self._polygons:
+                tree["nfz_polygon"] = [_polygon_table(z) for z in self._polygons]
         return tree
+
+
+def _polygon_table(z: PolygonZoneM) -> dict[str, Any]:
+    """The scenario's ``[[nfz_polygon]]`` table of a zone (ENU form)."""
+    out: dict[str, Any] = {"name": z.name} if z.name else {}
+    out["points_m"] = [list(p) for p in z.outer_m]
+    if z.holes_m:
+        out["holes_m"] = [[list(p) for p in h] for h in z.holes_m]
+    if z.floor_m is not None:
+        out["floor_m"] = z.floor_m
+    out["ceiling_m"] = z.ceiling_m
+    return out
 
 
 def _timing(lengths: np.ndarray, n_inner: int, t_left_s: float, limits: Any) -> tuple[float, float]:
@@ -263,11 +348,11 @@ def _timing(lengths: np.ndarray, n_inner: int, t_left_s: float, limits: Any) -> 
     return float(np.clip(want, lo, hi)), v_min
 
 
-def replan(plan: Plan, state: ReplanState, zones: Sequence[NoFlyZoneM] | np.ndarray, *, reason: str = "zone",
+def replan(plan: Plan, state: ReplanState, zones: Zones, *, reason: str = "zone",
            world: Any = None, n_agents: int | None = None, n_iter: int | None = None,
            seed: int | np.random.Generator | None = 0, escape_margin_m: float | None = None) -> Replan:
     """Replan the rest of ``plan`` from ``state`` with the zone set ``zones`` (the full set, old and
-    new).  ``world`` is :func:`plan_world` of the flight's first plan (built here when None: build
+    new: cylinders and polygon prisms; the plan's operating area is kept).  ``world`` is :func:`plan_world` of the flight's first plan (built here when None: build
     it once per flight, it resamples the terrain).  ``n_agents`` x ``n_iter`` default to
     :data:`REPLAN_BUDGET`.  Raises :class:`ReplanError` when a goal of a vehicle still flying lies
     inside a zone or no vehicle is left to replan.  See the module docstring for the steps."""
@@ -281,6 +366,8 @@ def replan(plan: Plan, state: ReplanState, zones: Sequence[NoFlyZoneM] | np.ndar
         raise ValueError(f"replan: state has {state.pos_m.shape[0]} vehicles, plan {M}")
     world = world if world is not None else plan_world(plan)
     zarr = zones_array(zones)
+    polys = _polygons(zones)
+    zones = zones if isinstance(zones, np.ndarray) else (*split_zones(zones)[0], *polys)  # cylinders, then polygons
     lim = world.limits
     safety = float(plan.safety_distance_m or lim.safety_distance_m)
     margin = float(escape_margin_m) if escape_margin_m is not None else max(2.0, 0.5 * safety)
@@ -290,16 +377,16 @@ def replan(plan: Plan, state: ReplanState, zones: Sequence[NoFlyZoneM] | np.ndar
     active &= np.linalg.norm(goals[:, :2] - state.pos_m[:, :2], axis=1) > ARRIVED_M
     if not active.any():
         raise ReplanError("replan: every vehicle is at its goal; nothing left to replan")
-    bad_goal = vehicles_in_zones(goals, zarr)
+    bad_goal = vehicles_in_zones(goals, zones)
     if np.any(bad_goal[active] >= 0):
         i = int(np.nonzero(active & (bad_goal >= 0))[0][0])
-        raise ReplanError(f"replan: vehicle sysid {plan.vehicle_sysids[i]}: its goal is inside no-fly zone "
-                          f"{int(bad_goal[i])} of the new set; keeping the current plan")
+        raise ReplanError(f"replan: vehicle sysid {plan.vehicle_sysids[i]}: its goal is inside "
+                          f"{_zone_label(zones, int(bad_goal[i]))} of the new set; keeping the current plan")
 
     # 1. escape
     v_top = float(plan.speed_max_mps or lim.speed_max_mps)
     heading = state.vel_mps[:, :2] + 1e-3 * (goals[:, :2] - state.pos_m[:, :2])
-    exit_p, inside = escape_points(state.pos_m, zarr, margin_m=margin, alt_max_m=float(lim.alt_max_m),
+    exit_p, inside = escape_points(state.pos_m, zones, margin_m=margin, alt_max_m=float(lim.alt_max_m),
                                    heading=heading)
     inside &= active
     starts = state.pos_m.copy()
@@ -309,10 +396,10 @@ def replan(plan: Plan, state: ReplanState, zones: Sequence[NoFlyZoneM] | np.ndar
                     / (ESCAPE_SPEED * v_top))
         t1 = t0 + t_esc
         starts = state.pos_m + state.vel_mps * t_esc
-        into = vehicles_in_zones(starts, zarr, margin) >= 0
+        into = vehicles_in_zones(starts, zones, margin) >= 0
         starts[into | ~active] = state.pos_m[into | ~active]  # hold rather than fly into a zone
         for i in np.nonzero(inside)[0]:  # out the nearest wall unless a neighbour is there: the next nearest
-            starts[i] = _clear_exit(state.pos_m[i], exit_p[i], np.delete(starts, i, axis=0), zarr, margin, safety)
+            starts[i] = _clear_exit(state.pos_m[i], exit_p[i], np.delete(starts, i, axis=0), zones, margin, safety)
 
     # 2. remaining problem
     idx = np.nonzero(active)[0]
@@ -322,7 +409,7 @@ def replan(plan: Plan, state: ReplanState, zones: Sequence[NoFlyZoneM] | np.ndar
     lengths = np.linalg.norm(goals[idx, :2] - starts[idx, :2], axis=1)
     t_s, v_floor = _timing(lengths, n_inner, plan.arrival_time_s - t1, lim)
     sub_lim = replace(lim, speed_min_mps=v_floor) if v_floor < lim.speed_min_mps else lim
-    sub = _Remaining(world, starts[idx], goals[idx], zarr, n_inner, sub_lim)
+    sub = _Remaining(world, starts[idx], goals[idx], zarr, n_inner, sub_lim, polys)
     problem = build_problem(sub, t_s=t_s)
 
     # 3. warm start + staged NI-GWO
@@ -368,6 +455,7 @@ def replan(plan: Plan, state: ReplanState, zones: Sequence[NoFlyZoneM] | np.ndar
     new = replace(sub_plan, waypoints_m=wp, times_s=times, sysids=plan.vehicle_sysids,
                   nfz=tuple(NoFlyZoneM(x_m=float(a), y_m=float(b_), radius_m=float(r), height_m=float(h))
                             for a, b_, r, h in zarr),
+                  polygons=polys, area_m=plan.area_m or sub_plan.area_m,
                   speed_min_mps=plan.speed_min_mps, speed_max_mps=plan.speed_max_mps,
                   safety_distance_m=plan.safety_distance_m or sub_plan.safety_distance_m,
                   scenario=sub.to_dict() or dict(plan.scenario),
@@ -381,5 +469,6 @@ def replan_event(rp: Replan, *, n: int, path: str | None = None) -> dict[str, An
     """The flight-record event of one replan (plain JSON types): kind "replan" fields."""
     return {"n": n, "reason": rp.reason, "t_start_s": rp.params.get("t_start_s", rp.t_plan_s),
             "runtime_s": round(rp.runtime_s, 4), "fitness": rp.fitness, "feasible": bool(rp.plan.success),
-            "escapes": list(rp.escapes), "arrival_s": rp.plan.arrival_time_s, "n_zones": len(rp.plan.nfz),
+            "escapes": list(rp.escapes), "arrival_s": rp.plan.arrival_time_s,
+            "n_zones": len(rp.plan.nfz) + len(rp.plan.polygons),
             "plan_file": path}

@@ -350,6 +350,34 @@ def segment_exits_area(a_m: np.ndarray, b_m: np.ndarray, area: PolygonSet) -> np
     return out.reshape(lead)
 
 
+def closest_boundary_points(pts_xy: np.ndarray, ps: PolygonSet, k: int) -> np.ndarray:
+    """(n, 2) points [m] -> (n, 2) the nearest point of zone k's boundary (any of its rings)."""
+    p = np.asarray(pts_xy, dtype=float).reshape(-1, 2)
+    e = ps.edges[ps.start[k]:ps.start[k + 1]]
+    ax, ay, bx, by = (e[:, i][None, :] for i in range(4))
+    ex, ey = bx - ax, by - ay
+    t = np.clip(((p[:, 0, None] - ax) * ex + (p[:, 1, None] - ay) * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+    qx, qy = ax + t * ex, ay + t * ey  # (n, E)
+    j = np.argmin((p[:, 0, None] - qx) ** 2 + (p[:, 1, None] - qy) ** 2, axis=1)
+    r = np.arange(len(p))
+    return np.stack([qx[r, j], qy[r, j]], axis=1)
+
+
+def ray_exit_m(p_xy: np.ndarray, direction: np.ndarray, ps: PolygonSet, k: int) -> float:
+    """Distance [m] along the horizontal ray from ``p_xy`` (2,) in unit ``direction`` (2,) to where
+    it first leaves zone k (0 when it starts outside)."""
+    x0, x1, y0, y1 = ps.box[k]
+    p = np.asarray(p_xy, dtype=float)
+    length = 2.0 * (math.hypot(x1 - x0, y1 - y0) + math.hypot(p[0] - 0.5 * (x0 + x1), p[1] - 0.5 * (y0 + y1))) + 1.0
+    one = _subset(ps, k)
+    ze, zm = one.padded()
+    a = np.array([[p[0], p[1], 0.0]])
+    s = np.array([[direction[0] * length, direction[1] * length, 0.0]])
+    valid, t0, _, _, inside, _, _ = _intervals(a, s, ze, zm)
+    out = valid[0, 0] & ~inside[0, 0]
+    return float(t0[0, 0][out].min() * length) if out.any() else length
+
+
 def area_outside_m(pts_m: np.ndarray, area: PolygonSet) -> np.ndarray:
     """(..., >=2) points [m] -> (...) distance outside the operating area [m] (0 inside or on its
     boundary, and everywhere when there is no area)."""
