@@ -48,6 +48,7 @@ import numpy as np
 from gcs_planner.dwa.vehicle_model import MultirotorLimits, clip_velocity
 
 if TYPE_CHECKING:  # pragma: no cover
+    from gcs_planner.model.polygons import PolygonSet
     from gcs_planner.plan import Plan
 
 __all__ = [
@@ -371,6 +372,18 @@ def rollout(pos_m: np.ndarray, vel_mps: np.ndarray, cmds_mps: np.ndarray, cfg: D
 # ---------------------------------------------------------------------- step 3: evaluation
 
 
+class _EmptyPolygons:
+    """The kernel's polygon arguments when there are none."""
+
+    edges = np.zeros((0, 4))
+    start = np.zeros(1, dtype=np.int64)
+    floor = np.zeros(0)
+    ceiling = np.zeros(0)
+
+
+_NO_POLYGONS = _EmptyPolygons()
+
+
 def _segment_distance(x: np.ndarray, y: np.ndarray, z: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distance from points (x, y, z), each (S, T), to the nearest of G segments a[g] -> b[g]: (S, T)."""
     best = np.full(x.shape, np.inf)
@@ -415,6 +428,8 @@ class _Scene:
     r_eff: np.ndarray  # (K', T+1) conflict radius per step [m]
     soft: np.ndarray  # (K',) clearance radius [m]
     zones: np.ndarray  # (Z', 4) near zones: x, y, radius + vehicle radius, top [m]
+    poly: "PolygonSet | None"  # the polygon prisms (model.polygons), or None
+    poly_near: np.ndarray  # (P',) int64 indices of the prisms near enough to matter
     inside_zone: bool  # the vehicle is inside a zone now (then zones are a cost, not a constraint)
     ks: np.ndarray  # (T',) int steps for the path terms
     ref_pts: np.ndarray  # (T', 3) reference positions at those steps [m]
@@ -423,7 +438,8 @@ class _Scene:
     z_end: float  # reference altitude at the horizon [m]
 
 
-def _scene(pos: np.ndarray, t_s: float, ref: Reference, obstacles: Obstacles, nfz: np.ndarray, cfg: DwaConfig) -> _Scene:
+def _scene(pos: np.ndarray, t_s: float, ref: Reference, obstacles: Obstacles, nfz: np.ndarray, cfg: DwaConfig,
+           polygons: "PolygonSet | None" = None) -> _Scene:
     n, dt = cfg.n_steps, cfg.dt_s
     tk = dt * np.arange(n + 1)  # (T+1,) prediction times
     reach = max(cfg.speed_max_mps, cfg.vz_max_mps) * tk + 1e-6  # generous reach of any sample [m]
@@ -447,6 +463,13 @@ def _scene(pos: np.ndarray, t_s: float, ref: Reference, obstacles: Obstacles, nf
     inside = bool(np.any((gap_now < 0) & (pos[2] < zones[:, 3])))
     near = zones[gap_now < reach[-1] + cfg.nfz_buffer_m].copy()
     near[:, 2] += cfg.radius_m
+    poly_near = np.zeros(0, dtype=np.int64)
+    if polygons is not None and polygons.n:  # prisms: the gap is the signed distance to the boundary
+        from gcs_planner.model.polygons import signed_distance_m
+
+        pgap = signed_distance_m(pos[None, :2], polygons)[0] - cfg.radius_m  # (P,)
+        inside |= bool(np.any((pgap < 0) & (pos[2] > polygons.floor) & (pos[2] < polygons.ceiling)))
+        poly_near = np.nonzero(pgap < reach[-1] + cfg.nfz_buffer_m)[0].astype(np.int64)
     # path terms on every stride-th step
     stride = max(1, n // 10)
     ks = np.arange(stride, n + 1, stride)
@@ -455,11 +478,12 @@ def _scene(pos: np.ndarray, t_s: float, ref: Reference, obstacles: Obstacles, nf
     if seg.size == 0:  # before the start or after the end of the plan: the nearest leg
         seg = np.array([0 if t_s < ref.times_s[0] else len(ref.times_s) - 2])
     return _Scene(obs_p0=obstacles.pos_m[rel_k], obs_v=obstacles.vel_mps[rel_k], r_eff=r_eff, soft=soft[rel_k],
-                  zones=near, inside_zone=inside, ks=ks, ref_pts=ref.at(t_s + tk[ks]), seg_a=ref.path_m[seg],
+                  zones=near, poly=polygons, poly_near=poly_near, inside_zone=inside, ks=ks, ref_pts=ref.at(t_s + tk[ks]), seg_a=ref.path_m[seg],
                   seg_b=ref.path_m[seg + 1], z_end=float(ref.at(t_s + n * dt)[2]))
 
 
-def _terms_numpy(xyz: tuple[np.ndarray, np.ndarray, np.ndarray], sc: _Scene, dt: float) -> tuple[np.ndarray, ...]:
+def _terms_numpy(xyz: tuple[np.ndarray, np.ndarray, np.ndarray], sc: _Scene, dt: float,
+                 radius_m: float = 0.0) -> tuple[np.ndarray, ...]:
     """(ttc, hit obstacle, clearance, worst zone gap, track, sync), each (S,), from component-major rollouts."""
     x, y, z = xyz
     s_n, t_n = x.shape
@@ -484,6 +508,14 @@ def _terms_numpy(xyz: tuple[np.ndarray, np.ndarray, np.ndarray], sc: _Scene, dt:
     for zx, zy, zr, zh in sc.zones:
         gap = np.where(z < zh, np.hypot(x - zx, y - zy) - zr, np.inf)
         np.minimum(worst, gap.min(axis=1), out=worst)
+    if sc.poly_near.size:
+        from gcs_planner.model.polygons import signed_distance_m
+
+        sd = signed_distance_m(np.stack([x.ravel(), y.ravel()], axis=1), sc.poly)[:, sc.poly_near]  # (S T, P')
+        fl, ce = sc.poly.floor[sc.poly_near], sc.poly.ceiling[sc.poly_near]
+        zz = z.ravel()[:, None]
+        gap = np.where((zz > fl) & (zz < ce), sd - radius_m, np.inf).min(axis=1).reshape(x.shape)
+        np.minimum(worst, gap.min(axis=1), out=worst)
     xs, ys, zs = x[:, sc.ks], y[:, sc.ks], z[:, sc.ks]
     r = sc.ref_pts
     sync = np.sqrt((xs - r[:, 0]) ** 2 + (ys - r[:, 1]) ** 2 + (zs - r[:, 2]) ** 2).mean(axis=1)
@@ -493,17 +525,19 @@ def _terms_numpy(xyz: tuple[np.ndarray, np.ndarray, np.ndarray], sc: _Scene, dt:
 
 def raw_terms(
     pos_m: np.ndarray, vel_mps: np.ndarray, cmds_mps: np.ndarray, t_s: float, ref: Reference, obstacles: Obstacles,
-    nfz: np.ndarray, cfg: DwaConfig, *, backend: str = "numba",
+    nfz: np.ndarray, cfg: DwaConfig, *, backend: str = "numba", polygons: "PolygonSet | None" = None,
 ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray], bool]:
     """Roll out every command and measure it: (clipped cmds (S, 3), trajectories (S, T+1, 3),
     raw terms {ttc_s, closing_mps, clearance, zone_gap, track, sync, z_end} each (S,), vehicle inside
-    a zone now).
+    a zone now).  ``zone_gap`` is the smallest gap to a zone over the rollout: to a cylinder's
+    wall, or the signed distance to a polygon prism's boundary (``polygons``, between its floor
+    and ceiling), minus the vehicle radius.
 
     ``backend``: "numba" (fused kernel, :mod:`gcs_planner.dwa.kernel`) or "numpy" (the vectorized
     reference); same values to rounding.
     """
     pos = np.asarray(pos_m, dtype=float)
-    sc = _scene(pos, t_s, ref, obstacles, nfz, cfg)
+    sc = _scene(pos, t_s, ref, obstacles, nfz, cfg, polygons)
     lim = cfg.limits()
     if backend == "numba":
         from gcs_planner.dwa.kernel import raw_terms_kernel
@@ -511,13 +545,15 @@ def raw_terms(
         v0 = clip_velocity(np.asarray(vel_mps, dtype=float), lim)
         cmds = clip_velocity(np.asarray(cmds_mps, dtype=float), lim)
         traj = np.empty((cmds.shape[0], cfg.n_steps + 1, 3))
+        ps = sc.poly if sc.poly is not None else _NO_POLYGONS
         ttc, hit_j, clear, worst, track, sync = raw_terms_kernel(
             pos, v0, cmds, lim.accel_max_mps2, lim.accel_z_max_mps2, max(lim.tau_s, cfg.dt_s), cfg.dt_s,
             cfg.n_steps, sc.obs_p0, sc.obs_v, sc.r_eff ** 2, sc.soft, sc.zones, sc.ks.astype(np.int64),
-            sc.ref_pts, sc.seg_a, sc.seg_b, traj)
+            sc.ref_pts, sc.seg_a, sc.seg_b, traj, ps.edges, ps.start, ps.floor, ps.ceiling, sc.poly_near,
+            float(cfg.radius_m))
     elif backend == "numpy":
         cmds, xyz, _ = _rollout_xyz(pos, vel_mps, cmds_mps, cfg)
-        ttc, hit_j, clear, worst, track, sync = _terms_numpy(xyz, sc, cfg.dt_s)
+        ttc, hit_j, clear, worst, track, sync = _terms_numpy(xyz, sc, cfg.dt_s, cfg.radius_m)
         traj = np.stack(xyz, axis=-1)
     else:
         raise ValueError(f"raw_terms: unknown backend {backend!r}")
@@ -590,6 +626,7 @@ def _least_bad(ev: Evaluation, i_brake: int, dt: float) -> int:
 def dwa_control(
     *, pos_m: np.ndarray, vel_mps: np.ndarray, t_s: float, ref: Reference, obstacles: Obstacles | None = None,
     nfz: np.ndarray | None = None, cfg: DwaConfig, prev_cmd_mps: np.ndarray | None = None, backend: str = "numba",
+    polygons: "PolygonSet | None" = None,
 ) -> DwaDecision:
     """One DWA decision for one vehicle.
 
@@ -599,6 +636,8 @@ def dwa_control(
         ref: the vehicle's planned path and shared timestamps.
         obstacles: traffic and the other fleet vehicles, same frame (None = none).
         nfz: (Z, 4) no-fly zones x_m, y_m, radius_m, height_m (None/empty = none).
+        polygons: polygonal-prism zones as a :class:`gcs_planner.model.polygons.PolygonSet` (built
+            once per plan: ``polygon_set(plan.polygons)``), kept out of like the cylinders.
         cfg: parameters.  prev_cmd_mps: (3,) previous command, or None.
         backend: "numba" (fused kernel, default) or "numpy" (vectorized reference, same result).
 
@@ -621,7 +660,8 @@ def dwa_control(
 
     v_follow = path_following_velocity(pos, t_s, ref, cfg)
     cmds = sample_velocities(vel, v_follow, prev, cfg)
-    cmds, traj, raw, inside = raw_terms(pos, vel, cmds, t_s, ref, obstacles, nfz_arr, cfg, backend=backend)
+    cmds, traj, raw, inside = raw_terms(pos, vel, cmds, t_s, ref, obstacles, nfz_arr, cfg, backend=backend,
+                                        polygons=polygons)
     ev = evaluate(cmds, raw, inside, cfg, v_follow, prev)
     n_ok = int(ev.admissible.sum())
     if n_ok == 0:

@@ -18,6 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
+from gcs_planner.model.polygon_kernels import point_in
 from gcs_planner.optimize.numba_cache import configure as _configure_numba_cache
 
 _configure_numba_cache()  # before the first @njit: cache in the user's folder, not the package
@@ -25,7 +26,7 @@ _configure_numba_cache()  # before the first @njit: cache in the user's folder, 
 
 @njit(cache=True, error_model="numpy")
 def raw_terms_kernel(p0, v0, cmds, a_h, a_z, tau, dt, n, obs_p0, obs_v, r_eff2, soft, zones, ks, ref_pts,
-                     seg_a, seg_b, traj):
+                     seg_a, seg_b, traj, pe, pstart, pfloor, pceil, pnear, radius):
     """Per sample s (S = cmds.shape[0]): fills traj[s] (n+1, 3) and returns
     (ttc (S,) [s] or inf, hit (S,) int index of the obstacle of that first conflict or -1,
     clearance (S,) sum over obstacles of the soft intrusion [m] >= 0, worst_gap (S,) smallest zone-wall gap [m] or inf,
@@ -34,6 +35,8 @@ def raw_terms_kernel(p0, v0, cmds, a_h, a_z, tau, dt, n, obs_p0, obs_v, r_eff2, 
     obs_p0, obs_v (K, 3): obstacle positions / velocities; r_eff2 (K, n+1): squared conflict radius
     per step; soft (K,): clearance radius.  zones (Z, 4): x, y, radius + vehicle radius, top.
     ks (T',) int steps for the path terms; ref_pts (T', 3); seg_a, seg_b (G, 3) path legs.
+    pe, pstart, pfloor, pceil: polygon prisms (``model.polygons.PolygonSet`` arrays); pnear (P',)
+    the ones to test; their gap is the signed distance to the boundary minus ``radius`` [m].
     """
     s_n = cmds.shape[0]
     k_n = obs_p0.shape[0]
@@ -105,6 +108,13 @@ def raw_terms_kernel(p0, v0, cmds, a_h, a_z, tau, dt, n, obs_p0, obs_v, r_eff2, 
             for j in range(z_n):
                 if z < zones[j, 3]:
                     gap = math.hypot(x - zones[j, 0], y - zones[j, 1]) - zones[j, 2]
+                    if gap < worst[s]:
+                        worst[s] = gap
+            for q in range(pnear.shape[0]):
+                j = pnear[q]
+                if z > pfloor[j] and z < pceil[j]:
+                    inside, d = point_in(pe, pstart[j], pstart[j + 1], x, y)
+                    gap = (-d if inside else d) - radius
                     if gap < worst[s]:
                         worst[s] = gap
             if kk < t_n and ks[kk] == k:

@@ -18,7 +18,7 @@ Metrics (:attr:`SimResult.metrics`, plain JSON types):
   ``r_vehicle + r_obstacle`` (an event = entering that state; a pair inside for several steps
   counts once); ``collisions_vehicle``: two vehicles closer than ``2 r_vehicle``;
   ``separation_violations``: two vehicles closer than the plan's ``safety_distance_m``;
-- ``nfz_entries`` (a vehicle's centre entering a zone cylinder) and ``nfz_time_s``;
+- ``nfz_entries`` (a vehicle's centre entering a zone cylinder or polygon prism) and ``nfz_time_s``;
 - ``min_obstacle_clearance_m`` = min(distance - r_vehicle - r_obstacle) (negative = collision),
   ``min_vehicle_separation_m`` (centre to centre);
 - deviation from the plan: ``max/mean_cross_track_m`` (distance to the planned polyline) and
@@ -38,7 +38,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from gcs_planner.dwa.control import DwaConfig, DwaMode, Obstacles, Reference, dwa_control
-from gcs_planner.plan import Plan
+from gcs_planner.plan import Plan, split_zones
 from gcs_planner.dwa.traffic import Traffic, straight_obstacle
 from gcs_planner.dwa.vehicle_model import step
 
@@ -138,6 +138,8 @@ def simulate(
     refs = [Reference.from_plan(plan, i) for i in range(m_n)]
     goals = plan.waypoints_m[:, -1]
     nfz = np.array([[z.x_m, z.y_m, z.radius_m, z.height_m] for z in plan.nfz]).reshape(-1, 4)
+    polys = list(plan.polygons)  # polygon prisms, kept out of like the cylinders
+    ps = _polygon_set(polys)
     k_n = traffic.n_obstacles
     r_obs = traffic.radii_m
 
@@ -156,6 +158,7 @@ def simulate(
     prev: list[np.ndarray | None] = [None] * m_n
     events = sorted(zone_events, key=lambda e: e.t_s)
     zone_t = np.zeros(nfz.shape[0])  # (Z,) time each zone appeared [s]
+    poly_t = np.zeros(len(polys))  # (P,) time each polygon zone appeared [s]
     plans = [(0.0, plan)]  # (switch time, plan in force from then)
     replans: list[dict[str, Any]] = []
     pending: tuple[float, Any, dict[str, Any]] | None = None  # (switch time, new plan, event)
@@ -170,10 +173,16 @@ def simulate(
             pending = None
         while events and events[0].t_s <= t + 1e-9:
             ev = events.pop(0)
-            new_z = np.array([[z.x_m, z.y_m, z.radius_m, z.height_m] for z in ev.zones]).reshape(-1, 4)
+            new_c, new_p = split_zones(ev.zones)
+            new_z = np.array([[z.x_m, z.y_m, z.radius_m, z.height_m] for z in new_c]).reshape(-1, 4)
             nfz = np.vstack([nfz, new_z])  # the DWA keeps out of it from now on
             zone_t = np.concatenate([zone_t, np.full(new_z.shape[0], t)])
-            world, pending = _replan_in_sim(plans[-1][1], pos[:, k], vel[:, k], t, nfz, ~done, world, dt_s,
+            if new_p:
+                polys += new_p
+                ps = _polygon_set(polys)
+                poly_t = np.concatenate([poly_t, np.full(len(new_p), t)])
+            zone_set = (*split_zones(nfz)[0], *polys)
+            world, pending = _replan_in_sim(plans[-1][1], pos[:, k], vel[:, k], t, zone_set, ~done, world, dt_s,
                                             replan_delay_s, replan_budget, len(replans) + 1, replans)
         p_now, v_now = pos[:, k], vel[:, k]
         o_pos = traffic.positions_m(t)
@@ -188,7 +197,7 @@ def simulate(
                             vel_mps=np.concatenate([o_vel, v_now[others]]),
                             radius_m=np.concatenate([r_obs, np.full(m_n - 1, cfg.radius_m)]))
             d = dwa_control(pos_m=p_now[i], vel_mps=v_now[i], t_s=t, ref=refs[i], obstacles=obs, nfz=nfz,
-                            cfg=cfg, prev_cmd_mps=prev[i])
+                            cfg=cfg, prev_cmd_mps=prev[i], polygons=ps)
             cmd[i, k] = d.cmd_vel_mps
             prev[i] = d.cmd_vel_mps
             modes[i, k] = _MODE_CODE[d.mode]
@@ -204,17 +213,41 @@ def simulate(
     pos, vel, cmd, modes = pos[:, : last + 1], vel[:, : last + 1], cmd[:, :last], modes[:, :last]
     times = dt_s * np.arange(last + 1)
     o_track = traffic.positions_m(times) if k_n else np.zeros((last + 1, 0, 3))
-    metrics = _metrics(plans, cfg, pos, times, o_track, r_obs, nfz, arrival, modes, zone_t)
+    zones = _ZoneTimes(nfz=nfz, zone_t=zone_t, polygons=ps, poly_t=poly_t)
+    metrics = _metrics(plans, cfg, pos, times, o_track, r_obs, zones, arrival, modes)
     metrics["replans"] = replans
     if replans:
         sw = [r["t_switch_s"] for r in replans if r.get("t_switch_s") is not None]
-        metrics["nfz_entries_after_switch"] = _zone_entries(pos, times, nfz, zone_t, min(sw)) if sw else None
+        metrics["nfz_entries_after_switch"] = _zone_entries(pos, times, zones, min(sw)) if sw else None
     return SimResult(times_s=times, pos_m=pos, vel_mps=vel, cmd_mps=cmd, modes=modes, obstacle_pos_m=o_track,
                      obstacle_radius_m=r_obs, obstacle_ids=traffic.ids, planned_m=plan.waypoints_m,
                      planned_times_s=plan.times_s, arrival_time_s=arrival, metrics=metrics)
 
 
-def _replan_in_sim(plan: Plan, pos: np.ndarray, vel: np.ndarray, t: float, nfz: np.ndarray, active: np.ndarray,
+def _polygon_set(polys: Sequence[Any]) -> Any:
+    """The DWA's PolygonSet of the polygon zones, None without any."""
+    if not polys:
+        return None
+    from gcs_planner.model.polygons import polygon_set
+
+    return polygon_set(polys)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class _ZoneTimes:
+    """The zones of a simulation and when each appeared."""
+
+    nfz: np.ndarray  # (Z, 4) cylinders
+    zone_t: np.ndarray  # (Z,) [s]
+    polygons: Any  # PolygonSet of the P prisms, or None
+    poly_t: np.ndarray  # (P,) [s]
+
+    @property
+    def n(self) -> int:
+        return int(self.nfz.shape[0] + self.poly_t.shape[0])
+
+
+def _replan_in_sim(plan: Plan, pos: np.ndarray, vel: np.ndarray, t: float, nfz: Any, active: np.ndarray,
                    world: Any, dt_s: float, delay_s: float | None, budget: tuple[int, int] | None, n: int,
                    log: list[dict[str, Any]]) -> tuple[Any, tuple[float, Plan, dict[str, Any]] | None]:
     """One replan of the simulation, the live loop's way: (world, (switch time, plan, event) or None)."""
@@ -236,23 +269,30 @@ def _replan_in_sim(plan: Plan, pos: np.ndarray, vel: np.ndarray, t: float, nfz: 
     return world, (t + math.ceil(lag / dt_s - 1e-9) * dt_s, rp.plan, ev)
 
 
-def _inside_zones(pos: np.ndarray, times: np.ndarray, nfz: np.ndarray, zone_t: np.ndarray) -> np.ndarray:
-    """(T, M, Z) bool: a vehicle's centre inside a zone cylinder that has appeared."""
+def _inside_zones(pos: np.ndarray, times: np.ndarray, zones: _ZoneTimes) -> np.ndarray:
+    """(T, M, Z + P) bool: a vehicle's centre inside a zone cylinder, or strictly inside a polygon
+    prism, that has appeared."""
+    nfz = zones.nfz
     p_t = pos.transpose(1, 0, 2)
     inside = (np.hypot(p_t[..., None, 0] - nfz[:, 0], p_t[..., None, 1] - nfz[:, 1]) < nfz[:, 2]) & (
         p_t[..., None, 2] < nfz[:, 3])
-    return inside & (times[:, None, None] >= zone_t[None, None, :] - 1e-9)
+    inside &= times[:, None, None] >= zones.zone_t[None, None, :] - 1e-9
+    if zones.polygons is None:
+        return inside
+    from gcs_planner.model.polygons import points_inside
+
+    pin = points_inside(p_t, zones.polygons) & (times[:, None, None] >= zones.poly_t[None, None, :] - 1e-9)
+    return np.concatenate([inside, pin], axis=2)
 
 
-def _zone_entries(pos: np.ndarray, times: np.ndarray, nfz: np.ndarray, zone_t: np.ndarray, t_from: float) -> int:
+def _zone_entries(pos: np.ndarray, times: np.ndarray, zones: _ZoneTimes, t_from: float) -> int:
     """Zone entries (False -> True, the first instant counts) from ``t_from`` on."""
     keep = times >= t_from - 1e-9
-    return _events(_inside_zones(pos, times, nfz, zone_t)[keep]) if nfz.shape[0] else 0
+    return _events(_inside_zones(pos, times, zones)[keep]) if zones.n else 0
 
 
 def _metrics(plans: list[tuple[float, Plan]], cfg: DwaConfig, pos: np.ndarray, times: np.ndarray, o_track: np.ndarray,
-             r_obs: np.ndarray, nfz: np.ndarray, arrival: np.ndarray, modes: np.ndarray,
-             zone_t: np.ndarray) -> dict[str, Any]:
+             r_obs: np.ndarray, zones: _ZoneTimes, arrival: np.ndarray, modes: np.ndarray) -> dict[str, Any]:
     plan = plans[-1][1]
     t_plan = plan.arrival_time_s
     m_n, t_n = pos.shape[0], pos.shape[1]
@@ -276,9 +316,9 @@ def _metrics(plans: list[tuple[float, Plan]], cfg: DwaConfig, pos: np.ndarray, t
         min_sep = float(d_v.min())
     else:
         coll_v, sep_v, min_sep = 0, 0, math.inf
-    # no-fly zones (centre inside the cylinder)
-    if nfz.shape[0]:
-        inside = _inside_zones(pos, times, nfz, zone_t)  # (T, M, Z), each zone once it has appeared
+    # no-fly zones (centre inside the cylinder or the prism)
+    if zones.n:
+        inside = _inside_zones(pos, times, zones)  # (T, M, Z + P), each zone once it has appeared
         nfz_entries = _events(inside)
         nfz_time = float(np.any(inside, axis=2).sum() * dt)
     else:

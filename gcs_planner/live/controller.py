@@ -34,7 +34,9 @@ class DwaController:
         self._plan = plan
         self._cfg = cfg if cfg is not None else _default_dwa_config(plan)
         self._refs = [dwa.Reference(path_m=plan.waypoints_m[i], times_s=plan.times_s) for i in range(plan.n_vehicles)]
-        self._nfz = np.array([[z.x_m, z.y_m, z.radius_m, z.height_m] for z in plan.nfz], dtype=float).reshape(-1, 4)
+        self._nfz = np.zeros((0, 4))
+        self._polygons = None
+        self.set_zones((*plan.nfz, *plan.polygons))
         self._prev: dict[int, np.ndarray] = {}
         # warm-up: the first decision pays one-off set-up costs (about a second), not the live loop
         self.decide(0, plan.waypoints_m[0, 0], np.zeros(3), 0.0, _empty_tracks())
@@ -45,12 +47,18 @@ class DwaController:
         timestamps and zones); one assignment each, safe while a decision runs in another thread."""
         self._refs = [self._dwa.Reference(path_m=plan.waypoints_m[i], times_s=plan.times_s)
                       for i in range(plan.n_vehicles)]
-        self.set_zones(plan.nfz)
+        self.set_zones((*plan.nfz, *plan.polygons))
         self._plan = plan
 
     def set_zones(self, zones) -> None:
-        """The no-fly zones the DWA keeps out of (a sequence of NoFlyZoneM), from the next decision on."""
-        self._nfz = np.array([[z.x_m, z.y_m, z.radius_m, z.height_m] for z in zones], dtype=float).reshape(-1, 4)
+        """The no-fly zones the DWA keeps out of (a sequence of NoFlyZoneM and PolygonZoneM), from
+        the next decision on (each kind one assignment)."""
+        from gcs_planner.model.polygons import polygon_set
+        from gcs_planner.plan import nfz_array, split_zones
+
+        polys = split_zones(zones)[1]
+        self._polygons = polygon_set(polys) if polys else None
+        self._nfz = nfz_array(zones)
 
     @property
     def horizon_s(self) -> float:
@@ -62,7 +70,7 @@ class DwaController:
         obs = self._dwa.Obstacles(pos_m=obstacles.pos_m, vel_mps=obstacles.vel_mps, radius_m=obstacles.radius_m)
         d = self._dwa.dwa_control(pos_m=np.asarray(pos_m, float), vel_mps=np.asarray(vel_mps, float), t_s=float(t_s),
                                   ref=self._refs[index], obstacles=obs, nfz=self._nfz, cfg=self._cfg,
-                                  prev_cmd_mps=self._prev.get(index))
+                                  prev_cmd_mps=self._prev.get(index), polygons=self._polygons)
         cmd = np.asarray(d.cmd_vel_mps, dtype=float)
         self._prev[index] = cmd
         mode = getattr(d, "mode", "")

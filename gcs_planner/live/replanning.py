@@ -31,7 +31,7 @@ import numpy as np
 
 from gcs_planner.errors import ConfigError, GcsPlannerError
 from gcs_planner.live.state import VehicleState
-from gcs_planner.plan import NoFlyZoneM, Plan
+from gcs_planner.plan import NoFlyZoneM, Plan, PolygonZoneM
 from gcs_planner.scenario.zones import zone_top_default
 
 log = logging.getLogger(__name__)
@@ -95,7 +95,7 @@ class LiveReplanner:
         self.zones_file = Path(zones_file) if zones_file is not None else None
         self.out_dir = Path(out_dir) if out_dir is not None else None
         self.on_event = on_event
-        self.zones: list[NoFlyZoneM] = list(loop.plan.nfz)
+        self.zones: list[NoFlyZoneM | PolygonZoneM] = [*loop.plan.nfz, *loop.plan.polygons]
         self.replans: list[dict[str, Any]] = []  # one event dict per replan (done or failed)
         self.files: list[Path] = []
         self._first_plan = loop.plan
@@ -103,7 +103,7 @@ class LiveReplanner:
         self._pending: list[str] = []  # reasons waiting for the next replan
         self._running = False
         self._wake = asyncio.Event()
-        self._seen_file_zones: list[NoFlyZoneM] = []
+        self._seen_file_zones: list[NoFlyZoneM | PolygonZoneM] = []
         self._mtime: int | None = None
         self._blocked_since: dict[int, float] = {}
         self._t_last = -math.inf
@@ -113,9 +113,19 @@ class LiveReplanner:
         self._height_default = zone_top_default(loop.plan)
 
     # ------------------------------------------------------------------ inputs
-    def add_zone(self, zone: NoFlyZoneM, *, source: str = "api") -> None:
-        """A new no-fly zone (plan frame): the DWA avoids it now, a replan follows.  Call on the loop's
-        event-loop thread."""
+    def add_zone(self, zone: NoFlyZoneM | PolygonZoneM, *, source: str = "api") -> None:
+        """A new no-fly zone, a cylinder or a polygon prism (plan frame): the DWA avoids it now, a
+        replan follows.  Call on the loop's event-loop thread."""
+        if isinstance(zone, PolygonZoneM):  # validated on construction
+            self.zones.append(zone)
+            self._apply_zones()
+            self._emit("zone_added", None, source=source, name=zone.label(len(self.zones) - 1),
+                       points_m=[list(p) for p in zone.outer_m], floor_m=zone.floor_m, ceiling_m=zone.ceiling_m)
+            log.info("new polygon no-fly zone (%s): %d vertices, floor %s, ceiling %.1f m: replanning", source,
+                     len(zone.outer_m), "ground" if zone.floor_m is None else f"{zone.floor_m:.1f} m",
+                     zone.ceiling_m)
+            self.request(f"zone ({source})")
+            return
         if not (zone.radius_m > 0 and all(math.isfinite(v) for v in (zone.x_m, zone.y_m, zone.radius_m,
                                                                        zone.height_m))):
             raise ConfigError(f"zone ({zone.x_m}, {zone.y_m}) r {zone.radius_m}: must be finite with radius > 0",
@@ -226,11 +236,12 @@ class LiveReplanner:
                 self._world = plan_world(self._first_plan)
             p = self._first_plan
             replan(p, ReplanState(pos_m=p.waypoints_m[:, 0], vel_mps=np.zeros((p.n_vehicles, 3)), t_plan_s=0.0),
-                   p.nfz, world=self._world, n_agents=8, n_iter=1)
+                   (*p.nfz, *p.polygons), world=self._world, n_agents=8, n_iter=1)
         except (GcsPlannerError, ValueError) as exc:  # the real replan reports it
             log.debug("replan warm-up: %s", exc)
 
-    def _work(self, plan: Plan, state: Any, zones: list[NoFlyZoneM], reason: str, n: int) -> tuple[Any, Path | None]:
+    def _work(self, plan: Plan, state: Any, zones: list[NoFlyZoneM | PolygonZoneM], reason: str,
+              n: int) -> tuple[Any, Path | None]:
         from gcs_planner.plan_file import write_plan
         from gcs_planner.replan import plan_world, replan
 

@@ -76,3 +76,48 @@ def test_a_goal_inside_a_new_polygon_is_a_one_line_error(copter):
                        name="pad")
     with pytest.raises(ReplanError, match="sysid 3: its goal is inside polygon zone pad"):
         replan(plan, _state(plan), (tri,), world=world)
+
+
+def test_zones_files_read_polygons():
+    from gcs_planner.errors import ConfigError
+    from gcs_planner.scenario.zones import parse_zone_events, parse_zones
+
+    z = parse_zones('[[nfz]]\nx_m = 1\ny_m = 2\nradius_m = 3\n[[nfz_polygon]]\nname = "crane"\n'
+                    "points_m = [[0, 0], [10, 0], [10, 10]]\nfloor_m = 5\n", "z.toml", height_default_m=60.0)
+    assert z[1] == PolygonZoneM(outer_m=((0, 0), (10, 0), (10, 10)), floor_m=5.0, ceiling_m=60.0, name="crane")
+    with pytest.raises(ConfigError, match=r"z.toml: nfz_polygon\[0\]\.points_m: .*not simple"):
+        parse_zones("[[nfz_polygon]]\npoints_m = [[0, 0], [10, 10], [10, 0], [0, 10]]\nceiling_m = 9\n", "z.toml")
+    ev = parse_zone_events("[[event]]\nt_s = 4\n[[event.nfz_polygon]]\npoints_m = [[0, 0], [10, 0], [10, 10]]\n"
+                           "ceiling_m = 9\n", "e.toml")
+    assert isinstance(ev[0].zones[0], PolygonZoneM)
+
+
+def test_simulation_keeps_out_of_a_polygon_and_replans_on_a_polygon_event():
+    from dataclasses import replace
+
+    from gcs_planner.dwa.simulate import simulate
+    from gcs_planner.scenario.zones import ZoneEvent
+    from tests.live.helpers import lanes_plan
+
+    plan = lanes_plan(3, length_m=60.0, speed_mps=6.0)
+    t = np.linspace(0, plan.arrival_time_s, 300)
+    c = plan.position_at(t)[1, 150, :2]
+    zone = _l_zone(c, size=10.0, name="l")
+    ps = polygon_set([zone])
+    assert points_inside(plan.position_at(t).reshape(-1, 3), ps).any()  # the plan flies through it
+    # a concave zone known from the start (in the plan, not planned around), pointing at the middle
+    # lane: the DWA alone keeps out of it and gets there (a flat face across a lane is a local
+    # minimum of any DWA, where it stops in front of it: the replan below is what routes around that)
+    arrow = PolygonZoneM(outer_m=((c[0] - 4, 0.0), (c[0] + 6, -5.0), (c[0] + 3, 0.0), (c[0] + 6, 5.0)),
+                         ceiling_m=60.0)
+    assert points_inside(plan.position_at(t).reshape(-1, 3), polygon_set([arrow])).any()
+    res = simulate(replace(plan, polygons=(arrow,)))
+    assert res.metrics["nfz_entries"] == 0 and res.metrics["n_arrived"] == 3
+    assert not points_inside(res.pos_m.reshape(-1, 3), polygon_set([arrow])).any()
+    stuck = simulate(replace(plan, polygons=(zone,)))  # the L's flat face: kept out of, not passed
+    assert stuck.metrics["nfz_entries"] == 0 and not points_inside(stuck.pos_m.reshape(-1, 3), ps).any()
+    # the zone appearing at t = 2 s: the DWA keeps out, the remaining formation is replanned around it
+    res = simulate(plan, zone_events=[ZoneEvent(t_s=2.0, zones=(zone,))], replan_delay_s=0.3)
+    m = res.metrics
+    assert len(m["replans"]) == 1 and m["replans"][0]["feasible"] and m["replans"][0]["n_zones"] == 1
+    assert m["nfz_entries"] == 0 and m["n_arrived"] == 3 and m["separation_violations"] == 0
