@@ -132,7 +132,8 @@ def simulate_command(
             label = (f"encounter {worst} of {encounters} (closest)" if multi else
                      f"{encounters} crossing obstacles (seed {seed})" if encounters else
                      (traffic.name if traffic else "no traffic"))
-            draw_simulation(results[worst], out / "sim.png", nfz=plan.nfz + tuple(z for e in events for z in e.zones),
+            draw_simulation(results[worst], out / "sim.png",
+                            nfz=plan.nfz + plan.polygons + tuple(z for e in events for z in e.zones),
                             title=f"{plan.scenario_name}: {label}" + (" [static obstacles]" if static else ""))
         if multi:
             s = doc["summary"]

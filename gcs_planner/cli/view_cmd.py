@@ -34,7 +34,8 @@ def register(app: typer.Typer) -> None:
             size = write_view_html(build_view_figure(vi, n_frames=frames), target)
             for note in vi.notes:
                 typer.echo(f"note: {note}", err=True)
-            what = f"{vi.plan.n_vehicles} vehicles, {len(vi.plan.nfz)} zones" if vi.plan else f"{len(vi.missions)} missions"
+            what = (f"{vi.plan.n_vehicles} vehicles, {len(vi.plan.nfz) + len(vi.plan.polygons)} zones" if vi.plan
+                    else f"{len(vi.missions)} missions")
             typer.echo(f"wrote {target} ({size / 1e6:.1f} MB, {vi.kind}: {what})")
             if open_browser:
                 import webbrowser

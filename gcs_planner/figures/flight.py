@@ -2,7 +2,8 @@
 
 Left, from above (x east, y north in the plan's ENU frame): each vehicle's planned path dashed with
 its nodes, its flown track solid (start dot, end square), the traffic tracks as received dotted
-(magenta, labelled with the ICAO address) and the no-fly zones shaded.  Right, altitude z [m]
+(magenta, labelled with the ICAO address) and the no-fly zones shaded (cylinders and polygon
+prisms; the operating area dashed).  Right, altitude z [m]
 against the plan clock [s]: planned dashed (node to node), flown solid.  Plain data in (the CLI
 reads the record with :func:`gcs_planner.live.record.load_record`); saved by
 :func:`gcs_planner.figures.plan.save_figure`.
@@ -15,7 +16,7 @@ from typing import Mapping
 
 import numpy as np
 
-from gcs_planner.figures.plan import _COLORS, frame_top_view, plt, save_figure
+from gcs_planner.figures.plan import _COLORS, draw_polygon_zones_top, frame_top_view, plt, save_figure
 from gcs_planner.plan import Plan
 
 
@@ -27,6 +28,7 @@ def draw_flight(plan: Plan, tracks: Mapping[int, Mapping[str, np.ndarray]],
     for z in plan.nfz:
         ax.add_patch(plt.Circle((z.x_m, z.y_m), z.radius_m, color="tab:red", alpha=0.2, lw=0))
         ax.add_patch(plt.Circle((z.x_m, z.y_m), z.radius_m, fill=False, color="tab:red", lw=0.8))
+    draw_polygon_zones_top(ax, plan.polygons, plan.area_m, labels=False)
     pts = [plan.waypoints_m[..., :2].reshape(-1, 2)]
     for i, sysid in enumerate(plan.vehicle_sysids):
         c = _COLORS(i % 10)

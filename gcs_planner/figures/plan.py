@@ -52,6 +52,55 @@ def frame_top_view(ax: Any, lo: np.ndarray, hi: np.ndarray, pad_m: float) -> Non
     ax.grid(alpha=0.3)
 
 
+def draw_polygon_zones_top(ax: Any, polygons: Any, area_m: Any = (), *, labels: bool = True) -> None:
+    """Polygon prisms (:class:`~gcs_planner.plan.PolygonZoneM`, filled, their holes open) and an
+    operating area ring (dashed outline) on a top view ``ax``; each prism labelled with its name
+    (or ``P<k>``) and its floor / ceiling."""
+    from matplotlib.patches import PathPatch
+    from matplotlib.path import Path as MplPath
+
+    for k, z in enumerate(polygons):
+        verts, codes = [], []
+        for ring in z.rings():
+            r = np.asarray(ring, dtype=float)
+            verts += [*r, r[0]]
+            codes += [MplPath.MOVETO] + [MplPath.LINETO] * (len(r) - 1) + [MplPath.CLOSEPOLY]
+        path = MplPath(np.asarray(verts), codes)
+        ax.add_patch(PathPatch(path, facecolor="tab:red", alpha=0.25, lw=0))
+        ax.add_patch(PathPatch(path, fill=False, edgecolor="tab:red", lw=1))
+        if labels:
+            c = np.asarray(z.outer_m, dtype=float).mean(axis=0)
+            fl = "ground" if z.floor_m is None else f"{z.floor_m:.0f}"
+            ax.text(c[0], c[1], f"{z.name or f'P{k}'}\n{fl}-{z.ceiling_m:.0f} m", ha="center", va="center",
+                    fontsize=6, color="darkred")
+    if len(area_m):
+        a = np.asarray(tuple(area_m) + tuple(area_m[:1]), dtype=float)
+        ax.plot(a[:, 0], a[:, 1], "--", color="tab:green", lw=1.3, label="operating area")
+
+
+def _draw_polygon_zones_3d(ax: Any, plan: Plan, zmin: float) -> None:
+    """Walls of every prism ring (holes too) from its floor (or ``zmin``) to its ceiling, its
+    top outlined; the operating area as a dashed loop at ``zmin``."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    for z in plan.polygons:
+        lo = zmin if z.floor_m is None else z.floor_m
+        quads = []
+        for ring in z.rings():
+            r = np.asarray(ring, dtype=float)
+            q = np.roll(r, -1, axis=0)
+            quads += [[(a[0], a[1], lo), (b[0], b[1], lo), (b[0], b[1], z.ceiling_m), (a[0], a[1], z.ceiling_m)]
+                      for a, b in zip(r, q)]
+            loop = np.vstack([r, r[:1]])
+            ax.plot(loop[:, 0], loop[:, 1], np.full(len(loop), z.ceiling_m), color="tab:red", lw=0.8)
+            if z.floor_m is not None:
+                ax.plot(loop[:, 0], loop[:, 1], np.full(len(loop), lo), color="tab:red", lw=0.6, ls=":")
+        ax.add_collection3d(Poly3DCollection(quads, facecolor="tab:red", alpha=0.15, edgecolor="none"))
+    if plan.area_m:
+        a = np.asarray(plan.area_m + plan.area_m[:1], dtype=float)
+        ax.plot(a[:, 0], a[:, 1], np.full(len(a), zmin), "--", color="tab:green", lw=1.2)
+
+
 def _terrain_grid(terrain: Any, extent: tuple[float, float, float, float], n: int = 80):
     x0, x1, y0, y1 = extent
     gx, gy = np.meshgrid(np.linspace(x0, x1, n), np.linspace(y0, y1, n))
@@ -67,6 +116,9 @@ def _extent(plan: Plan, bounds: Any = None) -> tuple[float, float, float, float]
     pts = [wp[..., :2].reshape(-1, 2)]
     for z in plan.nfz:
         pts.append(np.array([[z.x_m - z.radius_m, z.y_m - z.radius_m], [z.x_m + z.radius_m, z.y_m + z.radius_m]]))
+    pts += [np.asarray(z.outer_m, dtype=float) for z in plan.polygons]
+    if plan.area_m:
+        pts.append(np.asarray(plan.area_m, dtype=float))
     p = np.vstack(pts)
     pad = 0.05 * float(np.ptp(p, axis=0).max() or 1.0)
     return (p[:, 0].min() - pad, p[:, 0].max() + pad, p[:, 1].min() - pad, p[:, 1].max() + pad)
@@ -74,7 +126,8 @@ def _extent(plan: Plan, bounds: Any = None) -> tuple[float, float, float, float]
 
 def plot_paths_3d(plan: Plan, path: str | Path, *, terrain: Any = None, bounds: Any = None,
                   title: str | None = None) -> Path:
-    """3-D view: each UAV's path, the no-fly-zone cylinders and the terrain surface."""
+    """3-D view: each UAV's path, the no-fly-zone cylinders and polygon prisms (holes as inner
+    walls, a floor drawn dotted), the operating area and the terrain surface."""
     ext = _extent(plan, bounds)
     fig = plt.figure(figsize=(8, 6.5))
     ax = fig.add_subplot(111, projection="3d")
@@ -87,6 +140,7 @@ def plot_paths_3d(plan: Plan, path: str | Path, *, terrain: Any = None, bounds: 
         T, H = np.meshgrid(th, hh)
         ax.plot_surface(z.x_m + z.radius_m * np.cos(T), z.y_m + z.radius_m * np.sin(T), H,
                         color="tab:red", alpha=0.18, linewidth=0)
+    _draw_polygon_zones_3d(ax, plan, zmin)
     for i, wp in enumerate(plan.waypoints_m):
         c = _COLORS(i % 10)
         ax.plot(wp[:, 0], wp[:, 1], wp[:, 2], "-o", color=c, ms=2.5, lw=1.6, label=f"UAV {i + 1}")
@@ -104,7 +158,8 @@ def plot_paths_3d(plan: Plan, path: str | Path, *, terrain: Any = None, bounds: 
 
 def plot_top_view(plan: Plan, path: str | Path, *, terrain: Any = None, bounds: Any = None,
                   title: str | None = None) -> Path:
-    """Top view: terrain contours, no-fly zones, paths with their nodes, start and goal slots."""
+    """Top view: terrain contours, no-fly zones (cylinders, polygon prisms with their holes and
+    heights), the operating area, paths with their nodes, start and goal slots."""
     ext = _extent(plan, bounds)
     fig, ax = plt.subplots(figsize=(7.5, 7))
     gx, gy, gz = _terrain_grid(terrain, ext, 120)
@@ -116,6 +171,7 @@ def plot_top_view(plan: Plan, path: str | Path, *, terrain: Any = None, bounds: 
         ax.add_patch(plt.Circle((z.x_m, z.y_m), z.radius_m, color="tab:red", alpha=0.25))
         ax.add_patch(plt.Circle((z.x_m, z.y_m), z.radius_m, fill=False, color="tab:red", lw=1))
         ax.text(z.x_m, z.y_m, str(k), ha="center", va="center", fontsize=7, color="darkred")
+    draw_polygon_zones_top(ax, plan.polygons, plan.area_m)
     for i, wp in enumerate(plan.waypoints_m):
         c = _COLORS(i % 10)
         ax.plot(wp[:, 0], wp[:, 1], "-o", color=c, ms=2.5, lw=1.5, label=f"UAV {i + 1}")

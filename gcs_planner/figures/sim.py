@@ -12,17 +12,17 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
-    from gcs_planner.plan import NoFlyZoneM
+    from gcs_planner.plan import NoFlyZoneM, PolygonZoneM
     from gcs_planner.dwa.simulate import SimResult
 
 
 def draw_simulation(
-    result: "SimResult", path: str | Path, *, nfz: Sequence["NoFlyZoneM"] = (), title: str = "",
+    result: "SimResult", path: str | Path, *, nfz: Sequence["NoFlyZoneM | PolygonZoneM"] = (), title: str = "",
     dpi: int = 130,
 ) -> Path:
     """Write ``path`` (PNG): left, top view (x east, y north) with the planned paths dashed, the
     flown paths solid, obstacle tracks dotted (a dot where each obstacle came closest to a vehicle)
-    and no-fly zones shaded; right, the clearance to obstacles and the separation between vehicles
+    and no-fly zones shaded (``nfz``: cylinders and polygon prisms); right, the clearance to obstacles and the separation between vehicles
     over time, with the collision / safety-distance lines."""
     import matplotlib
 
@@ -30,13 +30,18 @@ def draw_simulation(
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle
 
+    from gcs_planner.figures.plan import draw_polygon_zones_top
+    from gcs_planner.plan import split_zones
+
     path = Path(path)
+    nfz, polygons = split_zones(nfz)
     m = result.metrics
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13, 6), gridspec_kw={"width_ratios": [1.35, 1]})
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for z in nfz:
         ax.add_patch(Circle((z.x_m, z.y_m), z.radius_m, color="tab:red", alpha=0.18, lw=0))
         ax.add_patch(Circle((z.x_m, z.y_m), z.radius_m, fill=False, color="tab:red", lw=0.8))
+    draw_polygon_zones_top(ax, polygons, labels=False)
     for i in range(result.pos_m.shape[0]):
         c = colors[i % len(colors)]
         ax.plot(result.planned_m[i, :, 0], result.planned_m[i, :, 1], "--", color=c, lw=1.2, alpha=0.8)
@@ -61,6 +66,12 @@ def draw_simulation(
         if (lo[0] - 0.3 * span < z.x_m < hi[0] + 0.3 * span) and (lo[1] - 0.3 * span < z.y_m < hi[1] + 0.3 * span):
             lo[:2] = np.minimum(lo[:2], [z.x_m - z.radius_m, z.y_m - z.radius_m])
             hi[:2] = np.maximum(hi[:2], [z.x_m + z.radius_m, z.y_m + z.radius_m])
+    for z in polygons:
+        r = np.asarray(z.outer_m, dtype=float)
+        c = r.mean(axis=0)
+        if (lo[0] - 0.3 * span < c[0] < hi[0] + 0.3 * span) and (lo[1] - 0.3 * span < c[1] < hi[1] + 0.3 * span):
+            lo[:2] = np.minimum(lo[:2], r.min(axis=0))
+            hi[:2] = np.maximum(hi[:2], r.max(axis=0))
     from gcs_planner.figures.plan import frame_top_view
 
     frame_top_view(ax, lo, hi, 0.08 * max(hi[0] - lo[0], hi[1] - lo[1], 1.0))

@@ -42,13 +42,30 @@ def _colour(i: int) -> str:
 
 
 def zone_distances_m(p_m: np.ndarray, plan: Plan) -> np.ndarray:
-    """(M, Z) distance [m] from each position (M, 3) to each no-fly cylinder (0 inside)."""
-    if not plan.nfz:
-        return np.zeros((len(p_m), 0))
-    c = np.array([[z.x_m, z.y_m, z.radius_m, z.height_m] for z in plan.nfz])
-    dh = np.maximum(np.hypot(p_m[:, None, 0] - c[None, :, 0], p_m[:, None, 1] - c[None, :, 1]) - c[None, :, 2], 0.0)
-    dv = np.maximum(p_m[:, None, 2] - c[None, :, 3], 0.0)
-    return np.hypot(dh, dv)
+    """(M, Z + P) distance [m] from each position (M, 3) to each no-fly cylinder, then each
+    polygon prism (0 inside; over or under a prism counts the height to its ceiling / floor)."""
+    cols = [np.zeros((len(p_m), 0))]
+    if plan.nfz:
+        c = np.array([[z.x_m, z.y_m, z.radius_m, z.height_m] for z in plan.nfz])
+        dh = np.maximum(np.hypot(p_m[:, None, 0] - c[None, :, 0], p_m[:, None, 1] - c[None, :, 1]) - c[None, :, 2], 0.0)
+        dv = np.maximum(p_m[:, None, 2] - c[None, :, 3], 0.0)
+        cols.append(np.hypot(dh, dv))
+    if plan.polygons and len(p_m):
+        from gcs_planner.model.polygons import polygon_set, signed_distance_m
+
+        ps = polygon_set(plan.polygons)
+        dh = np.maximum(signed_distance_m(p_m[:, :2], ps), 0.0)
+        dv = np.maximum(np.maximum(p_m[:, None, 2] - ps.ceiling, ps.floor - p_m[:, None, 2]), 0.0)
+        cols.append(np.hypot(dh, dv))
+    elif plan.polygons:
+        cols.append(np.zeros((0, len(plan.polygons))))
+    return np.concatenate(cols, axis=1)
+
+
+def zone_names(plan: Plan) -> list[str]:
+    """The labels of :func:`zone_distances_m`'s columns: ``Z<k>`` for the cylinders, the name or
+    ``P<k>`` for the polygon prisms."""
+    return [f"Z{k + 1}" for k in range(len(plan.nfz))] + [z.name or f"P{k + 1}" for k, z in enumerate(plan.polygons)]
 
 
 def separations_m(p_m: np.ndarray) -> np.ndarray:
@@ -72,6 +89,7 @@ def instant_text(plan: Plan, t_s: float, p_m: np.ndarray, names: list[str], *, w
         lines.append(f"min separation {d[i, j]:.0f} m ({names[idx[i]]}-{names[idx[j]]}), "
                      f"safety {plan.safety_distance_m:.0f} m{flag}")
     zd = zone_distances_m(p_m[idx], plan) if len(idx) else np.zeros((0, 0))
+    znames = zone_names(plan)
     nearest = np.min(d, axis=1) if len(idx) >= 2 else np.full(len(idx), np.inf)
     order = np.argsort(nearest, kind="stable")[:MAX_INFO_ROWS] if len(idx) > MAX_INFO_ROWS else range(len(idx))
     for r in order:
@@ -80,7 +98,7 @@ def instant_text(plan: Plan, t_s: float, p_m: np.ndarray, names: list[str], *, w
             parts.append(f"nearest {names[idx[int(np.argmin(d[r]))]]} {nearest[r]:5.0f} m")
         if zd.shape[1]:
             k = int(np.argmin(zd[r]))
-            parts.append(f"zone Z{k + 1} {zd[r, k]:5.0f} m")
+            parts.append(f"zone {znames[k]} {zd[r, k]:5.0f} m")
         if lags_s is not None and np.isfinite(lags_s[idx[r]]):
             parts.append(f"lag {lags_s[idx[r]]:+.1f} s")
         lines.append(" · ".join(parts))
@@ -99,6 +117,9 @@ def _extent(vi: ViewInput) -> tuple[float, float, float, float]:
         pts.append(plan.waypoints_m[..., :2].reshape(-1, 2))
         pts += [np.array([[z.x_m - z.radius_m, z.y_m - z.radius_m], [z.x_m + z.radius_m, z.y_m + z.radius_m]])
                 for z in plan.nfz]
+        pts += [np.asarray(z.outer_m, dtype=float) for z in plan.polygons]
+        if plan.area_m:
+            pts.append(np.asarray(plan.area_m, dtype=float))
     pts += [m.xyz_m[:, :2] for m in vi.missions] + [t.xyz_m[:, :2] for t in vi.tracks]
     p = np.vstack(pts)
     if len(p) == 0:
@@ -182,6 +203,45 @@ class _Builder:
                                 legendgroup="zones", xaxis="x", yaxis="y"), "zone_top", index=k)
             self.fig.add_annotation(x=z.x_m, y=z.y_m, text=f"Z{k + 1}", showarrow=False, xref="x", yref="y",
                                     font={"size": 10, "color": "#7b241c"})
+        self.polygon_zones(z_floor)
+
+    def polygon_zones(self, z_floor: float) -> None:
+        """The polygon prisms: a wall surface per ring (outer and holes) from the floor (or the
+        lowest ground) to the ceiling; in the top view one filled path whose holes stay open
+        (outer counter-clockwise, holes clockwise: the non-zero fill rule leaves them out); the
+        operating area as a dashed loop in both."""
+        for k, z in enumerate(self.plan.polygons):
+            name = z.name or f"P{k + 1}"
+            lo = z_floor if z.floor_m is None else z.floor_m
+            text = (f"no-fly zone {name} (polygon, {len(z.outer_m)} vertices, {len(z.holes_m)} holes)<br>"
+                    f"floor {'ground' if z.floor_m is None else f'{z.floor_m:.0f} m'}, ceiling {z.ceiling_m:.0f} m"
+                    " above origin")
+            tx, ty = [], []
+            for ring in z.rings():
+                r = np.asarray(ring + ring[:1], dtype=float)
+                self.add(go.Surface(x=np.vstack([r[:, 0], r[:, 0]]), y=np.vstack([r[:, 1], r[:, 1]]),
+                                    z=np.vstack([np.full(len(r), lo), np.full(len(r), z.ceiling_m)]),
+                                    colorscale=[[0, ZONE_COLOUR], [1, ZONE_COLOUR]], showscale=False, opacity=0.28,
+                                    hovertemplate=text + "<extra></extra>", name="no-fly zones",
+                                    showlegend=not self.plan.nfz and k == 0 and ring is z.outer_m,
+                                    legendgroup="zones"), "polygon_zone", index=k)
+                tx += [*r[:, 0], None]
+                ty += [*r[:, 1], None]
+            self.add(go.Scatter(x=tx, y=ty, fill="toself", fillcolor="rgba(192,57,43,0.25)", mode="lines",
+                                line={"color": ZONE_COLOUR, "width": 1}, hoveron="fills", text=text,
+                                hovertemplate="%{text}<extra></extra>", name=name, showlegend=False,
+                                legendgroup="zones", xaxis="x", yaxis="y"), "polygon_zone_top", index=k)
+            c = np.asarray(z.outer_m, dtype=float).mean(axis=0)
+            self.fig.add_annotation(x=float(c[0]), y=float(c[1]), text=name, showarrow=False, xref="x", yref="y",
+                                    font={"size": 10, "color": "#7b241c"})
+        if self.plan.area_m:
+            a = np.asarray(self.plan.area_m + self.plan.area_m[:1], dtype=float)
+            line = {"color": "#2e8b57", "width": 2, "dash": "dash"}
+            self.add(go.Scatter3d(x=a[:, 0], y=a[:, 1], z=np.full(len(a), z_floor), mode="lines", line=line,
+                                  name="operating area", hovertemplate="operating area<extra></extra>"), "area")
+            self.add(go.Scatter(x=a[:, 0], y=a[:, 1], mode="lines", line=line, name="operating area",
+                                showlegend=False, hovertemplate="operating area<extra></extra>", xaxis="x", yaxis="y"),
+                     "area_top")
 
     def paths(self) -> None:
         plan = self.plan
@@ -418,7 +478,8 @@ def build_view_figure(vi: ViewInput, *, n_frames: int = 121) -> go.Figure:
     x0, x1, y0, y1 = b.extent
     fig = b.fig
     title = {"result": "plan", "export": "export", "record": "flight record"}[vi.kind]
-    subtitle = (f"{vi.plan.scenario_name}: {vi.plan.n_vehicles} vehicles, {len(vi.plan.nfz)} no-fly zones, "
+    subtitle = (f"{vi.plan.scenario_name}: {vi.plan.n_vehicles} vehicles, "
+                f"{len(vi.plan.nfz) + len(vi.plan.polygons)} no-fly zones, "
                 f"arrival {vi.plan.arrival_time_s:.1f} s, safety distance {vi.plan.safety_distance_m:.0f} m"
                 if vi.plan else f"{len(vi.missions)} missions")
     fig.update_layout(
