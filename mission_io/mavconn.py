@@ -117,6 +117,7 @@ class MavConn:
             raise LinkError(f"cannot open {u}: {exc} (pip install pyserial)") from None
         if self.signing is not None:
             self.verifier = sg.install(self._conn.mav, self.signing)
+        _guard_udp_clients(self._conn)
         if hasattr(self._conn, "handle_eof"):  # TCP: pymavlink would print "EOF on TCP socket" forever
             self._conn.handle_eof = lambda: self._peer_gone("the peer closed the TCP connection")
             self._conn.handle_disconnect = lambda: self._peer_gone("the TCP connection was reset")
@@ -332,3 +333,21 @@ class Mailbox:
                 n += 1
             except queue.Empty:
                 return n
+
+
+class _SnapshotSet(set):
+    """A set whose iteration walks a copy (taken atomically, in C, under the GIL)."""
+
+    def __iter__(self):
+        return iter(set.copy(self))
+
+
+def _guard_udp_clients(conn: Any) -> None:
+    """pymavlink's ``udpin`` socket (``mavudp``, 2.4.4x and later) remembers every address it hears
+    from in ``conn.clients`` (added by ``recv``) and ``write`` iterates over that set: with our
+    receiver thread reading while another thread sends, a new sender's first packet raised
+    "Set changed size during iteration" in the sending thread (seen under hostile frames from a
+    second address).  Iterating a snapshot makes the send side safe; nothing else changes."""
+    clients = getattr(conn, "clients", None)
+    if isinstance(clients, set) and not isinstance(clients, _SnapshotSet):
+        conn.clients = _SnapshotSet(clients)
