@@ -92,7 +92,8 @@ def export_fleet(
     ``over_zone_policy``: error | exclude | include (see :class:`OverZonePolicy`).
     ``home_ground_m``: ground height under each start above the plan frame's z = 0 [m] (one value or
     one per vehicle); None: the plan's scenario terrain under each start (0 without terrain).
-    ``source_path`` is recorded in the manifest.
+    ``source_path`` (the result JSON, as a path from the working directory) is recorded in the
+    manifest relative to ``out_dir`` (:func:`mission_io.fleet.source_path_for`).
 
     Raises :class:`ConfigError` for bad options or an over-zone conflict under ``error`` and
     :class:`MissionFormatError` if a file fails validation; in both cases nothing is written.
@@ -107,7 +108,10 @@ def export_fleet(
     exports = convert_plan(plan, options)
     out = Path(out_dir)
     rendered = [render_vehicle(ve, fmts) for ve in exports]
-    manifest = build_manifest(plan, exports, rendered, options, fmts, source_path)
+    from mission_io.fleet import source_path_for
+
+    src = source_path_for(source_path, out) if source_path is not None else None
+    manifest = build_manifest(plan, exports, rendered, options, fmts, src)
     fleet_text = manifest_to_text(manifest)
     manifest_from_dict(json.loads(fleet_text), out / "fleet.json")
     for files in rendered:

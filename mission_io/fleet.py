@@ -11,6 +11,8 @@ Layout (format ``gcs-planner/fleet`` version 1)::
      "options": {"flavour", "end_action", "frame", "over_zone", "formats": [...]},
      "times_s": [...], "arrival_time_s": ...,
      "source": {"path", "algorithm", "seed", "fitness", "success", "message", "costs", "metrics", ...},
+     # source.path: the result JSON, relative to this file's folder (or absolute); files written
+     # before issue 20 hold it relative to where the export ran: source_plan_path() tries both
      "vehicles": [{"index", "sysid", "name", "flavour", "home": {lat_deg, lon_deg, alt_amsl_m},
                    "files": {"plan": "uav1.plan", "waypoints": ..., "fence": ..., "rally": ...},
                    "takeoff_offset_s": 0.0, "arrival_time_s", "n_items", "n_fence_items", "n_rally_items",
@@ -203,6 +205,38 @@ def read_fleet(path: str | Path) -> FleetManifest:
 
     tree = read_json_file(path)
     return manifest_from_dict(tree, path)
+
+
+def source_path_for(source: str | Path, out_dir: str | Path) -> str:
+    """How ``fleet.json`` in ``out_dir`` records the result JSON ``source`` (a path as the user gave
+    it, relative to the working directory): relative to ``out_dir``, so that the folders can move
+    together and any command finds it from the manifest alone; absolute when no relative path
+    exists (another drive)."""
+    import os
+
+    src, out = Path(source).absolute(), Path(out_dir).absolute()
+    try:
+        return Path(os.path.relpath(src, out)).as_posix()
+    except ValueError:
+        return str(src)
+
+
+def source_plan_path(manifest: FleetManifest, manifest_path: str | Path) -> Path | None:
+    """The source plan (``source.path``) of the manifest at ``manifest_path``, resolved: absolute as
+    it is; relative against the manifest's folder (how exports write it) and, for manifests written
+    before that, against the working directory.  The first that exists, else the folder-relative
+    one (for the message); None when the manifest names none."""
+    src = (manifest.source or {}).get("path")
+    if not isinstance(src, str) or not src:
+        return None
+    p = Path(src)
+    if p.is_absolute():
+        return p
+    folder = Path(manifest_path).parent if Path(manifest_path).suffix == ".json" else Path(manifest_path)
+    for cand in (folder / p, Path.cwd() / p):
+        if cand.is_file():
+            return cand
+    return folder / p
 
 
 def load_vehicle_mission(v: FleetVehicle, base_dir: str | Path, *, manifest: str | Path | None = None) -> VehicleMission:

@@ -60,10 +60,15 @@ class AutopilotInfo:
     autopilot: int  # MAV_AUTOPILOT (3 ArduPilot, 12 PX4, 0 generic)
     vehicle_type: int  # MAV_TYPE
     last_seen_s: float  # time.monotonic() of the latest heartbeat [s]
+    base_mode: int = 0  # HEARTBEAT base_mode (128: armed)
 
     @property
     def is_ardupilot(self) -> bool:
         return self.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
 
 
 class MavConn:
@@ -276,7 +281,8 @@ class MavConn:
                     if self.verifier is None and sg.is_signed_frame(msg):
                         self._signed_by.add(src)
                     info = AutopilotInfo(sysid=src, compid=msg.get_srcComponent(), autopilot=msg.autopilot,
-                                         vehicle_type=msg.type, last_seen_s=time.monotonic())
+                                         vehicle_type=msg.type, last_seen_s=time.monotonic(),
+                                         base_mode=int(msg.base_mode))
                     with self._hb_cond:
                         self._autopilots[src] = info
                         self._hb_cond.notify_all()

@@ -1,21 +1,30 @@
 """How the mock ArduCopter stores a mission item: its integer storage, and what reads back.
 
-Models, item by item, what a real ArduCopter (master, 2025, software-in-the-loop) hands back
-after an upload, as measured in ``/work/shared/reference/mavlink-live.md`` ("What a real
-ArduCopter does", "What it stores is not what it was sent"):
+Models, item by item, what a real ArduCopter (2025-07, the shipped SITL rig) hands back after an
+upload, as measured by the conformance probe ``storage.items`` (``tests/conformance/
+real_facts.json``) and, before, in ``/work/shared/reference/mavlink-live.md``, by the mechanism
+of ArduPilot's ``AP_Mission`` storage (a command id, a 16-bit ``p1``, and either a Location - 24-bit
+altitude in cm, lat/lon degE7, a relative-altitude / terrain flag and a direction bit - or a small
+command-specific struct):
 
-* altitudes (z) of every mission item, in every altitude frame: ArduPilot keeps a ``Location``
-  whose altitude is an ``int32`` in centimetres, set as ``packet.z * 100.0f`` (float32 product,
-  C truncation toward zero) and read back as ``alt * 0.01f`` (19.851 -> 19.85, -0.148 -> -0.14);
-* NAV_WAYPOINT (16): param1 (hold) kept as an integer number of seconds (a C cast: 2.5 -> 2,
-  NaN -> 0); param2 (acceptance radius), param3 (pass radius) and param4 (yaw) read back 0;
-* NaN params of NAV_TAKEOFF (22) read back 0; NAV_LAND (21) param4 NaN reads back 1;
-* DO_CHANGE_SPEED (178) sent in frame MISSION (2) reads back in frame GLOBAL (0), params exact;
+* altitudes (z) of every mission item: ``int32 alt_cm = packet.z * 100.0f`` (float32 product,
+  C truncation toward zero) read back as ``alt * 0.01f`` (19.851 -> 19.85, -0.148 -> -0.14);
+* NAV_WAYPOINT (16): ``p1`` = param1 (the hold, whole seconds: 2.5 -> 2); param2/3/4 read back 0;
+* NAV_TAKEOFF (22): ``p1`` = param1 (3.7 -> 3); param2/3/4 read back 0;
+* NAV_LAND (21): ``p1`` = param1 (5.5 -> 5); param4 is a direction bit, set when it is negative:
+  read back -1 if it was, else 1 (0 -> 1, NaN -> 1); param2/3 read back 0;
+* NAV_LOITER_UNLIM (17): ``p1`` = |param3| (the radius), the direction bit = param3 < 0: read back
+  param3 = +-p1 (-12.7 -> -12); param1/2/4 read back 0;
+* NAV_RETURN_TO_LAUNCH (20) and DO_CHANGE_SPEED (178) have no Location: read back in frame GLOBAL
+  (0) whatever was sent; DO_CHANGE_SPEED keeps its speed type (param1) and throttle (param3) as
+  integers and the speed (param2) as a float;
+* a Location's frame reads back from its flags: relative (3/6) -> 3, terrain (10/11) -> 10,
+  anything else (0/5, and MISSION 2) -> 0;
 * fence circles (5003/5004): radius and centre exact; lat/lon degE7: exact;
 * rally points (5100): altitude kept as an integer number of metres (15.55 -> 15).
 
-What the reference does not list (other commands' params, fence polygon vertices) is kept as sent:
-not known, so not invented.  Item 0 (home) and the boot-time refusal are
+What neither the probe nor the storage says (other commands' params, fence polygon vertices) is
+kept as sent: not known, so not invented.  Item 0 (home) and the boot-time refusal are
 :mod:`sitl_mock.mission_server`'s.
 
 This is written independently of the client's storage model (:mod:`mission_io.storage`, a table
@@ -38,7 +47,9 @@ __all__ = ["ap_stored"]
 
 _F100 = np.float32(100.0)
 _F001 = np.float32(0.01)
-_GLOBAL_FRAME, _MISSION_FRAME = 0, 2
+# commands AP_Mission keeps with a Location (stored_in_location)
+_WITH_LOCATION = frozenset({16, 17, 18, 19, 21, 22, 30, 31, 82, 84, 85, 92, 94, 179, 189, 191, 201})
+_RELATIVE_FRAMES, _TERRAIN_FRAMES = frozenset({3, 6}), frozenset({10, 11})
 
 
 def _c_int(v: float) -> int:
@@ -59,25 +70,47 @@ def _alt_m(alt_cm: int) -> float:
     return float(np.float32(alt_cm) * _F001)
 
 
-def _nan0(v: float) -> float:
-    return 0.0 if math.isnan(v) else v
+def _f32(v: float) -> float:
+    return float(np.float32(v))
+
+
+def _location_frame(frame: int) -> int:
+    """The frame a Location reads back in, from its relative / terrain flags."""
+    if frame in _TERRAIN_FRAMES:
+        return 10
+    return 3 if frame in _RELATIVE_FRAMES else 0
+
+
+def _stored_mission(it: MissionItem) -> MissionItem:
+    cmd = it.command
+    p = (it.param1, it.param2, it.param3, it.param4)  # what reads back, by default: as sent
+    if cmd == 16 or cmd == 22:
+        p = (float(_c_int(it.param1)), 0.0, 0.0, 0.0)  # p1 only
+    elif cmd == 21:
+        ccw = bool(it.param4 < 0)  # NaN: the bit stays clear
+        p = (float(_c_int(it.param1)), 0.0, 0.0, -1.0 if ccw else 1.0)
+    elif cmd == 17:
+        radius = _c_int(abs(it.param3)) if not math.isnan(it.param3) else 0
+        p = (0.0, 0.0, float(-radius if it.param3 < 0 else radius), 0.0)
+    elif cmd == 20:
+        p = (0.0, 0.0, 0.0, 0.0)
+    elif cmd == 178:
+        p = (float(_c_int(it.param1)), _f32(it.param2), float(_c_int(it.param3)), 0.0)
+    if cmd in _WITH_LOCATION:
+        frame = _location_frame(it.frame)
+    elif cmd in (20, 178):
+        frame = 0  # no Location: the read-back's default frame
+    else:
+        frame = it.frame
+    return replace(it, frame=frame, param1=p[0], param2=p[1], param3=p[2], param4=p[3],
+                   z=_alt_m(_alt_cm(it.z)))
 
 
 def ap_stored(it: MissionItem) -> MissionItem:
     """The item as the mock ArduCopter reads it back after storing it (mission item 0, home, is
     not handled here)."""
     if it.mission_type == 0:
-        cmd = it.command
-        if cmd == 16:
-            it = replace(it, param1=float(_c_int(it.param1)), param2=0.0, param3=0.0, param4=0.0)
-        elif cmd == 22:
-            it = replace(it, param1=_nan0(it.param1), param2=_nan0(it.param2), param3=_nan0(it.param3),
-                         param4=_nan0(it.param4))
-        elif cmd == 21 and math.isnan(it.param4):
-            it = replace(it, param4=1.0)
-        elif cmd == 178 and it.frame == _MISSION_FRAME:
-            it = replace(it, frame=_GLOBAL_FRAME)
-        return replace(it, z=_alt_m(_alt_cm(it.z)))
+        return _stored_mission(it)
     if it.mission_type == 2 and it.command == 5100:
         return replace(it, z=float(_c_int(it.z)))
     return it

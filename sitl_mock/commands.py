@@ -64,15 +64,17 @@ class CommandsMixin:
     def request_mode(self, mode: Px4Mode | ApMode, link=None) -> int:
         """Apply a mode-change request with the flavour's rules; returns a MAV_RESULT."""
         now = time.monotonic()
-        if mode is Px4Mode.OFFBOARD:
+        # measured on the rigs (conformance probe modes.ground): on the ground, disarmed, both take
+        # every mode our links set, PX4 OFFBOARD without a setpoint and AUTO / MISSION without a
+        # mission included; the checks below are the armed ones (arming refuses those modes instead)
+        grounded = not self.armed and self.on_ground
+        if mode is Px4Mode.OFFBOARD and not grounded:
             sp = self.last_setpoint
             if sp is None or now - sp.t_s > FRESH_SETPOINT_S:
                 self.statustext(link, 6, "Switching to Offboard is currently not available")
                 return TEMP_REJECTED
-        if mode in MISSION_MODES:
-            real = [it for it in self.missions.held[0]
-                    if not (self.flavour is Flavour.ARDUPILOT and it.seq == 0)]
-            if not real:
+        if mode in MISSION_MODES and not grounded:
+            if not self._has_mission():
                 if self.flavour is Flavour.PX4:
                     self.statustext(link, 6, "Switching to Mission is currently not available")
                     return TEMP_REJECTED
@@ -85,6 +87,33 @@ class CommandsMixin:
                 self._takeoff_alt = max(-self.pos[2], self.params.get("MIS_TAKEOFF_ALT"))
         self._set_mode(mode, "requested")
         return ACCEPTED
+
+    def _has_mission(self) -> bool:
+        """Whether the vehicle holds a mission item to fly (ArduPilot's item 0 is home)."""
+        return any(not (self.flavour is Flavour.ARDUPILOT and it.seq == 0) for it in self.missions.held[0])
+
+    def _mode_refuses_arming(self, link) -> int | None:
+        """The MAV_RESULT (and STATUSTEXT) of arming in a mode that does not arm, else None
+        (measured: conformance probe arming.refusals; ArduCopter AUTO with a mission from its source)."""
+        if self.flavour is Flavour.ARDUPILOT:
+            if self.mode is ApMode.AUTO:
+                if not self._has_mission():
+                    self.statustext(link, 2, "PreArm: Mode requires mission")
+                    self.statustext(link, 2, "Arm: Mode requires mission")
+                else:
+                    self.statustext(link, 2, "Arm: Mode not armable")
+                return FAILED
+            if self.mode is ApMode.LAND:
+                self.statustext(link, 2, "Arm: LAND mode not armable")
+                return FAILED
+            return None
+        sp = self.last_setpoint
+        no_setpoint = sp is None or time.monotonic() - sp.t_s > FRESH_SETPOINT_S
+        if (self.mode is Px4Mode.LAND or (self.mode is Px4Mode.MISSION and not self._has_mission())
+                or (self.mode is Px4Mode.OFFBOARD and no_setpoint)):
+            self.statustext(link, 2, "Arming denied: Resolve system health failures first")
+            return TEMP_REJECTED
+        return None
 
     def _arm(self, arm: bool, force: bool, link) -> int:
         now = time.monotonic()
@@ -103,10 +132,11 @@ class CommandsMixin:
                     return FAILED
                 self.statustext(link, 2, "Arming denied: Preflight Fail: ekf2 not ready")
                 return TEMP_REJECTED
-            if self.flavour is Flavour.ARDUPILOT and self.mode is ApMode.AUTO and not force:
-                self.statustext(link, 2, "Arm: Mode not armable")
-                return FAILED
+            refused = None if force else self._mode_refuses_arming(link)
+            if refused is not None:
+                return refused
             self.armed = True
+            self.statustext(link, 6, "Arming motors" if self.flavour is Flavour.ARDUPILOT else "Armed by external command")
             self._has_flown = False
             self._ground_since = None
             self.arm_history.append((now, True))
@@ -175,6 +205,8 @@ class CommandsMixin:
             return self.request_mode(Px4Mode.RTL if self.flavour is Flavour.PX4 else ApMode.RTL,
                                      link), None
         if cmd == 300:  # MISSION_START
+            if self.flavour is Flavour.PX4 and not self.armed:
+                return DENIED, None  # measured (commands.acks)
             first = _i(p[0])
             res = self.request_mode(Px4Mode.MISSION if self.flavour is Flavour.PX4 else ApMode.AUTO,
                                     link)
@@ -186,6 +218,8 @@ class CommandsMixin:
         if cmd == 224:  # DO_SET_MISSION_CURRENT
             return (ACCEPTED if self.set_mission_current(_i(p[0])) else DENIED), None
         if cmd == 178:  # DO_CHANGE_SPEED
+            if self.flavour is Flavour.ARDUPILOT and not self.armed:
+                return FAILED, None  # measured (commands.acks): ArduCopter takes it in flight only
             if _f(p[1]) > 0:
                 self._cruise_mps = float(p[1])
             return ACCEPTED, None
@@ -217,6 +251,10 @@ class CommandsMixin:
         return UNSUPPORTED, None
 
     def _takeoff_cmd(self, alt7: float, frame: int | None, link) -> int:
+        if not self.armed and self.flavour is Flavour.PX4 and self.on_ground:
+            self._set_mode(Px4Mode.TAKEOFF, "takeoff command, disarmed")  # measured: ACCEPTED, stays on
+            self._takeoff_alt = None  # the ground in TAKEOFF (commands.acks)
+            return ACCEPTED
         if not self.armed:
             self.statustext(link, 4, "Takeoff denied: disarmed" if self.flavour is Flavour.PX4
                             else "Takeoff: not armed")

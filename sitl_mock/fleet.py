@@ -39,6 +39,7 @@ from gcs_planner.plan import GeoOrigin  # noqa: E402
 from gcs_planner.dwa.vehicle_model import MultirotorLimits, step  # noqa: E402
 from gcs_planner.link.signing import SigningCounts, Verifier, next_link_id, sign_outgoing  # noqa: E402
 from sitl_mock.modes import Flavour  # noqa: E402
+from sitl_mock.signing import checks  # noqa: E402
 from sitl_mock.traffic_feed import (RECEIVER_AUTOPILOT, RECEIVER_COMPID, RECEIVER_SYSID,  # noqa: E402
                                     RECEIVER_TYPE, AdsbReporter, ReceiverModel)
 from sitl_mock.vehicle import MockVehicle  # noqa: E402
@@ -492,7 +493,7 @@ class MockFleet:
                 self._handle(v, msg, link, now)
 
     def _handle(self, v: MockVehicle, msg, link: Link, now: float) -> None:
-        if v.signing is not None and not v.signing.accept(msg):
+        if checks(v, link) and not v.signing.accept(msg):
             return  # unsigned / wrongly signed / replayed: dropped, counted (sitl_mock.signing)
         try:
             v.handle(msg, link, now)

@@ -4,13 +4,15 @@ Upload: MISSION_COUNT -> MISSION_REQUEST_INT (PX4) / MISSION_REQUEST (ArduPilot)
 every 0.25 s, given up after 5 s without progress -> MISSION_ACK with a MAV_MISSION_RESULT.
 Download: MISSION_REQUEST_LIST -> MISSION_COUNT -> items on request (MISSION_ITEM_INT for
 MISSION_REQUEST_INT, MISSION_ITEM for the deprecated MISSION_REQUEST).  PX4 uploads are atomic
-(the old mission survives a failed upload) and PX4 keeps what it is sent.  ArduPilot truncates and
+(the old mission survives a failed upload) and PX4 keeps what it is sent but for a few params
+(:func:`sitl_mock.px4_storage.px4_stored`: yaw wrapped to [0, 360), no pass radius, abort altitude
+or minimum pitch), spelling global frames 5/6/11 in MISSION_ITEM_INT.  ArduPilot truncates and
 overwrites as items arrive, and, as a real ArduCopter does (mavlink-live.md, "What a real
 ArduCopter does"):
 
 * stores each item as :func:`sitl_mock.ap_storage.ap_stored` says (cm-truncated altitudes,
-  whole-second holds, dropped waypoint radii and yaw, NaN params, DO_CHANGE_SPEED's frame,
-  whole-metre rally altitudes);
+  whole-second holds, dropped waypoint radii and yaw, NAV_LAND's param4 direction bit, the frame
+  of items without a position, whole-metre rally altitudes);
 * holds its own home at mission item 0, whatever was sent there, and all zeros until its home is
   set: :attr:`MissionServer.home_set_s` after boot (real: 30-40 s, until the EKF has a position;
   default 0 s, home at boot, so that tests need not wait half a minute);
@@ -32,7 +34,9 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from mission_io.items import MissionItem, MissionType
+from mission_io.items import FRAME_CANON
 from sitl_mock.ap_storage import ap_stored
+from sitl_mock.px4_storage import int_frame, px4_stored
 from sitl_mock.faults import MissionFailure
 from sitl_mock.modes import Flavour
 
@@ -43,7 +47,7 @@ log = logging.getLogger(__name__)
 
 # MAV_MISSION_RESULT
 ACCEPTED, ERROR, UNSUPPORTED_FRAME, UNSUPPORTED, NO_SPACE, INVALID = 0, 1, 2, 3, 4, 5
-INVALID_PARAM1, INVALID_PARAM5, INVALID_PARAM6, INVALID_SEQUENCE, DENIED = 6, 10, 11, 13, 14
+INVALID_PARAM1, INVALID_PARAM5, INVALID_PARAM6, INVALID_PARAM7, INVALID_SEQUENCE, DENIED = 6, 10, 11, 12, 13, 14
 MISSION_TYPE_ALL = 255
 
 RETRY_S = 0.25  # re-request an item after this long without it
@@ -85,6 +89,9 @@ class MissionServer:
         self._upload: _Upload | None = None
         self._last_done: tuple[Any, int, int, float] | None = None  # (link, type, last seq, t)
         self._count_seen: int = 0
+        # PX4 asks for items with MISSION_REQUEST_INT once the client has used the _INT messages
+        # (it starts with MISSION_REQUEST after boot: measured, conformance probe storage.items)
+        self._int_mode = False
         self.refuse_uploads_s: float = AP_REFUSE_UPLOADS_S  # ArduPilot only [s after boot]
         self.home_set_s: float = AP_HOME_SET_S  # ArduPilot only [s after boot]
         if vehicle.flavour is Flavour.ARDUPILOT:
@@ -117,6 +124,10 @@ class MissionServer:
         """Handle a mission-protocol message; False if ``msg`` is not one."""
         t = msg.get_type()
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        if t in ("MISSION_ITEM_INT", "MISSION_REQUEST_INT"):
+            self._int_mode = True
+        elif t in ("MISSION_ITEM", "MISSION_REQUEST"):
+            self._int_mode = False
         if t == "MISSION_COUNT":
             self._on_count(msg, link, peer, now)
         elif t in ("MISSION_ITEM_INT", "MISSION_ITEM"):
@@ -192,7 +203,7 @@ class MissionServer:
             return
         if self._fail(MissionFailure.WRITE_REQUEST_WRONG_SEQUENCE, mtype, seq):
             seq = seq + 1
-        if self.v.flavour is Flavour.ARDUPILOT:
+        if self.v.flavour is Flavour.ARDUPILOT or not self._int_mode:
             m = self.v.mav.mission_request_encode(up.peer[0], up.peer[1], seq, mtype)
         else:
             m = self.v.mav.mission_request_int_encode(up.peer[0], up.peer[1], seq, mtype)
@@ -244,7 +255,7 @@ class MissionServer:
         # complete
         self._upload = None
         if self.v.flavour is Flavour.PX4:
-            self._store(mtype, up.items)
+            self._store(mtype, [px4_stored(it) for it in up.items])
         else:
             self._store(mtype, self.held[mtype])
         self._last_done = (link, mtype, seq, now)
@@ -270,13 +281,25 @@ class MissionServer:
                            x=x, y=y, z=float(msg.z), mission_type=mtype)
 
     def _validate(self, it: MissionItem) -> int:
-        """MAV_MISSION_RESULT for one uploaded item (ACCEPTED if fine)."""
+        """MAV_MISSION_RESULT for one uploaded item (ACCEPTED if fine).  Measured on the rigs
+        (conformance probe mission.acks): ArduCopter refuses NaN where a number is needed
+        (INVALID_PARAM1..4, INVALID_PARAM7 for the altitude; NaN param4 of WAYPOINT / LAND / TAKEOFF
+        is allowed), a latitude out of range (INVALID_PARAM5) and a fence circle without radius
+        (ERROR); PX4 v1.16 takes all of those (it checks a mission's feasibility later)."""
         cmd, frame, mtype = it.command, it.frame, it.mission_type
+        ap = self.v.flavour is Flavour.ARDUPILOT
+        if ap and mtype == 0 and not (it.seq == 0):
+            nan_ok = (3,) if cmd in (16, 21, 22) else ()
+            for k, v in enumerate(it.params):
+                if math.isinf(v) or (math.isnan(v) and k not in nan_ok):
+                    return INVALID_PARAM1 + k  # MAV_MISSION_INVALID_PARAM1..4 = 6..9
+            if cmd in POSITIONAL_CMDS and not math.isfinite(it.z):
+                return INVALID_PARAM7
         if mtype == 1:
             if cmd not in FENCE_CMDS:
                 return UNSUPPORTED
-            if cmd in (5003, 5004) and not (math.isfinite(it.param1) and it.param1 > 0):
-                return INVALID_PARAM1
+            if cmd in (5003, 5004) and not (math.isfinite(it.param1) and it.param1 > 0) and ap:
+                return ERROR
             if cmd in (5001, 5002) and not (math.isfinite(it.param1) and it.param1 >= 3):
                 return INVALID_PARAM1
         elif mtype == 2:
@@ -293,7 +316,7 @@ class MissionServer:
                 return UNSUPPORTED_FRAME
             if self.v.flavour is Flavour.ARDUPILOT and frame not in GLOBAL_FRAMES | {2}:
                 return UNSUPPORTED_FRAME
-            if frame in GLOBAL_FRAMES:
+            if frame in GLOBAL_FRAMES and ap:
                 if abs(it.x) > 900_000_000:
                     return INVALID_PARAM5
                 if abs(it.y) > 1_800_000_000:
@@ -350,13 +373,17 @@ class MissionServer:
         it = items[min(send_seq, len(items) - 1)]
         current = 1 if (mtype == 0 and it.seq == self.v.mission_seq) else 0
         mav = self.v.mav
+        frame = it.frame
+        if self.v.flavour is Flavour.PX4:  # PX4 spells global frames by the message: 6 in _INT, 3 in the float one
+            frame = FRAME_CANON.get(frame, frame)
+            frame = int_frame(frame) if msg.get_type() == "MISSION_REQUEST_INT" else frame
         if msg.get_type() == "MISSION_REQUEST_INT":
-            m = mav.mission_item_int_encode(peer[0], peer[1], send_seq, it.frame, it.command, current,
+            m = mav.mission_item_int_encode(peer[0], peer[1], send_seq, frame, it.command, current,
                                             it.autocontinue, it.param1, it.param2, it.param3,
                                             it.param4, it.x, it.y, it.z, mtype)
         else:
             glob = it.frame in GLOBAL_FRAMES
-            m = mav.mission_item_encode(peer[0], peer[1], send_seq, it.frame, it.command, current,
+            m = mav.mission_item_encode(peer[0], peer[1], send_seq, frame, it.command, current,
                                         it.autocontinue, it.param1, it.param2, it.param3, it.param4,
                                         it.x / 1e7 if glob else float(it.x),
                                         it.y / 1e7 if glob else float(it.y), it.z, mtype)

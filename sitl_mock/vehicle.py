@@ -242,7 +242,13 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
         log.debug("sysid %d: %s", self.sysid, text)
         if self.flavour is Flavour.ARDUPILOT and not self.gcs_seen:
             return  # ArduPilot: STATUSTEXT starts once the ground station has spoken
-        self.reply(link, self.mav.statustext_encode(severity, text.encode()[:50]))
+        raw = text.encode()
+        if self.flavour is Flavour.PX4 and len(raw) > 50:  # PX4 sends a long text in 50-byte chunks
+            self._text_id = getattr(self, "_text_id", 0) % 65535 + 1  # with one id (measured)
+            for k in range(0, len(raw), 50):
+                self.reply(link, self.mav.statustext_encode(severity, raw[k:k + 50], self._text_id, k // 50))
+            return
+        self.reply(link, self.mav.statustext_encode(severity, raw[:50]))
 
     def heartbeat(self):
         armed = 128 if self.armed else 0
@@ -299,7 +305,7 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
             if mode is not None:
                 self.request_mode(mode, link)
         elif t == "SETUP_SIGNING":
-            setup_signing(self, msg)
+            setup_signing(self, msg, link)
         elif t == "REQUEST_DATA_STREAM":
             self._on_request_data_stream(msg)
         elif t == "PING":

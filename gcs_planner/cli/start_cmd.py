@@ -32,6 +32,11 @@ def start(
     speed_max_mps: float = typer.Option(0.0, "--speed-max", help="Keep-time speed limit (m/s) (0: the plan's "
                                         "maximum leg speed x 1.5, at most 12)."),
     start_tol_m: float = typer.Option(3.0, "--start-tol", help="Over the start node within (m) before the start."),
+    separation_guard: bool = typer.Option(True, "--separation-guard/--no-separation-guard",
+                                          help="Hold a vehicle that closes on another inside the plan's safety "
+                                               "distance plus a braking margin, resume when clear."),
+    guard_margin_m: float = typer.Option(1.5, "--guard-margin", help="Separation guard: least margin beyond the "
+                                         "safety distance (m); the closing speed adds its braking distance."),
     backend: str = typer.Option("pymavlink", "--backend", help="Link backend: pymavlink or mavsdk."),
     flavour: str = typer.Option("auto", "--flavour", help="Autopilot: auto (from the heartbeat), px4, ardupilot."),
     on_stop: str = typer.Option("hold", "--on-stop", help="On Ctrl-C or a failure: hold or land every vehicle."),
@@ -61,9 +66,11 @@ def start(
                           heartbeat_timeout_s=connect_timeout_s)
         manifest, vms = load_fleet_missions(missions)
         legs_max = max((leg.ground_speed_mps for v in manifest.vehicles for leg in v.legs), default=5.0)
+        safety = float((manifest.source or {}).get("safety_distance_m") or 0.0)
         cfg = StartConfig(live=live, keep_time=keep_time, wait_for_slowest=wait_for_slowest, time_tol_s=time_tol_s,
                           speed_max_mps=speed_max_mps or min(12.0, 1.5 * legs_max), start_tol_m=start_tol_m,
-                          flight_timeout_s=timeout_s)
+                          flight_timeout_s=timeout_s, safety_distance_m=safety if separation_guard else 0.0,
+                          guard_margin_m=guard_margin_m)
         signing = signing_options(signing_key, allow_unsigned, backend=backend)
         _check_held(missions, manifest, vms, list(connect), upload, connect_timeout_s, signing)
         folder = missions if missions.is_dir() else missions.parent
@@ -85,6 +92,8 @@ def start(
             typer.echo(f"sysid {v.sysid}: {v.phase}, last node {'reached' if v.reached_last else 'NOT reached'}, "
                        f"lag at nodes [s] {{{lags}}}, min separation fleet {v.min_sep_fleet_m:.1f} m / traffic "
                        f"{v.min_sep_traffic_m:.1f} m, fence breaches {len(v.fence_breaches)}"
+                       + (f", separation holds {v.separation_holds} ({v.separation_hold_s:.1f} s)"
+                          if v.separation_holds else "")
                        + (", cannot keep up" if v.cannot_keep_up else "") + (f", error: {v.error}" if v.error else ""))
         end_of_flight(report, lambda v: v.warnings, live.on_stop.value, "last node")
 
@@ -130,10 +139,9 @@ def _open_record(parent: Path, manifest, folder: Path, urls: list[str], backend:
     from gcs_planner.live.record import open_recorder
     from gcs_planner.plan_file import read_plan
 
-    src = str((manifest.source or {}).get("path", ""))
-    path = Path(src) if src else None
-    if path is not None and not path.is_absolute():
-        path = folder / path
+    from mission_io.fleet import source_plan_path
+
+    path = source_plan_path(manifest, folder / "fleet.json")
     try:
         if path is None:
             raise PlanFileError("fleet.json names no source plan", key="source.path")
@@ -186,6 +194,7 @@ def _close_record(rec, report) -> None:
         vehicles = [{"sysid": v.sysid, "state": v.phase, "reached_goal": v.reached_last,
                      "min_sep_fleet_m": v.min_sep_fleet_m, "min_sep_traffic_m": v.min_sep_traffic_m,
                      "fence_breaches": len(v.fence_breaches), "cannot_keep_up": v.cannot_keep_up,
+                     "separation_holds": v.separation_holds, "separation_hold_s": v.separation_hold_s,
                      "error": v.error} for v in report.vehicles]
         rec.event("end", None, None, all_arrived=report.all_arrived)
         rec.close(vehicles=vehicles, start_spread_s=report.start_spread_s)

@@ -151,9 +151,11 @@ def _load_export(manifest_path: Path, plan_path: str | Path | None) -> ViewInput
     candidates = [Path(plan_path)] if plan_path else []
     src = manifest.source.get("path")
     if not plan_path and isinstance(src, str) and src:
+        from mission_io.fleet import source_plan_path
+
         s = Path(src)
-        candidates += [s] if s.is_absolute() else [Path.cwd() / s, folder / s, folder.parent / s,
-                                                    folder / s.name, folder.parent / s.name]
+        candidates += [source_plan_path(manifest, manifest_path)]
+        candidates += [] if s.is_absolute() else [folder.parent / s, folder / s.name, folder.parent / s.name]
     plan = _find_plan(candidates, notes)
     if plan is None:
         notes.append("source plan not found: mission items and fences only, no time slider "

@@ -24,9 +24,27 @@ others slow down with it.  The run ends when every vehicle has reached its last 
 autopilot then does the mission's end action itself), on :meth:`MissionStart.request_stop`
 (every vehicle holds, or lands), or on a failure (the same, then the error).
 
+**Separation guard** (issue 20, finding 7: three real ArduCopter in AUTO came within 5.0 m of
+each other on a plan 8.5 m apart, cutting corners and changing speed at waypoints; nothing acted).
+With ``safety_distance_m`` > 0 every monitor tick looks at each pair of vehicles flying their
+missions: when a pair is closing and closer than the guard distance ::
+
+    guard = safety + max(guard_margin_m, closing * guard_reaction_s + closing**2 / (2 guard_decel_mps2))
+
+(what the closing speed covers in the reaction time plus the braking distance), the vehicle that
+does the approaching (the larger component of its own velocity toward the other; within 0.3 m/s
+of each other, the one further ahead of the plan's clock) is switched to hold; if the other keeps
+closing on it, that one holds too (the pair).  A held vehicle resumes its mission (mission mode;
+the leg's speed is sent again) once the pair is opening or ``guard_resume_m`` beyond the guard,
+after at least ``guard_min_hold_s``.  A pair still both held after ``guard_max_hold_s`` ends the
+flight (everything holds, FlightError): the vehicles cannot pass each other safely on their
+missions.  Every hold and resume is an event (``separation_hold`` / ``separation_resume``) and a
+line in the vehicle's warnings ("held 3 times, 7.5 s in all, to keep 5 m from vehicle(s) 2: ...").
+Our own holds are not "a pilot took over".
+
 Hooks for a flight record: ``on_event(kind, t_plan_s, sysid, **fields)`` (kinds: ``airborne``,
 ``started``, ``node``, ``cannot_keep_up``, ``fence_breach``, ``left_mission``, ``arrived``,
-``stop``, ``speed``) and ``on_sample(t_plan_s, sysid, **fields)`` once per vehicle and monitor
+``stop``, ``speed``, ``separation_hold``, ``separation_resume``) and ``on_sample(t_plan_s, sysid, **fields)`` once per vehicle and monitor
 tick (``pos_m``, ``leg``, ``lag_s``, ``speed_cmd_mps``, ``sep_fleet_m``, ``sep_traffic_m``).
 """
 
@@ -75,14 +93,22 @@ class StartConfig:
     monitor_hz: float = 5.0  # [Hz]
     traffic_radius_m: float = 0.0  # added to the separation to traffic (0: centre distance) [m]
     flight_timeout_s: float = 0.0  # after t = 0 [s]; 0 -> 2 x the latest arrival + 60
+    safety_distance_m: float = 0.0  # the plan's; > 0 turns the separation guard on [m]
+    guard_margin_m: float = 1.5  # least guard distance beyond the safety distance [m]
+    guard_reaction_s: float = 1.0  # closing speed x this: what the link and the mode change take [s]
+    guard_decel_mps2: float = 2.0  # braking a copter does when switched to hold [m/s^2]
+    guard_resume_m: float = 2.0  # resume beyond the guard distance by this much (hysteresis) [m]
+    guard_min_hold_s: float = 1.0  # hold at least this long [s]
+    guard_max_hold_s: float = 30.0  # a pair both held this long: the flight ends [s]
 
     def __post_init__(self) -> None:
         for name in ("start_tol_m", "start_settle_s", "time_tol_s", "gain_per_s", "speed_max_mps", "speed_step_mps",
-                     "slow_after_s", "monitor_hz"):
+                     "slow_after_s", "monitor_hz", "guard_decel_mps2", "guard_max_hold_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"must be finite and > 0, got {v}", field=name)
-        for name in ("speed_min_mps", "traffic_radius_m", "flight_timeout_s"):
+        for name in ("speed_min_mps", "traffic_radius_m", "flight_timeout_s", "safety_distance_m", "guard_margin_m",
+                     "guard_reaction_s", "guard_resume_m", "guard_min_hold_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"must be finite and >= 0, got {v}", field=name)
@@ -118,6 +144,13 @@ class MissionVehicle:
     fence_breaches: list[tuple[float, str]] = field(default_factory=list)  # (plan time [s], part)
     in_breach: bool = False
     warnings: list[str] = field(default_factory=list)
+    vel_m: np.ndarray | None = None  # (3,) ENU [m/s]
+    guard_held_since_s: float | None = None  # monotonic time the separation guard held it [s]
+    guard_other: int = 0  # the sysid it was held for
+    guard_holds: int = 0  # [count]
+    guard_hold_s: float = 0.0  # held in all [s]
+    guard_closest_m: float = math.inf  # the least distance while held or holding [m]
+    guard_others: set = field(default_factory=set)  # sysids it was held for
 
     @property
     def sysid(self) -> int:
@@ -138,6 +171,8 @@ class MissionVehicleReport:
     arm_refusals: tuple[str, ...]
     warnings: tuple[str, ...]
     error: str
+    separation_holds: int = 0  # the separation guard held it this often [count]
+    separation_hold_s: float = 0.0  # for this long in all [s]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -297,8 +332,10 @@ class MissionStart:
             if time.monotonic() > deadline:
                 late = [mv.sysid for mv in flying]
                 raise FlightError(f"flight timeout: vehicle sysid(s) {late} did not reach their last node")
+            if cfg.safety_distance_m > 0:
+                await self._guard()
             if cfg.keep_time:
-                await asyncio.gather(*(self._keep_time(mv) for mv in flying))
+                await asyncio.gather(*(self._keep_time(mv) for mv in flying if mv.guard_held_since_s is None))
             await asyncio.sleep(period)
         aborted = [mv for mv in self.vehicles if mv.phase == "aborted"]
         if aborted:
@@ -313,7 +350,7 @@ class MissionStart:
         for mv in self.vehicles:
             tel = tels[mv.sysid]
             if tel is not None and tel.has_position:
-                mv.pos_m, _ = vehicle_enu(tel, self.origin)
+                mv.pos_m, mv.vel_m = vehicle_enu(tel, self.origin)
         seen = []
         for link in self.traffic_links:
             seen.extend(link.traffic())
@@ -325,7 +362,8 @@ class MissionStart:
             self._progress(mv, t_plan)
             if mv.phase != "mission":
                 continue
-            if tel is not None and tel.mode is not FlightMode.MISSION and tel.mode is not FlightMode.UNKNOWN:
+            if (tel is not None and tel.mode is not FlightMode.MISSION and tel.mode is not FlightMode.UNKNOWN
+                    and mv.guard_held_since_s is None):  # our own separation hold is no pilot
                 msg = f"left mission mode ({tel.mode.value}): a pilot or a failsafe took over; not fought"
                 log.warning("vehicle sysid %d: %s", mv.sysid, msg)
                 mv.warnings.append(msg)
@@ -415,6 +453,122 @@ class MissionStart:
         mv.speed_cmd_mps, mv.speed_leg, mv.t_speed_s = speed, mv.leg, now
         self._event("speed", mv.sysid, speed_mps=speed, lag_s=mv.lag_s, leg=mv.leg)
 
+    # ------------------------------------------------------------------ separation guard
+    def guard_distance_m(self, closing_mps: float) -> float:
+        """The distance at which a pair closing at ``closing_mps`` is acted on [m]."""
+        c = self.cfg
+        v = max(0.0, closing_mps)
+        return c.safety_distance_m + max(c.guard_margin_m, v * c.guard_reaction_s + v * v / (2.0 * c.guard_decel_mps2))
+
+    @staticmethod
+    def _pair_geometry(a: MissionVehicle, b: MissionVehicle) -> tuple[float, float, float, float]:
+        """(distance [m], closing speed [m/s], a's speed toward b, b's speed toward a [m/s])."""
+        r = b.pos_m - a.pos_m
+        d = float(np.linalg.norm(r))
+        if d < 1e-6:
+            return d, math.inf, math.inf, math.inf
+        u = r / d
+        va = a.vel_m if a.vel_m is not None else np.zeros(3)
+        vb = b.vel_m if b.vel_m is not None else np.zeros(3)
+        toward_a, toward_b = float(va @ u), float(-vb @ u)
+        return d, toward_a + toward_b, toward_a, toward_b
+
+    async def _guard(self) -> None:
+        """One look at every pair flying its mission: hold the approaching vehicle of a pair inside its
+        guard distance, resume held vehicles whose pair is clear (module docstring)."""
+        cfg, now = self.cfg, time.monotonic()
+        # flying their missions (these may be held), and those that arrived: still in the air
+        # while the autopilot does the end action, so they count, but they are not held
+        fly = [mv for mv in self.vehicles if mv.phase in ("mission", "arrived") and mv.pos_m is not None]
+        to_hold: dict[int, tuple[MissionVehicle, MissionVehicle, float, float]] = {}
+        for i, a in enumerate(fly):
+            for b in fly[i + 1:]:
+                if a.phase == "arrived" and b.phase == "arrived":
+                    continue
+                d, closing, ta, tb = self._pair_geometry(a, b)
+                for mv in (a, b):
+                    if mv.guard_held_since_s is not None:
+                        mv.guard_closest_m = min(mv.guard_closest_m, d)
+                if closing <= 0.1 or d >= self.guard_distance_m(closing):
+                    continue
+                held_a, held_b = a.guard_held_since_s is not None, b.guard_held_since_s is not None
+                if held_a and held_b:
+                    continue
+                if a.phase == "arrived" or b.phase == "arrived":
+                    who, other = (b, a) if a.phase == "arrived" else (a, b)
+                    if who.guard_held_since_s is not None:
+                        continue
+                elif held_a or held_b:  # the other keeps closing on a held one: the pair holds
+                    who, other = (b, a) if held_a else (a, b)
+                elif abs(ta - tb) > 0.3:
+                    who, other = (a, b) if ta > tb else (b, a)
+                else:  # the one further ahead of the plan's clock
+                    who, other = (a, b) if a.lag_s <= b.lag_s else (b, a)
+                to_hold.setdefault(who.sysid, (who, other, d, closing))
+        for who, other, d, closing in to_hold.values():
+            await self._guard_hold(who, other, d, closing)
+        both = [mv for mv in fly if mv.guard_held_since_s is not None]
+        for mv in both:
+            other = next((o for o in fly if o.sysid == mv.guard_other), None)
+            if other is None:
+                await self._guard_resume(mv, math.inf)
+                continue
+            d, closing, _ta, _tb = self._pair_geometry(mv, other)
+            held_for = now - mv.guard_held_since_s
+            if other.guard_held_since_s is not None and held_for > cfg.guard_max_hold_s:
+                raise FlightError(f"vehicles {mv.sysid} and {other.sysid} cannot pass each other on their missions: "
+                                  f"both held {held_for:.0f} s, {d:.1f} m apart (safety {cfg.safety_distance_m:g} m)")
+            clear = closing < -0.2 or d > self.guard_distance_m(closing) + cfg.guard_resume_m
+            if clear and held_for >= cfg.guard_min_hold_s and other.guard_held_since_s is None:
+                await self._guard_resume(mv, d)
+            elif clear and held_for >= cfg.guard_min_hold_s and mv.lag_s >= other.lag_s:
+                await self._guard_resume(mv, d)  # both held: the one behind the clock goes first
+
+    async def _guard_hold(self, mv: MissionVehicle, other: MissionVehicle, d: float, closing: float) -> None:
+        try:
+            await mv.run.link.set_mode(mv.sysid, FlightMode.HOLD, self.cfg.live.mode_timeout_s)
+        except GcsPlannerError as exc:
+            log.warning("vehicle sysid %d: separation hold failed: %s", mv.sysid, exc)
+            mv.warnings.append(f"separation hold failed: {exc}")
+            return
+        mv.guard_held_since_s, mv.guard_other = time.monotonic(), other.sysid
+        mv.guard_holds += 1
+        mv.guard_others.add(other.sysid)
+        mv.guard_closest_m = min(mv.guard_closest_m, d)
+        log.warning("vehicle sysid %d: held: %.1f m from vehicle %d, closing at %.1f m/s (safety %g m)", mv.sysid, d,
+                    other.sysid, closing, self.cfg.safety_distance_m)
+        self._event("separation_hold", mv.sysid, other=other.sysid, distance_m=round(d, 2),
+                    closing_mps=round(closing, 2))
+
+    async def _guard_resume(self, mv: MissionVehicle, d: float) -> None:
+        try:
+            await steps.set_mode(mv.run, FlightMode.MISSION, self.cfg.live)
+        except GcsPlannerError as exc:  # stays held; the next tick tries again
+            log.warning("vehicle sysid %d: resuming the mission failed: %s", mv.sysid, exc)
+            return
+        held = time.monotonic() - (mv.guard_held_since_s or time.monotonic())
+        mv.guard_hold_s += held
+        mv.guard_held_since_s = None
+        mv.speed_leg = -1  # the leg's speed again (an autopilot re-entering its mission may reset it)
+        if not self.cfg.keep_time and mv.leg < mv.route.n_legs and mv.route.leg_speed_mps[mv.leg] > 0:
+            try:
+                await mv.run.link.change_speed(mv.sysid, float(mv.route.leg_speed_mps[mv.leg]),
+                                               self.cfg.live.command_timeout_s)
+            except GcsPlannerError as exc:
+                log.warning("vehicle sysid %d: speed after resuming: %s", mv.sysid, exc)
+        self._event("separation_resume", mv.sysid, held_s=round(held, 2),
+                    distance_m=round(d, 2) if math.isfinite(d) else None)
+
+    def _guard_summary(self, mv: MissionVehicle) -> None:
+        if not mv.guard_holds or any(w.startswith("separation guard:") for w in mv.warnings):
+            return
+        if mv.guard_held_since_s is not None:
+            mv.guard_hold_s += time.monotonic() - mv.guard_held_since_s
+        who = ", ".join(str(s) for s in sorted(mv.guard_others))
+        times = "once" if mv.guard_holds == 1 else f"{mv.guard_holds} times"
+        mv.warnings.append(f"separation guard: held {times}, {mv.guard_hold_s:.1f} s in all, to keep "
+                           f"{self.cfg.safety_distance_m:g} m from vehicle(s) {who} (closest {mv.guard_closest_m:.1f} m)")
+
     # ------------------------------------------------------------------ ending
     async def _end_all(self, action: ArrivalAction) -> None:
         """Hold (or land) every vehicle still armed and not arrived, at once; bounded, never raises."""
@@ -450,13 +604,16 @@ class MissionStart:
             await asyncio.sleep(self.cfg.live.status_period_s)
 
     def _report(self, *, interrupted: bool) -> StartReport:
+        for mv in self.vehicles:
+            self._guard_summary(mv)
         return StartReport(
             vehicles=tuple(MissionVehicleReport(
                 sysid=mv.sysid, phase=mv.phase, reached_last=mv.route.n_legs in mv.node_lag_s,
                 node_lag_s=tuple(sorted(mv.node_lag_s.items())), max_abs_lag_s=mv.max_abs_lag_s,
                 min_sep_fleet_m=mv.min_sep_fleet_m, min_sep_traffic_m=mv.min_sep_traffic_m,
                 fence_breaches=tuple(mv.fence_breaches), cannot_keep_up=mv.cannot_keep_up,
-                arm_refusals=tuple(mv.run.arm_refusals), warnings=tuple(mv.warnings), error=mv.run.sm.error)
+                arm_refusals=tuple(mv.run.arm_refusals), warnings=tuple(mv.warnings), error=mv.run.sm.error,
+                separation_holds=mv.guard_holds, separation_hold_s=round(mv.guard_hold_s, 2))
                 for mv in self.vehicles),
             start_spread_s=self.start_spread_s, duration_s=self.t_plan_s, formation_delay_s=self.formation_delay_s,
             interrupted=interrupted)

@@ -65,9 +65,9 @@ def keys(tmp_path):
     return good, sg.load_key(good), other
 
 
-def _missions(tmp_path, plan: Plan):
+def _missions(tmp_path, plan: Plan, flavour: str = "px4"):
     out = tmp_path / "missions"
-    export_fleet(plan, out, formats="plan", flavour="px4")
+    export_fleet(plan, out, formats="plan", flavour=flavour)
     return out, load_fleet_missions(out)[1]
 
 
@@ -268,9 +268,11 @@ def test_mock_drops_unsigned_wrongly_signed_and_replayed_commands_writes_and_set
 
 
 def test_key_install_sets_the_mocks_key_then_only_signed_tools_pass(tmp_path, keys):
+    """On the ArduPilot flavour: PX4 v1.16 has no signing (it ignores SETUP_SIGNING, as the mock does)."""
     good, key, other = keys
-    out, _ = _missions(tmp_path, _plan(1))
-    with MockFleet(n_vehicles=1, flavour="px4", base_port=28030) as fleet:
+    out, _ = _missions(tmp_path, _plan(1), "ardupilot")
+    with MockFleet(n_vehicles=1, flavour="ardupilot", base_port=28030, arm_delay_s=0.0) as fleet:
+        fleet.vehicle(1).missions.refuse_uploads_s = 0.0
         assert fleet.signing_counts(1) is None
         r = runner.invoke(app, ["key", "install", str(good), "-c", fleet.url(1), "--timeout", "5"])
         assert r.exit_code == 0, r.output + r.stderr

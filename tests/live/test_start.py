@@ -30,13 +30,17 @@ runner = CliRunner()
 MISSION_MODE = {"px4": Px4Mode.MISSION, "ardupilot": ApMode.AUTO}
 
 
-def _export(tmp_path, flavour: str):
+def _export(tmp_path, flavour: str, *, relative: bool = False):
+    """The plan's export; ``relative``: as the README's flow types it, from ``tmp_path`` (the working
+    directory then), ``out/result.json`` exported to ``missions-<flavour>/``."""
     plan = lanes_plan(3, length_m=48.0, speed_mps=6.0, spacing_m=15.0, alt_m=4.0, safety_m=5.0)
-    res = write_plan(plan, tmp_path / "result.json")
-    out = tmp_path / f"missions-{flavour}"
-    r = runner.invoke(app, ["export", str(res), "-d", str(out), "--flavour", flavour, "-f", "plan"])
+    base = "" if relative else f"{tmp_path}/"
+    (tmp_path / "out").mkdir(exist_ok=True)
+    res = write_plan(plan, f"{base}out/result.json")
+    out = f"{base}missions-{flavour}"
+    r = runner.invoke(app, ["export", str(res), "-d", out, "--flavour", flavour, "-f", "plan"])
     assert r.exit_code == 0, r.output
-    return plan, out
+    return plan, tmp_path / f"missions-{flavour}"
 
 
 def _fleet(out, flavour: str, port: int) -> MockFleet:
@@ -51,12 +55,14 @@ def _mission_starts(fleet, mode) -> list[float]:
 
 
 @pytest.mark.parametrize("flavour, backend, port", [("px4", "pymavlink", 26010), ("ardupilot", "mavsdk", 26030)])
-def test_start_keeps_the_plans_clock(tmp_path, flavour, backend, port):
-    plan, out = _export(tmp_path, flavour)
+def test_start_keeps_the_plans_clock(tmp_path, flavour, backend, port, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the README's flow: relative paths (issue 20, finding 6: the record)
+    plan, out = _export(tmp_path, flavour, relative=True)
     manifest = read_fleet(out)
+    assert manifest.source["path"] == "../out/result.json"  # from fleet.json's own folder
     with _fleet(out, flavour, port) as fleet:
         with Sampler(fleet, plan) as smp:
-            r = runner.invoke(app, ["start", str(out), "--connect", fleet.gcs_url(), "--upload", "--keep-time",
+            r = runner.invoke(app, ["start", f"missions-{flavour}", "--connect", fleet.gcs_url(), "--upload", "--keep-time",
                                     "--backend", backend, "--quiet", "--timeout", "60"])
         starts = _mission_starts(fleet, MISSION_MODE[flavour])
         reached = {v.sysid: dict(v.reached_at) for v in fleet.vehicles}
@@ -64,7 +70,7 @@ def test_start_keeps_the_plans_clock(tmp_path, flavour, backend, port):
                       for v in fleet.vehicles}
     print(r.output)
     assert r.exit_code == 0, r.output
-    assert "missions started within" in r.output
+    assert "missions started within" in r.output and "no flight record" not in r.output
     # every mission started at one instant (at the mock)
     assert max(starts) - min(starts) < 0.5, starts
     t0 = min(starts)
@@ -217,3 +223,53 @@ def test_ctrl_c_during_start_holds_every_vehicle_and_exits_130(tmp_path):
     assert proc.returncode == 130, stderr
     assert modes == [Px4Mode.HOLD] * 3, modes
     assert "interrupted" in stderr and "Traceback" not in stderr
+
+
+def _converging_plan():
+    """Two lanes east, 14 m apart at the ends, vehicle 2's middle node 3 m from vehicle 1's lane at
+    the same time (safety 5 m): flown on the plan's clock they come within 3 m."""
+    from gcs_planner.plan import Plan
+
+    from .helpers import ORIGIN
+
+    wp = np.zeros((2, 3, 3))
+    wp[:, :, 0] = [0.0, 24.0, 48.0]
+    wp[0, :, 1] = 0.0
+    wp[1, :, 1] = [14.0, 3.0, 14.0]
+    wp[:, :, 2] = 4.0
+    return Plan(scenario_name="converging", origin=ORIGIN, waypoints_m=wp, times_s=np.array([0.0, 4.5, 9.0]),
+                safety_distance_m=5.0, speed_min_mps=0.0, speed_max_mps=9.0)
+
+
+@pytest.mark.parametrize("guard, port", [(True, 26140), (False, 26160)])
+def test_the_separation_guard_holds_the_approaching_vehicle_before_the_safety_distance(tmp_path, guard, port):
+    """Issue 20, finding 7: ``start`` watches the pairs in AUTO and holds the one closing in (here
+    vehicle 2, whose lane bends toward vehicle 1's) before the safety distance, resumes it when clear,
+    and says so; every vehicle still reaches its last node.  Without the guard the same flight comes
+    within 3.5 m (what the plan asks for: 3 m)."""
+    plan = _converging_plan()
+    (tmp_path / "out").mkdir()
+    res = write_plan(plan, tmp_path / "out" / "result.json")
+    out = tmp_path / "missions"
+    assert runner.invoke(app, ["export", str(res), "-d", str(out), "--flavour", "px4", "-f", "plan"]).exit_code == 0
+    with _fleet(out, "px4", port) as fleet:
+        with Sampler(fleet, plan) as smp:
+            r = runner.invoke(app, ["start", str(out), "--connect", fleet.gcs_url(), "--upload", "--backend", "pymavlink",
+                                    "--quiet", "--timeout", "60", "--no-record"]
+                              + ([] if guard else ["--no-separation-guard"]))
+        starts = _mission_starts(fleet, Px4Mode.MISSION)
+        modes2 = [m for t, m in fleet.vehicle(2).mode_history if t >= min(starts)]
+    print(r.output)
+    assert r.exit_code == 0, r.output
+    vv, _ = smp.min_separations(from_t=min(starts))
+    lines = [ln for ln in r.output.splitlines() if ln.startswith("sysid ") and "last node" in ln]
+    assert len(lines) == 2 and all("last node reached" in ln for ln in lines), r.output
+    if guard:
+        assert vv > plan.safety_distance_m, vv
+        assert "separation holds" in lines[1] and "separation holds" not in lines[0], lines  # vehicle 1 flies on
+        held = modes2.index(Px4Mode.HOLD)  # held in flight, then back on its mission
+        assert Px4Mode.MISSION in modes2[held:], modes2
+        assert "sysid 2: warning: separation guard: held" in r.output and "from vehicle(s) 1" in r.output
+    else:
+        assert vv < 4.0, vv
+        assert "separation holds" not in r.output

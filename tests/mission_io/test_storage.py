@@ -1,6 +1,8 @@
 """The storage model (mission_io.storage) on the values measured on ArduCopter SITL
-(mavlink-live.md), both directions of the comparison, the notes, and the mock's independent
-model (sitl_mock.ap_storage) held against it.  No network."""
+(mavlink-live.md) and on the shipped rigs (tests/conformance/real_facts.json, probe
+``storage.items``: ArduCopter and PX4), both directions of the comparison, the notes, and the
+mock's independent models (sitl_mock.ap_storage, sitl_mock.px4_storage) held against it.  No
+network."""
 
 from __future__ import annotations
 
@@ -14,6 +16,8 @@ from hypothesis import strategies as st
 from mission_io.items import MissionItem
 from mission_io.storage import held_mismatch, storage_notes, stored_form
 from sitl_mock.ap_storage import ap_stored
+from sitl_mock.px4_storage import px4_stored
+from tests.conformance.framework import load_facts
 
 AP, PX4 = 3, 12
 LAT, LON = 473977418, 85455939
@@ -57,10 +61,40 @@ def test_both_models_give_what_arducopter_measured(sent, back):
     assert held_mismatch(sent, back, AP) is None
 
 
-@pytest.mark.parametrize("sent, _back", MEASURED)
-def test_px4_keeps_what_it_is_sent(sent, _back):
-    assert stored_form(sent, PX4) == replace(sent, current=0)
-    assert held_mismatch(sent, sent, PX4) is None
+def _facts_rows():
+    """(flavour, mission type, name, sent, held) of every item the rigs were probed with."""
+    from tests.conformance.probes_storage import _item
+
+    rows = []
+    for flavour, obs in load_facts().get("probes", {}).get("storage.items", {}).items():
+        for name, mt in (("mission", 0), ("fence", 1), ("rally", 2)):
+            for k, e in enumerate(obs[name]["items"]):
+                if e["sent"] is not None:
+                    rows.append(pytest.param(flavour, _item(e["sent"], k, mt), _item(e["held"], k, mt),
+                                             id=f"{flavour}-{name}-{e['item']}"))
+    return rows
+
+
+@pytest.mark.parametrize("flavour, sent, held", _facts_rows())
+def test_both_models_give_what_the_rigs_held(flavour, sent, held):
+    """Every item of the recorded probe: the client model predicts the real autopilot (what
+    ``upload`` verifies against), and the mock's model holds the same (finding 1 of issue 20:
+    NAV_LAND param4 0 -> 1 on ArduCopter; PX4 wraps yaw and drops a few params)."""
+    ap = 3 if flavour == "ardupilot" else 12
+    assert held_mismatch(sent, held, ap, home_at_seq0=ap == 3) is None
+    mock = ap_stored(sent) if ap == 3 else px4_stored(sent)
+    assert held_mismatch(sent, mock, ap, home_at_seq0=ap == 3) is None
+    assert _same(replace(mock, frame={5: 0, 6: 3, 11: 10}.get(mock.frame, mock.frame)),
+                 replace(held, frame={5: 0, 6: 3, 11: 10}.get(held.frame, held.frame))), (mock, held)
+
+
+def test_the_facts_cover_every_kind_export_writes():
+    rows = _facts_rows()
+    assert rows, "tests/conformance/real_facts.json has no storage.items facts"
+    kinds = {(r.values[0], r.values[1].mission_type, r.values[1].command) for r in rows}
+    for flavour in ("ardupilot", "px4"):
+        for mt, cmd in ((0, 16), (0, 17), (0, 20), (0, 21), (0, 22), (0, 178), (1, 5004), (2, 5100)):
+            assert (flavour, mt, cmd) in kinds, (flavour, mt, cmd)
 
 
 def test_a_real_difference_is_never_ok():
@@ -77,9 +111,11 @@ def test_a_real_difference_is_never_ok():
     assert "z 16" in held_mismatch(rally, replace(rally, z=16.0), AP)  # whole metres: exact
     fence = MissionItem(seq=0, frame=0, command=5004, param1=25.0, x=LAT, y=LON, mission_type=1)
     assert "param1 24" in held_mismatch(fence, replace(fence, param1=24.0), AP)
-    # PX4 keeps everything: a dropped radius or a truncated altitude there is a real difference
+    # PX4 keeps the acceptance radius and the altitude: losing either there is a real difference
     assert "param2 0" in held_mismatch(sent, replace(sent, param2=0.0), PX4)
     assert "z 19.84" in held_mismatch(sent, replace(sent, z=19.84), PX4)
+    assert held_mismatch(wp(param4=-90.0), wp(param4=270.0), PX4) is None  # the same heading
+    assert "param4 90" in held_mismatch(wp(param4=-90.0), wp(param4=90.0), PX4)
 
 
 def test_within_one_centimetre_step_is_the_storage_precision():
@@ -102,6 +138,8 @@ def test_notes_once_per_kind_with_counts():
     assert by["NAV_WAYPOINT.param1"].n_items == 1 and "2.5 -> 2" in by["NAV_WAYPOINT.param1"].example
     assert by["mission.z"].n_items == 1 and "19.851 -> 19.85" in by["mission.z"].example
     assert storage_notes(items, PX4) == ()
+    px4 = storage_notes([wp(param3=2.0, param4=-90.0)], PX4)
+    assert [n.kind for n in px4] == ["PX4.NAV_WAYPOINT.param3"] and "PX4 does not keep the pass radius" in str(px4[0])
     yaw = storage_notes([wp(param4=90.0), wp(seq=2, param3=4.0)], AP)
     assert {n.kind for n in yaw} == {"NAV_WAYPOINT.param3", "NAV_WAYPOINT.param4"}
     assert any("WP_YAW_BEHAVIOR applies" in str(n) for n in yaw)
@@ -135,3 +173,12 @@ def test_the_mock_and_the_client_model_agree_exactly(it):
     assert {5: 0, 6: 3}.get(mock.frame, mock.frame) == client.frame
     for a, b in zip(mock.params, client.params):
         assert (math.isnan(a) and math.isnan(b)) or a == pytest.approx(b, rel=1e-6, abs=1e-6)
+
+
+@settings(max_examples=300, deadline=None)
+@given(items())
+def test_the_px4_mock_and_the_client_model_agree(it):
+    mock, client = px4_stored(it), stored_form(it, PX4)
+    assert held_mismatch(it, mock, PX4) is None
+    for a, b in zip(mock.params, client.params):
+        assert (math.isnan(a) and math.isnan(b)) or a == pytest.approx(b, rel=1e-5, abs=1e-4)

@@ -106,7 +106,7 @@ def test_bar_five_vehicles_31_items_20pct_loss_each_way_verified():
         for (_l, job), r in zip(jobs, results):
             assert r.ok, r.detail
             assert r.done[0].n_items == 31
-            compare_items(job.mission, fleet.vehicle(job.sysid).mission(0), sysid=job.sysid, mission_type=0)
+            compare_items(job.mission, fleet.vehicle(job.sysid).mission(0), sysid=job.sysid, mission_type=0, flavour=12)
 
 
 def test_outage_longer_than_the_retries_fails_naming_vehicle_and_item():
@@ -141,7 +141,7 @@ def test_one_shared_link_carrying_three_sysids():
             assert all(r.ok for r in results), [r.detail for r in results]
             for s in fleet.sysids:  # each vehicle holds its own mission, none of the others'
                 back = download(link, s, MissionType.MISSION)
-                compare_items(mission(s, 31, ardupilot=False), back, sysid=s, mission_type=0)
+                compare_items(mission(s, 31, ardupilot=False), back, sysid=s, mission_type=0, flavour=12)
                 assert fleet.vehicle(s).mission(0)[1].y == LON0 + 300 * s - 13
 
 

@@ -24,7 +24,10 @@ Docs: docs/transfer.md and docs/live.md, "Against a real autopilot".
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 import pytest
 
@@ -111,4 +114,43 @@ def sitl_fleet(sitl_rigs):
         pytest.fail("the test left the vehicles changed: " + "; ".join(problems), pytrace=False)
 
 
-__all__ = ["SitlFleet", "plan_homes"]
+class ReadmeFlow:
+    """The README's tour, typed in one folder: ``plan copter-3uav-v --seed 1 --out out/ --export
+    missions/`` (PX4 flavour), then ``export out/result.json --dir missions-<flavour>-<end>/ --flavour
+    <flavour> --end-action <end>`` on demand (:meth:`export`)."""
+
+    def __init__(self, root: Path):
+        self.root = root
+        self._exports: dict[tuple[str, str], Path] = {}
+
+    def run(self, *args: str, timeout_s: float = 600.0, check: bool = True) -> subprocess.CompletedProcess:
+        """``gcs-planner ARGS`` in the flow's folder (this checkout's code), output captured."""
+        proc = subprocess.run([sys.executable, "-m", "gcs_planner", *args], cwd=self.root, capture_output=True,
+                              text=True, timeout=timeout_s, env=dict(os.environ, MAVLINK20="1"))
+        if check and proc.returncode != 0:
+            raise AssertionError(f"gcs-planner {' '.join(args)} exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr}")
+        return proc
+
+    def export(self, flavour: str, end_action: str = "land") -> str:
+        """The folder (relative to :attr:`root`) of the plan's export for ``flavour`` / ``end_action``."""
+        key = (flavour, end_action)
+        if key not in self._exports:
+            if key == ("px4", "land"):
+                name = "missions"  # the README's own (plan --export)
+            else:
+                name = f"missions-{flavour}-{end_action}"
+                self.run("export", "out/result.json", "--format", "plan,waypoints", "--dir", name + "/",
+                         "--flavour", flavour, "--end-action", end_action)
+            self._exports[key] = Path(name)
+        return str(self._exports[key])
+
+
+@pytest.fixture(scope="session")
+def readme_flow(tmp_path_factory) -> ReadmeFlow:
+    """The README's plan and export, once per session (the planner's output is this checkout's)."""
+    flow = ReadmeFlow(tmp_path_factory.mktemp("readme"))
+    flow.run("plan", "copter-3uav-v", "--seed", "1", "--out", "out/", "--export", "missions/")
+    return flow
+
+
+__all__ = ["ReadmeFlow", "SitlFleet", "plan_homes"]

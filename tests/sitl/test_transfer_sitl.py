@@ -5,7 +5,9 @@ sysid and home, plan a short mission around that home (fractional altitudes, a 2
 acceptance radius, a speed change, a no-fly-zone fence circle, a rally point at the goal), export
 it for the autopilot's flavour, upload it with the CLI (exit 0, every vehicle ok; on ArduCopter
 the warnings name the fields it drops), then download it with the CLI and compare with what that
-autopilot keeps (mission_io.storage).  Skipped unless an autopilot is named.
+autopilot keeps (mission_io.storage).  Then the README's own export (``plan copter-3uav-v --seed 1``,
+``export --flavour ...``) to all three vehicles, and each end action.  Skipped unless an autopilot
+is named or the rigs are given (tests/sitl/conftest.py); the vehicles are cleared afterwards.
 """
 
 from __future__ import annotations
@@ -56,8 +58,8 @@ def _plan_at(home: tuple[float, float, float], sysid: int, *, hold: bool) -> Pla
 
 
 @pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
-def test_cli_upload_verified_then_download(flavour, sitl_urls, tmp_path):
-    for i, url in enumerate(sitl_urls(flavour)):
+def test_cli_upload_verified_then_download(flavour, sitl_fleet, tmp_path):
+    for i, url in enumerate(sitl_fleet(flavour).urls):
         sysid, autopilot, home = _vehicle(url)
         assert autopilot == {"ardupilot": 3, "px4": 12}[flavour], f"{url} is not {flavour}"
         out = tmp_path / f"m{i}"
@@ -79,3 +81,53 @@ def test_cli_upload_verified_then_download(flavour, sitl_urls, tmp_path):
         compare_items(vm.items, back.items, sysid=sysid, mission_type=0, skip_home=ap, flavour=autopilot)
         compare_items(vm.fence_items, back.fence_items, sysid=sysid, mission_type=1, flavour=autopilot)
         compare_items(vm.rally_items, back.rally_items, sysid=sysid, mission_type=2, flavour=autopilot)
+
+
+# ----------------------------------------------------------------------------- the default export
+def _connects(urls: list[str]) -> list[str]:
+    return [a for u in urls for a in ("--connect", u)]
+
+
+def _compare_download(flow, folder: str, flavour: str, url: str, sysid: int, dest: str) -> None:
+    """``download`` vehicle ``sysid`` and compare it with what that autopilot keeps of the files."""
+    r = flow.run("download", "--connect", url, "--sysid", str(sysid), "-o", dest, "--timeout", "30")
+    assert "Traceback" not in r.stderr
+    _m, vms = load_fleet_missions(flow.root / folder)
+    (vm,) = [v for v in vms if v.sysid == sysid]
+    back = read_plan_file(flow.root / dest, sysid=sysid)
+    ap = 3 if flavour == "ardupilot" else 12
+    compare_items(vm.items, back.items, sysid=sysid, mission_type=0, skip_home=ap == 3, flavour=ap)
+    compare_items(vm.fence_items, back.fence_items, sysid=sysid, mission_type=1, flavour=ap)
+    compare_items(vm.rally_items, back.rally_items, sysid=sysid, mission_type=2, flavour=ap)
+
+
+@pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
+def test_the_default_export_uploads_verified_to_three_vehicles(flavour, sitl_fleet, readme_flow):
+    """Issue 20, finding 1: ``plan copter-3uav-v --seed 1`` exported for the autopilot (end action
+    land) uploads, verified, to 3 real vehicles at once; each one's download is what it keeps."""
+    fleet = sitl_fleet(flavour)
+    folder = readme_flow.export(flavour, "land")
+    r = readme_flow.run("upload", folder, *_connects(fleet.urls), "--timeout", "60", check=False)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stdout.count(" ok ") == 3 and "FAILED" not in r.stdout, r.stdout
+    if flavour == "ardupilot":  # what ArduCopter drops is said, once per kind and vehicle
+        for s in (1, 2, 3):
+            assert f"warning: sysid {s} uav{s}: mission: ArduCopter does not keep the acceptance radius" in r.stdout
+    else:
+        assert "warning:" not in r.stdout, r.stdout
+    for s, url in enumerate(fleet.urls, start=1):
+        _compare_download(readme_flow, folder, flavour, url, s, f"back-{flavour}-uav{s}.plan")
+
+
+@pytest.mark.parametrize("end_action", ["land", "rtl", "loiter"])
+@pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
+def test_every_end_action_uploads_verified(flavour, end_action, sitl_fleet, readme_flow):
+    """Each end action ``export`` writes (NAV_LAND, NAV_RETURN_TO_LAUNCH, NAV_LOITER_UNLIM) as the
+    last item, on vehicle 1: uploaded verified, read back as the autopilot keeps it."""
+    fleet = sitl_fleet(flavour)
+    folder = readme_flow.export(flavour, end_action)
+    _m, vms = load_fleet_missions(readme_flow.root / folder)
+    assert vms[0].items[-1].command == {"land": 21, "rtl": 20, "loiter": 17}[end_action]
+    r = readme_flow.run("upload", folder, "--connect", fleet.urls[0], "--sysid", "1", "--timeout", "60", check=False)
+    assert r.returncode == 0 and " ok " in r.stdout, r.stdout + r.stderr
+    _compare_download(readme_flow, folder, flavour, fleet.urls[0], 1, f"back-{flavour}-{end_action}.plan")

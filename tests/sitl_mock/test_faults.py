@@ -71,7 +71,7 @@ def test_validation_results(mock_fleet_factory):
         assert c.upload(bad) == UNSUPPORTED
         assert c.upload([MissionItem(seq=0, frame=0, command=5004, param1=0.0, mission_type=1,
                                      x=round(v.home[0] * 1e7), y=round(v.home[1] * 1e7))],
-                        mission_type=1) == INVALID_PARAM1  # a circle needs a radius
+                        mission_type=1) == ACCEPTED  # PX4 v1.16 takes a circle without radius (measured)
         assert c.upload([MissionItem(seq=0, frame=0, command=16, mission_type=1)],
                         mission_type=1) == UNSUPPORTED  # not a fence item
         c.mav.mission_count_send(1, 1, 60_000, 0)
