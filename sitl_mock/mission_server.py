@@ -139,7 +139,13 @@ class MissionServer:
         elif t == "MISSION_CLEAR_ALL":
             self._on_clear(msg, link, peer)
         elif t == "MISSION_ACK":
-            pass  # end of a download: nothing to keep
+            up = self._upload
+            if (up is not None and self.v.flavour is Flavour.PX4 and not self._int_mode and int(msg.type) == UNSUPPORTED
+                    and peer == up.peer):
+                # MAVSDK NACKs a MISSION_REQUEST ("we only support int"): PX4 asks again with _INT
+                self._int_mode = True
+                self._send_request(up, now)
+            # else the end of a download: nothing to keep
         elif t == "MISSION_SET_CURRENT":
             self.v.set_mission_current(int(msg.seq))
         else:

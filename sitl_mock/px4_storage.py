@@ -37,6 +37,8 @@ def _yaw_back(deg: float) -> float:
     r = np.float32(math.fmod(float(r), float(_TWO_PI)))
     if r < 0:
         r = np.float32(r + _TWO_PI)
+    if r >= _TWO_PI:  # -1e-30 + 2 pi rounds to 2 pi: that is 0
+        r = np.float32(0.0)
     return float(np.float32(r * np.float32(180.0 / math.pi)))
 
 

@@ -28,7 +28,7 @@ def test_export_writes_files_and_manifest(tmp_path, result_json):
     m = read_fleet(out / "fleet.json")
     assert [v.sysid for v in m.vehicles] == [1, 2] and all(v.takeoff_offset_s == 0.0 for v in m.vehicles)
     assert m.source["algorithm"] == "ni-gwo" and m.source["seed"] == 7 and m.source["fitness"] == 12.5
-    assert m.source["metrics"] == {"crossings": 0} and m.source["path"] == str(result_json)
+    assert m.source["metrics"] == {"crossings": 0} and m.source["path"] == "../out/result.json"  # from fleet.json's folder
     legs = m.vehicles[0].legs
     assert [(l.start_s, l.end_s) for l in legs] == [(0.0, 10.0), (10.0, 20.0), (20.0, 30.0), (30.0, 45.0)]
     assert m.arrival_time_s == 45.0 and m.options["flavour"] == "px4"

@@ -21,9 +21,10 @@ FILES = ("uav1.plan", "uav1.waypoints", "uav1.fence.waypoints", "uav2.plan", "ua
 
 
 def _export(d: Path) -> None:
-    export_fleet(make_plan(), d, source_path="out/result.json")
+    """Both exports of one result ``d/out/result.json`` (fleet.json records it relative to itself)."""
+    export_fleet(make_plan(), d, source_path=d / "out" / "result.json")
     export_fleet(make_plan(), d / "ardupilot", flavour="ardupilot", end_action="rtl", rally_at_goal=True,
-                 source_path="out/result.json")
+                 source_path=d / "out" / "result.json")
 
 
 def _approx_equal(a, b, path="") -> None:
