@@ -22,7 +22,7 @@ NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED      frame 0 (GLOBAL) whatever was sent; s
                                            params exact (param1/3 integers)
 a positional item in frame MISSION (2)     frame 0
 mission item 0 (home)                      the vehicle's own home; zeros until it is set   note
-fence circle 5003/5004                     exact                                           -
+fence circle 5003/5004                     exact; autocontinue 0                           -
 fence polygon vertex 5001/5002             order, lat/lon, param1 (count) exact; z,        -
                                            param2-4, autocontinue 0; frame 0 (3 too)
 fence store                                polygons 2 + 8 bytes per vertex, circles 13:    refused
@@ -41,6 +41,7 @@ NAV_WAYPOINT param3 (pass radius)          0                                    
 NAV_TAKEOFF param1, NAV_LAND param1        0                                               no
 fence polygon vertex 5001/5002             order, lat/lon, param1, z exact; param2-4,      -
                                            autocontinue 0; frame 5 (for 0 and 3 alike)
+fence circle 5003/5004                     exact; autocontinue 0                           -
 fence store                                at most 64 items (65: MAV_MISSION_NO_SPACE)     refused
 everything else                            exact (float32), frames spelled 5/6/11          -
 =========================================  ==============================================  =======
@@ -188,6 +189,8 @@ def stored_form(item: MissionItem, flavour: Autopilot | int | None, *, home_at_s
     it = replace(item, frame=_FRAME_CANON.get(item.frame, item.frame), current=0)
     if it.mission_type == MissionType.FENCE and it.command in _POLYGON_VERTEX:
         return _fence_vertex(it, flavour)
+    if it.mission_type == MissionType.FENCE and it.command in _CIRCLE and _flavour(flavour) is not Autopilot.GENERIC:
+        it = replace(it, autocontinue=0)  # both rigs hand a fence circle back with autocontinue 0
     f = _flavour(flavour)
     mt = it.mission_type
     if f is Autopilot.PX4:
@@ -204,6 +207,7 @@ def stored_form(item: MissionItem, flavour: Autopilot | int | None, *, home_at_s
 
 
 _POLYGON_VERTEX = (Cmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION, Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
+_CIRCLE = (Cmd.NAV_FENCE_CIRCLE_INCLUSION, Cmd.NAV_FENCE_CIRCLE_EXCLUSION)
 
 
 def _fence_vertex(it: MissionItem, flavour: Autopilot | int | None) -> MissionItem:

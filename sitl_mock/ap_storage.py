@@ -20,7 +20,7 @@ command-specific struct):
   integers and the speed (param2) as a float;
 * a Location's frame reads back from its flags: relative (3/6) -> 3, terrain (10/11) -> 10,
   anything else (0/5, and MISSION 2) -> 0;
-* fence circles (5003/5004): radius and centre exact; lat/lon degE7: exact;
+* fence circles (5003/5004): radius and centre exact, autocontinue 0; lat/lon degE7: exact;
 * fence polygons (5001/5002): vertex order, lat/lon, param1 (the count) exact; frame (3 too) read
   back 0, z, param2..4 and autocontinue 0; the fence store
   (:func:`ap_fence_store`) holds, per polygon, a type and a count byte and two int32 per vertex,
@@ -118,6 +118,8 @@ def ap_stored(it: MissionItem) -> MissionItem:
         return _stored_mission(it)
     if it.mission_type == 2 and it.command == 5100:
         return replace(it, z=float(_c_int(it.z)))
+    if it.mission_type == 1 and it.command in (5003, 5004):
+        return replace(it, autocontinue=0)  # the store has no autocontinue
     if it.mission_type == 1 and it.command in (5001, 5002):
         # the store keeps a vertex's lat/lon and its polygon's count, nothing else
         return replace(it, frame=0, z=0.0, param2=0.0, param3=0.0, param4=0.0, autocontinue=0)

@@ -11,7 +11,7 @@ altitude and params, the yaw in radians, no field for some params):
   param1 (abort altitude) read back 0;
 * fence polygon vertices (5001/5002): order, lat/lon, param1 (the count) and z exact; param2..4 and
   autocontinue read back 0 and the frame is the global one whatever was sent (3 too: read back 5),
-  as measured by the conformance probe ``fence.polygons``;
+  as measured by the conformance probe ``fence.polygons``; fence circles: autocontinue 0;
 * every other field exactly (float32); positional frames are read back in their INT spelling on
   MISSION_ITEM_INT (0 -> 5, 3 -> 6, 10 -> 11: :func:`int_frame`), for fence and rally too.
 """
@@ -50,6 +50,8 @@ def px4_stored(it: MissionItem) -> MissionItem:
     sent)."""
     if it.mission_type == 1 and it.command in (5001, 5002):
         return replace(it, frame=0, param2=0.0, param3=0.0, param4=0.0, autocontinue=0)
+    if it.mission_type == 1 and it.command in (5003, 5004):
+        return replace(it, autocontinue=0)
     if it.mission_type != 0:
         return it
     cmd = it.command
