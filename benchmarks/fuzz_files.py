@@ -4,7 +4,9 @@
 
 Corpus (the golden files the tests keep and the embedded scenarios): ``.plan``, mission
 ``.waypoints``, fence and rally ``.waypoints``, ``fleet.json`` (read with its sibling mission
-files, as ``upload`` does), ``result.json``, scenario TOML, traffic TOML.  Each input is one
+files, as ``upload`` does), ``result.json``, scenario TOML, traffic TOML, and the zone files of
+``gcs-planner scenario`` (``tests/scenario/data``: GeoJSON, KML, a QGC ``.plan`` read for its
+geoFence).  Each input is one
 golden file with one to three mutations drawn by a seeded :class:`random.Random`:
 
 - bytes: bit flips, random bytes, truncation, deleted / duplicated / inserted chunks;
@@ -12,7 +14,8 @@ golden file with one to three mutations drawn by a seeded :class:`random.Random`
   (number <-> string <-> list <-> table <-> null <-> bool), huge and non-finite numbers
   (1e308, -1e308, inf, -inf, nan, -0.0, 10**400, 2**64, 1e-320), deep nesting (up to 100,000
   levels), deleted keys, emptied or repeated lists; WPL: tokens swapped, columns dropped or
-  added, rows duplicated, shuffled or deleted.
+  added, rows duplicated, shuffled or deleted; KML: coordinate tokens swapped, lines duplicated or
+  deleted, element names changed.
 
 Each input is written to a file and given to the reader the CLI uses for that kind
 (:data:`READERS`).  Outcomes: *loaded*; *clean error* (a ``GcsPlannerError`` whose one-line
@@ -60,7 +63,7 @@ WEIRD_TOKENS = ("nan", "NaN", "inf", "-inf", "1e308", "-1e308", "1e400", "-0", "
 class Golden:
     """One corpus file: ``kind`` picks the reader; ``path`` is the golden file."""
 
-    kind: str  # plan | waypoints | fence | rally | fleet | result | scenario | traffic
+    kind: str  # plan | waypoints | fence | rally | fleet | result | scenario | traffic | geojson | kml | planfence
     path: Path
 
 
@@ -86,6 +89,10 @@ def corpus() -> list[Golden]:
     out += [Golden("traffic", ROOT / "tests" / "dwa" / "data" / "traffic.toml")]
     emb = ROOT / "gcs_planner" / "scenario" / "embedded"
     out += [Golden("scenario", p) for p in sorted(emb.glob("*.toml"))]
+    zones = ROOT / "tests" / "scenario" / "data"
+    out += [Golden("geojson", p) for p in sorted(zones.glob("*.geojson"))]
+    out += [Golden("kml", p) for p in sorted(zones.glob("*.kml"))]
+    out += [Golden("planfence", p) for p in sorted(zones.glob("*.plan"))]
     return out
 
 
@@ -136,10 +143,17 @@ def _read_traffic(p: Path) -> Any:
     return load_traffic(p, origin=GeoOrigin(lat_deg=47.3978, lon_deg=8.5457, alt_m=490.0))
 
 
+def _read_zones(p: Path) -> Any:
+    from mission_io.fence_zones import read_zone_file
+
+    return read_zone_file(p)  # by the suffix, as `gcs-planner scenario --zones` does
+
+
 READERS: dict[str, Callable[[Path], Any]] = {
     "plan": _read_plan_mission, "waypoints": _read_wpl_mission, "fence": _read_with_mission("fence"),
     "rally": _read_with_mission("rally"), "fleet": _read_fleet, "result": _read_result,
     "scenario": _read_scenario, "traffic": _read_traffic,
+    "geojson": _read_zones, "kml": _read_zones, "planfence": _read_zones,
 }
 
 
@@ -288,6 +302,35 @@ def _mutate_wpl(rng: random.Random, text: str) -> tuple[str, str]:
     return "\n".join(head + rest), "rows shuffled"
 
 
+_KML_TAGS = ("Polygon", "Point", "LineString", "MultiGeometry", "outerBoundaryIs", "innerBoundaryIs", "LinearRing",
+             "coordinates", "altitudeMode", "Placemark", "ExtendedData", "Data", "SimpleData", "value", "name")
+
+
+def _mutate_kml(rng: random.Random, text: str) -> tuple[str, str]:
+    import re
+
+    r = rng.random()
+    if r < 0.45:
+        nums = list(re.finditer(r"-?\d+(\.\d+)?", text))
+        if nums:
+            m = rng.choice(nums)
+            tok = rng.choice(WEIRD_TOKENS + ("180.5", "-90", "90", "1e9", ",", ",,"))
+            return text[:m.start()] + tok + text[m.end():], f"number at {m.start()} = {tok!r}"
+    lines = text.split("\n")
+    i = rng.randrange(len(lines))
+    if r < 0.6:
+        lines.insert(i, lines[i])
+        return "\n".join(lines), f"line {i + 1} duplicated"
+    if r < 0.75:
+        del lines[i]
+        return "\n".join(lines), f"line {i + 1} deleted"
+    if r < 0.9:
+        a, b = rng.choice(_KML_TAGS), rng.choice(_KML_TAGS)
+        return text.replace(f"<{a}>", f"<{b}>", 1), f"<{a}> -> <{b}>"
+    mode = rng.choice(("absolute", "relativeToGround", "clampToSeaFloor", "sideways", ""))
+    return re.sub(r"<altitudeMode>[^<]*", f"<altitudeMode>{mode}", text, count=1), f"altitudeMode {mode!r}"
+
+
 def _mutate_bytes_text(rng: random.Random, text: str) -> tuple[str, str]:
     data, what = mutate_bytes(rng, text.encode("utf-8"))
     return data.decode("utf-8", "replace"), what
@@ -336,6 +379,8 @@ def mutate(rng: random.Random, g: Golden, data: bytes) -> tuple[bytes, list[str]
             text = data.decode("utf-8", "replace")
             if g.kind in ("waypoints", "fence", "rally"):
                 text, what = _mutate_wpl(rng, text)
+            elif g.kind == "kml":
+                text, what = _mutate_kml(rng, text)
             else:
                 text, what = _mutate_structured(rng, text, g.kind)
             data = text.encode("utf-8", "surrogatepass")

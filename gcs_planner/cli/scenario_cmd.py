@@ -146,6 +146,8 @@ def scenario_command(
                                                                       "the base's)."),
     speed_min: Optional[float] = typer.Option(None, "--speed-min", help="limits.speed_min_mps (default: the base's)."),
     speed_max: Optional[float] = typer.Option(None, "--speed-max", help="limits.speed_max_mps (default: the base's)."),
+    safety_m: Optional[float] = typer.Option(None, "--safety", help="limits.safety_distance_m, the separation to "
+                                                                    "keep between vehicles (default: the base's)."),
     name: Optional[str] = typer.Option(None, "--name", help="Scenario name (default: the output file's stem)."),
     description: Optional[str] = typer.Option(None, "--description", help="One line (default: what it holds)."),
 ) -> None:
@@ -220,6 +222,8 @@ def scenario_command(
             limits["speed_min_mps"] = float(speed_min)
         if speed_max is not None:
             limits["speed_max_mps"] = float(speed_max)
+        if safety_m is not None:
+            limits["safety_distance_m"] = float(safety_m)
         tree["limits"] = limits
         tree["weights"] = dict(b["weights"])
         here = out.resolve().parent  # relative paths in the TOML resolve against its folder

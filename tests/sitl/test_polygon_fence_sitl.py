@@ -4,13 +4,13 @@
 the fence onboard) and by ``fly`` (the live DWA loop): no sample of any vehicle's track inside a
 prism, no fence breach.
 
-The vehicles must stand on the site's start slots, which are copter-3uav-v's (the SITL harness's
-homes, ``tests/sitl/rigs.py``; by hand: ``HOME_LOCS`` / ``PX4_HOMES`` = the slots, docs/formats.md
-"Polygon fences on real autopilots").  Run::
+The vehicles must stand on the site's start slots, which are copter-3uav-v's: the SITL harness's
+homes (``tests/sitl/rigs.py``, which also puts the vehicles back, restarting a rig after a
+flight); with your own SITL set ``HOME_LOCS`` / ``PX4_HOMES`` to the slots (docs/formats.md,
+"Polygon fences on real autopilots").  Run (in your own network namespace)::
 
-    GCS_SITL=1 GCS_SITL_ARDUPILOT=tcp://127.0.0.1:5760,tcp://127.0.0.1:5770,tcp://127.0.0.1:5780 \\
-    GCS_SITL_PX4=udpin://127.0.0.1:14540,udpin://127.0.0.1:14541,udpin://127.0.0.1:14542 \\
-        .venv/bin/python -m pytest -q -p no:cacheprovider tests/sitl/test_polygon_fence_sitl.py
+    GCS_SITL=1 GCS_SITL_RIGS=/work/shared/sitl .venv/bin/python -m pytest -q -p no:cacheprovider \\
+        tests/sitl/test_polygon_fence_sitl.py
 """
 
 from __future__ import annotations
@@ -48,10 +48,7 @@ def site_plan(tmp_path_factory):
 
 
 def _export(result: Path, out: Path, flavour: str) -> Path:
-    # ArduCopter SITL holds NAV_LAND's param4 0 as 1, which the storage model does not know yet (the
-    # real-autopilot conformance work of issue 20 records it): end in a loiter there
-    end = "loiter" if flavour == "ardupilot" else "land"
-    proc = _run("export", result, "--dir", out, "--flavour", flavour, "--over-zone", "exclude", "--end-action", end)
+    proc = _run("export", result, "--dir", out, "--flavour", flavour, "--over-zone", "exclude")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return out
 
@@ -63,8 +60,8 @@ def _polygons(plan_file: Path) -> list:
 @pytest.mark.sitl
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
-def test_upload_verifies_the_polygon_fences_and_they_read_back(tmp_path, flavour, sitl_urls, site_plan):
-    urls = sitl_urls(flavour)
+def test_upload_verifies_the_polygon_fences_and_they_read_back(tmp_path, flavour, sitl_fleet, site_plan):
+    urls = sitl_fleet(flavour).urls
     missions = _export(site_plan, tmp_path / "missions", flavour)
     args = ["upload", missions]
     for u in urls:
@@ -101,8 +98,8 @@ def _tracks(folder: Path):
 @pytest.mark.timeout(900)
 @pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
 @pytest.mark.parametrize("command", ["start", "fly"])
-def test_flights_keep_out_of_the_polygon_zones(tmp_path, flavour, command, sitl_urls, site_plan):
-    urls = sitl_urls(flavour)
+def test_flights_keep_out_of_the_polygon_zones(tmp_path, flavour, command, sitl_fleet, site_plan):
+    urls = sitl_fleet(flavour).urls
     plan = read_plan(site_plan)
     missions = _export(site_plan, tmp_path / "missions", flavour)
     conn = [a for u in urls for a in ("--connect", u)]
