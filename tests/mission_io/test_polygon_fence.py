@@ -160,3 +160,48 @@ def test_a_path_leaving_the_area_is_a_crossing_of_it():
     assert xs and all(x.how == "outside" and x.leg == 3 for x in xs)
     ve = convert_plan(plan, ConvertOptions(over_zone="exclude"))[0]
     assert ve.excluded_polygons == (AREA,) and INCL not in {c for c, _ in _polygons(ve.mission.fence_items)}
+
+
+def _big_plan(n_vertices: int):
+    """make_polygon_plan with one more zone of ``n_vertices`` (a regular polygon south of the paths)."""
+    from dataclasses import replace
+
+    from gcs_planner.plan import PolygonZoneM
+
+    a = np.linspace(0.0, 2 * np.pi, n_vertices, endpoint=False)
+    ring = tuple((100.0 + 30.0 * np.cos(t), -100.0 + 30.0 * np.sin(t)) for t in a)
+    plan = make_polygon_plan()
+    return replace(plan, polygons=plan.polygons + (PolygonZoneM(outer_m=ring, ceiling_m=100.0, name="big"),))
+
+
+def test_a_fence_too_large_for_the_autopilot_is_refused_before_anything_is_written_or_sent(tmp_path):
+    from gcs_planner.errors import MissionTransferError
+    from mission_io.fleet import load_fleet_missions
+    from mission_io.mavconn import MavConn
+    from mission_io.storage import fence_storage_bytes
+    from mission_io.verified import VehicleUpload, upload_vehicle
+    from sitl_mock.fleet import MockFleet
+
+    plan = _big_plan(50)  # 1 circle + 4 + 8 + 4 + 50 vertices = 67 items: over PX4's 64
+    with pytest.raises(ConfigError, match="67 fence items, PX4 keeps at most 64"):
+        export_fleet(plan, tmp_path / "px4", flavour="px4")
+    assert not (tmp_path / "px4").exists()
+    # ArduCopter's store takes it (13 + 4 x 2 + 66 x 8 = 549 bytes of 554) ...
+    export_fleet(plan, tmp_path / "ap", flavour="ardupilot")
+    _m, (m1, _m2) = load_fleet_missions(tmp_path / "ap")
+    assert fence_storage_bytes(m1.fence_items) == 549
+    # ... but not 2 vertices more (565): refused at export, and at upload for files made elsewhere
+    with pytest.raises(ConfigError, match="565 bytes of ArduCopter's 554-byte fence store"):
+        export_fleet(_big_plan(52), tmp_path / "ap2", flavour="ardupilot")
+    from dataclasses import replace
+
+    big = _big_plan(52)
+    extra = convert_plan(big, ConvertOptions(flavour="generic"))[0].mission  # generic: no store to check
+    job = replace(VehicleUpload.from_mission(m1), fence=tuple(extra.fence_items))
+    with MockFleet(n_vehicles=1, flavour="ardupilot", base_port=29360) as fleet:
+        with MavConn(fleet.url(1)) as link:
+            r = upload_vehicle(link, job)
+        held_fence = fleet.vehicle(1).mission(1)
+    assert not r.ok and isinstance(r.error, MissionTransferError) and r.exit_code == 6
+    assert "565 bytes" in r.detail and "fence" in r.detail
+    assert held_fence == []  # nothing of the fence was sent
