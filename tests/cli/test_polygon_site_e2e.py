@@ -50,7 +50,7 @@ def _inside_any_prism(plan: Plan, pts: np.ndarray) -> bool:
 def test_zone_files_to_a_verified_fence_and_a_flight_that_keeps_out(tmp_path):
     site = tmp_path / "site.toml"
     out = _ok(["scenario", "--zones", ZONES, "--start", START, "--goal", GOAL, "--formation", "v:5", "--alt", 25,
-               "--ground-amsl", 488, "--speed-min", 6, "--speed-max", 10, "-o", site])
+               "--ground-amsl", 488, "--speed-min", 6, "--speed-max", 10, "--waypoints", 9, "--safety", 8, "-o", site])
     assert "zone 'hangar row': polygon 8 vertices" in out and "area 'operating area'" in out
     sc = load_scenario(site)
     assert sc.n_uav == 5 and len(sc.polygons) == 5 and len(sc.area_m) == 6
