@@ -96,3 +96,33 @@ def test_zone_files_to_a_verified_fence_and_a_flight_that_keeps_out(tmp_path):
     assert breaches == [0] * 5, breaches
     pts = np.concatenate(smp.s.enu)
     assert len(pts) > 100 and not _inside_any_prism(plan, pts)
+
+
+def test_fly_keeps_out_of_the_polygon_zones_on_the_mock(tmp_path):
+    """``fly`` (the live DWA loop, offboard velocity setpoints) on a short leg of the site: into the
+    U's cup and over the car park, three mock PX4 vehicles on the start slots; the tracks measured
+    at the mock never enter a prism."""
+    site = tmp_path / "leg.toml"
+    _ok(["scenario", "--zones", ZONES, "--start", "47.3982508,8.5463433", "--goal", "47.3993319,8.5479356",
+         "--formation", "v:3", "--alt", 25, "--ground-amsl", 488, "--speed-min", 6, "--speed-max", 10,
+         "--waypoints", 7, "--safety", 8, "-o", site])
+    res = tmp_path / "out"
+    _ok(["plan", site, "--seed", 1, "--out", res, "--no-plots"])
+    plan = read_plan(res / "result.json")
+    assert plan.success and plan.metrics["nfz_crossings"] == 0
+    straight = Plan(scenario_name="s", origin=plan.origin, waypoints_m=plan.waypoints_m[:, [0, -1]],
+                    times_s=np.array([0.0, 1.0]), polygons=plan.polygons, area_m=plan.area_m)
+    assert any(plan.polygons[x.polygon].name == "hangar row" and x.how == "through" for x in polygon_crossings(straight))
+    from tests.live.helpers import Sampler, ensure_avoidance_param, homes_for
+
+    with MockFleet(n_vehicles=3, flavour="px4", base_port=29320, homes=homes_for(plan), arm_delay_s=0.5) as fleet:
+        ensure_avoidance_param(fleet, "px4", 0.0)
+        with Sampler(fleet, plan, period_s=0.05) as smp:
+            r = runner.invoke(app, ["fly", str(res / "result.json"), *sum((["--connect", fleet.url(s)] for s in (1, 2, 3)),
+                                                                            []),
+                                    "--backend", "pymavlink", "--on-arrival", "hold", "--quiet", "--connect-timeout",
+                                    "20"])
+    assert r.exit_code == 0, r.output
+    assert r.output.count("goal reached") == 3, r.output
+    pts = np.concatenate(smp.s.enu)
+    assert len(pts) > 100 and not _inside_any_prism(plan, pts)
