@@ -103,7 +103,7 @@ def test_fly_keeps_out_of_the_polygon_zones_on_the_mock(tmp_path):
     U's cup and over the car park, three mock PX4 vehicles on the start slots; the tracks measured
     at the mock never enter a prism."""
     site = tmp_path / "leg.toml"
-    _ok(["scenario", "--zones", ZONES, "--start", "47.3982508,8.5463433", "--goal", "47.3993319,8.5479356",
+    _ok(["scenario", "--zones", ZONES, "--start", "47.3978692,8.5457813", "--goal", "47.3992683,8.5478420",
          "--formation", "v:3", "--alt", 25, "--ground-amsl", 488, "--speed-min", 6, "--speed-max", 10,
          "--waypoints", 7, "--safety", 8, "-o", site])
     res = tmp_path / "out"
