@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 
 from sitl_mock import telemetry as tm
 from sitl_mock.constants import (ACCEPTED, DENIED, FAILED, FORCE_MAGIC, GLOBAL_SP_FRAMES,
@@ -38,7 +37,7 @@ class CommandsMixin:
     def _set_mode(self, mode: Px4Mode | ApMode, reason: str = "") -> None:
         if mode == self.mode:
             return
-        now = time.monotonic()
+        now = self.fleet.clock.now_s()
         leaving = self.mode
         self.mode = mode
         self.mode_history.append((now, mode))
@@ -63,7 +62,7 @@ class CommandsMixin:
 
     def request_mode(self, mode: Px4Mode | ApMode, link=None) -> int:
         """Apply a mode-change request with the flavour's rules; returns a MAV_RESULT."""
-        now = time.monotonic()
+        now = self.fleet.clock.now_s()
         if mode is Px4Mode.OFFBOARD:
             sp = self.last_setpoint
             if sp is None or now - sp.t_s > FRESH_SETPOINT_S:
@@ -87,7 +86,7 @@ class CommandsMixin:
         return ACCEPTED
 
     def _arm(self, arm: bool, force: bool, link) -> int:
-        now = time.monotonic()
+        now = self.fleet.clock.now_s()
         if arm:
             if self.armed:
                 return ACCEPTED
@@ -124,7 +123,7 @@ class CommandsMixin:
         self.armed = False
         self._takeoff_alt = None
         self._has_flown = False
-        self.arm_history.append((time.monotonic(), False))
+        self.arm_history.append((self.fleet.clock.now_s(), False))
         if self.flavour is Flavour.PX4 and self.mode in (Px4Mode.TAKEOFF, Px4Mode.LAND, Px4Mode.RTL):
             self._set_mode(Px4Mode.HOLD, "disarmed")
         self.send_heartbeat_now()
@@ -263,7 +262,7 @@ class CommandsMixin:
             return FAILED
         self._hold = target
         if self.flavour is Flavour.ARDUPILOT:  # GUIDED goes there through a position target
-            self.last_setpoint = Setpoint(t_s=time.monotonic(), msg="DO_REPOSITION", frame=frame,
+            self.last_setpoint = Setpoint(t_s=self.fleet.clock.now_s(), msg="DO_REPOSITION", frame=frame,
                                           type_mask=0xDF8, position_ned_m=tuple(target.tolist()),
                                           velocity_ned_mps=(None, None, None), yaw_rad=None,
                                           yaw_rate_radps=None)

@@ -15,9 +15,10 @@ is what these switches exercise.
 from __future__ import annotations
 
 import threading
-import time
 from dataclasses import dataclass
 from enum import Enum
+
+from gcs_planner.clock import REAL_CLOCK, Clock
 
 
 class MissionFailure(Enum):
@@ -60,7 +61,8 @@ class Faults:
     ``mission_failure_type``: restrict it to one mission type (None: all types).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, clock: Clock = REAL_CLOCK) -> None:
+        self.clock = clock  # the fleet's: outages, latency and reorder holds are in its seconds
         self.loss_in: float = 0.0
         self.loss_out: float = 0.0
         self.dup_in: float = 0.0
@@ -79,11 +81,11 @@ class Faults:
 
     # -- link ---------------------------------------------------------------------------------
     def outage(self, seconds: float) -> None:
-        """Drop every packet in both directions for ``seconds`` from now (wall clock)."""
-        self._outage_until = time.monotonic() + max(0.0, float(seconds))
+        """Drop every packet in both directions for ``seconds`` from now (the fleet's clock)."""
+        self._outage_until = self.clock.now_s() + max(0.0, float(seconds))
 
     def in_outage(self, now: float | None = None) -> bool:
-        return (time.monotonic() if now is None else now) < self._outage_until
+        return (self.clock.now_s() if now is None else now) < self._outage_until
 
     def set_link(self, *, loss: float = 0.0, dup: float = 0.0, reorder: float = 0.0,
                  hold_s: float = 0.02) -> None:

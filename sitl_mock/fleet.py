@@ -34,6 +34,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 
 from gcs_planner import geo  # noqa: E402
+from gcs_planner.clock import REAL_CLOCK, Clock  # noqa: E402
 from gcs_planner.errors import ConfigError, LinkError, LinkTimeout  # noqa: E402
 from gcs_planner.plan import GeoOrigin  # noqa: E402
 from gcs_planner.dwa.vehicle_model import MultirotorLimits, step  # noqa: E402
@@ -106,8 +107,12 @@ class MockFleet:
     ``base_port`` (vehicle i sends to 127.0.0.1:base_port + i); ``gcs_port`` (optional shared
     link); ``homes`` (list of (lat_deg, lon_deg, alt_amsl_m), default a row near PX4's home);
     ``sysid_base`` (vehicle i has sysid sysid_base + i); ``arm_delay_s`` (arming refused this
-    long after boot; default 0 for PX4, 3 s for ArduPilot); ``speedup`` (simulated seconds per
-    wall second for motion; protocol timeouts stay on the wall clock); ``traffic`` (a
+    long after boot; default 0 for PX4, 3 s for ArduPilot); ``clock`` (a :class:`gcs_planner.clock.Clock`,
+    default real time: the fleet's time base - physics, ``physics_hz``, telemetry rates, heartbeats,
+    arm delays, setpoint timeouts, link faults, the time stamps it keeps; a ``ScaledClock`` shared
+    with the links and the live loop flies a test faster than real time; the mission protocol's
+    retries stay on the wall clock, as a ground station's timeouts are); ``speedup`` (motion
+    only: simulated seconds of motion per clock second, everything else on the clock); ``traffic`` (a
     :class:`gcs_planner.dwa.traffic.Traffic` or a TOML path: broadcast as ADSB_VEHICLE);
     ``rate_hz`` (fast telemetry rate, default 20 Hz); ``limits`` (MultirotorLimits);
     ``relay_peers`` (forward each vehicle's GLOBAL_POSITION_INT on the other vehicles' links);
@@ -134,7 +139,7 @@ class MockFleet:
                  adsb_rate_hz: float = 1.0, traffic_clock: str = "start", adsb_tslc_s: float = 1.0,
                  adsb_loss: float = 0.0, adsb_port: int | None = None,
                  adsb_sysid: int = RECEIVER_SYSID, signing_key: bytes | None = None,
-                 allow_unsigned: bool = False):
+                 allow_unsigned: bool = False, clock: Clock = REAL_CLOCK):
         try:
             self.flavour = Flavour.parse(flavour)
         except ValueError as exc:
@@ -162,6 +167,7 @@ class MockFleet:
             raise ConfigError(f"traffic_clock must be one of {', '.join(TRAFFIC_CLOCKS)}, got {traffic_clock!r}",
                               field="traffic_clock")
         self.traffic_clock = traffic_clock
+        self.clock = clock
         self.traffic_t0_s: float | None = 0.0 if traffic_clock == "start" else None  # sim time of traffic t = 0
         self.n = n_vehicles
         self.base_port = base_port
@@ -249,7 +255,7 @@ class MockFleet:
             raise LinkError(f"mock fleet: cannot open UDP sockets: {exc}") from exc
         for link in self.links + ([self.adsb_link] if self.adsb_link is not None else []):
             self._sel.register(link.sock, selectors.EVENT_READ, link)  # the receiver's: drained, ignored
-        now = time.monotonic()
+        now = self.clock.now_s()
         for v in self.vehicles:
             v.boot_s = now
             v.mode_history[0] = (now, v.mode)
@@ -344,7 +350,8 @@ class MockFleet:
 
     def wait_until(self, pred: Callable[[], Any], timeout_s: float, *, poll_s: float = 0.02,
                    what: str = "condition") -> Any:
-        """Poll ``pred`` until it returns a truthy value (returned); LinkTimeout after ``timeout_s``."""
+        """Poll ``pred`` until it returns a truthy value (returned); LinkTimeout after ``timeout_s``
+        (wall seconds, as ``poll_s``: a bound on the caller's wait, whatever the fleet's clock)."""
         deadline = time.monotonic() + timeout_s
         while True:
             if self.loop_error is not None:
@@ -360,7 +367,7 @@ class MockFleet:
     def send(self, vehicle: MockVehicle, link: Link, msg) -> None:
         """Pack ``msg`` as ``vehicle`` on ``link`` and send it through the vehicle's faults."""
         f = vehicle.faults
-        now = time.monotonic()
+        now = self.clock.now_s()
         if f.in_outage(now) or (f.loss_out > 0 and vehicle.rng.random() < f.loss_out):
             buf = None
         else:
@@ -395,7 +402,7 @@ class MockFleet:
         if not self.relay_peers or self.n < 2:
             return
         buf = msg.get_msgbuf()
-        now = time.monotonic()
+        now = self.clock.now_s()
         for other in self.vehicles:
             if other is vehicle or not other.links:
                 continue
@@ -409,29 +416,31 @@ class MockFleet:
 
     # ------------------------------------------------------------------ loop
     def _run(self) -> None:
-        period = 1.0 / self.physics_hz
-        last = time.monotonic()
+        clock = self.clock
+        period = 1.0 / self.physics_hz  # [clock s]
+        max_dt = 0.2 * clock.rate  # a stall longer than 0.2 wall seconds is not integrated in one go
+        last = clock.now_s()
         next_tick = last
         try:
             while not self._stop.is_set():
-                now = time.monotonic()
+                now = clock.now_s()
                 timeout = next_tick - now
                 if self._delayed:
                     timeout = min(timeout, self._delayed[0][0] - now)
                 sel = self._sel
                 if sel is None:
                     break
-                events = sel.select(max(0.0, min(timeout, period)))
+                events = sel.select(clock.wall_s(max(0.0, min(timeout, period))))
                 with self._lock:
                     for key, _ in events:
                         self._read(key.data)
-                    now = time.monotonic()
+                    now = clock.now_s()
                     while self._delayed and self._delayed[0][0] <= now:
                         _, _, fn = heapq.heappop(self._delayed)
                         fn()
                     if now >= next_tick:
                         try:
-                            self._tick(now, min(now - last, 0.2))
+                            self._tick(now, min(now - last, max_dt))
                         except Exception as exc:  # keep flying the others; record the bug once
                             if not any(type(e) is type(exc) for e in self.errors):
                                 log.exception("mock fleet tick failed")
@@ -462,7 +471,7 @@ class MockFleet:
             except Exception:  # pymavlink raises on some malformed input even when robust
                 log.debug("unparseable packet on %s", link.name)
                 continue
-            now = time.monotonic()
+            now = self.clock.now_s()
             for msg in msgs:
                 if msg.get_type() == "BAD_DATA":
                     continue
@@ -487,7 +496,7 @@ class MockFleet:
         for _ in range(n):
             delay = f.latency_s + f.hold_s(f.reorder_in, v.rng)
             if delay > 0:
-                self._later(now + delay, lambda: self._handle(v, msg, link, time.monotonic()))
+                self._later(now + delay, lambda: self._handle(v, msg, link, self.clock.now_s()))
             else:
                 self._handle(v, msg, link, now)
 
@@ -502,9 +511,9 @@ class MockFleet:
             if len(self.errors) < 100:
                 self.errors.append(exc)
 
-    def _tick(self, now: float, dt_wall: float) -> None:
+    def _tick(self, now: float, dt_clock: float) -> None:
         self.ticks += 1
-        dt = dt_wall * self.speedup
+        dt = dt_clock * self.speedup
         n_sub = max(1, math.ceil(dt / 0.05))
         h = dt / n_sub
         vs = self.vehicles

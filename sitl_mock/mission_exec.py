@@ -4,7 +4,7 @@ Models how the autopilots fly the held mission (the transfer protocol itself is
 :mod:`sitl_mock.mission_server`): NAV_WAYPOINT with acceptance radius and hold time, LOITER_*,
 NAV_TAKEOFF, NAV_LAND, NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED and DO_JUMP (repeat counts, -1
 forever); MISSION_ITEM_REACHED and MISSION_CURRENT as items complete (``reached`` / ``reached_at``
-keep what was sent, with the monotonic time: the ground truth tests measure a mission's timing by); PX4 "Mission finished,
+keep what was sent, with the fleet clock's time: the ground truth tests measure a mission's timing by); PX4 "Mission finished,
 loitering"; ArduCopter's item 0 = home and AUTO on the ground waiting for MISSION_START; the
 MISSION_CURRENT.mission_state value; restarting a finished mission on re-entering the mode.
 
@@ -19,7 +19,6 @@ vehicle and the other mixins (``emit``, ``statustext``, ``_goto``, ``_land_cmd``
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
@@ -98,7 +97,7 @@ class MissionExecMixin:
         if self._item_reached_sent != seq:
             self._item_reached_sent = seq
             self.reached.append(seq)
-            self.reached_at.append((seq, time.monotonic()))
+            self.reached_at.append((seq, self.fleet.clock.now_s()))
             self.emit(self.mav.mission_item_reached_encode(seq))
 
     def _advance(self, to: int | None = None) -> None:

@@ -72,8 +72,8 @@ class _Upload:
     count: int
     items: list[MissionItem] = field(default_factory=list)
     next_seq: int = 0
-    last_tx_s: float = 0.0  # last request sent (monotonic)
-    last_progress_s: float = 0.0  # last accepted item (monotonic)
+    last_tx_s: float = 0.0  # last request sent (wall monotonic: the protocol's retries)
+    last_progress_s: float = 0.0  # last accepted item (wall monotonic)
 
 
 class MissionServer:

@@ -30,7 +30,7 @@ FRESH_SETPOINT_S = 0.5  # PX4: a setpoint this recent allows switching to OFFBOA
 class Setpoint:
     """A position/velocity target as the vehicle understood it (local NED about home)."""
 
-    t_s: float  # receive time (time.monotonic) [s]
+    t_s: float  # receive time (the fleet's clock) [s]
     msg: str  # SET_POSITION_TARGET_LOCAL_NED or SET_POSITION_TARGET_GLOBAL_INT
     frame: int  # MAV_FRAME as sent
     type_mask: int  # POSITION_TARGET_TYPEMASK as sent

@@ -62,7 +62,7 @@ def wait_mission_store_ready(fleet: MockFleet) -> None:
     for v in fleet.vehicles:
         left = v.missions.refuse_uploads_s - v.uptime_s() if v.flavour.value == "ardupilot" else 0.0
         if left > 0:
-            time.sleep(left + 0.05)
+            time.sleep(fleet.clock.wall_s(left) + 0.05)
 
 
 class PymavlinkClient:

@@ -87,7 +87,7 @@ class AdsbReporter:
     def __init__(self, model: ReceiverModel, rng: np.random.Generator):
         self.model = model
         self.rng = rng
-        self.next_s = 0.0  # monotonic time of the next report round [s]
+        self.next_s = 0.0  # fleet clock time of the next report round [s]
         self.n_sent = 0  # reports sent
         self.n_lost = 0  # reports dropped by the loss model
 

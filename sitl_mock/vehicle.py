@@ -67,10 +67,10 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
         self.arm_delay_s = float(arm_delay_s)
         self.rng = rng
         self.mav = mav_factory(sysid)  # message factory (encode only; links pack)
-        self.faults = Faults()
+        self.faults = Faults(fleet.clock)
         self.params = ParamStore(flavour, sysid)
         self.links: list[Any] = []
-        self.boot_s = time.monotonic()
+        self.boot_s = fleet.clock.now_s()
         # kinematic state (NED about home)
         self.pos = np.zeros(3)
         self.vel = np.zeros(3)
@@ -108,7 +108,7 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
         self._cruise_mps: float | None = None
         self._mission_ned: dict[int, np.ndarray] = {}
         self.reached: list[int] = []
-        self.reached_at: list[tuple[int, float]] = []  # (seq, monotonic time [s]) of each MISSION_ITEM_REACHED
+        self.reached_at: list[tuple[int, float]] = []  # (seq, fleet clock time [s]) of each MISSION_ITEM_REACHED
         # fence
         self._fence: list[tuple[str, bool, Any]] = []  # (kind, inclusion, geometry)
         self.fence_breached = False
@@ -156,8 +156,8 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
             return self.missions.items(mission_type)
 
     def setpoint_rate_hz(self, window_s: float = 2.0) -> float:
-        """Setpoint messages received per second over the last ``window_s`` seconds."""
-        now = time.monotonic()
+        """Setpoint messages received per second over the last ``window_s`` seconds (of the fleet's clock)."""
+        now = self.fleet.clock.now_s()
         with self._locked():
             n = sum(1 for t in self._sp_times if now - t <= window_s)
         return n / window_s
@@ -177,7 +177,7 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
 
     # ------------------------------------------------------------------ helpers
     def uptime_s(self) -> float:
-        return time.monotonic() - self.boot_s
+        return self.fleet.clock.now_s() - self.boot_s
 
     def geodetic_now(self) -> tuple[float, float, float]:
         if self._geo is None:
@@ -238,7 +238,7 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
             self.fleet.send(self, link, msg)
 
     def statustext(self, link, severity: int, text: str) -> None:
-        self.statustexts.append((time.monotonic(), severity, text))
+        self.statustexts.append((self.fleet.clock.now_s(), severity, text))
         log.debug("sysid %d: %s", self.sysid, text)
         if self.flavour is Flavour.ARDUPILOT and not self.gcs_seen:
             return  # ArduPilot: STATUSTEXT starts once the ground station has spoken
@@ -280,7 +280,7 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
             self._on_command(msg, link, peer, is_int=True)
         elif t in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT"):
             self._on_setpoint(msg, now)
-        elif self.missions.handle(msg, link, now):
+        elif self.missions.handle(msg, link, time.monotonic()):  # the mission protocol: wall seconds
             pass
         elif t == "PARAM_REQUEST_LIST":
             for i in range(len(self.params)):
@@ -373,7 +373,7 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
                 self.emit(m)
                 if mid == tm.GLOBAL_POSITION_INT:
                     self.fleet.relay_position(self, m)
-        self.missions.tick(now)
+        self.missions.tick(time.monotonic())  # retries as a ground station expects them: wall seconds
 
 
 def _name(pid) -> str:

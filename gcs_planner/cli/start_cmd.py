@@ -154,7 +154,6 @@ def _recorder_hooks(rec, mapping, origin):
     come, and one track row per vehicle and monitor tick (position from the monitor, the rest from
     the link's telemetry snapshot)."""
     import math
-    import time
 
     import numpy as np
 
@@ -168,7 +167,7 @@ def _recorder_hooks(rec, mapping, origin):
         tel = mapping[sysid].telemetry(sysid)
         lat, lon, alt = (float(v) for v in enu_to_geodetic(np.asarray(pos_m, float), origin).reshape(3))
         rec.track(TrackSample(
-            sysid=sysid, t_mono_s=time.monotonic(), plan_t_s=float(t_plan_s), lat_deg=lat, lon_deg=lon,
+            sysid=sysid, t_mono_s=rec.clock.now_s(), plan_t_s=float(t_plan_s), lat_deg=lat, lon_deg=lon,
             alt_amsl_m=alt, rel_alt_m=tel.rel_alt_m if tel else math.nan,
             vel_ned_mps=tuple(tel.vel_ned_mps) if tel else (math.nan,) * 3,
             mode=tel.mode.value if tel else "", armed=bool(tel.armed) if tel else False,

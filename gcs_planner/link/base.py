@@ -2,10 +2,12 @@
 
 Two backends implement it (``pymavlink_link.PymavlinkLink``, ``mavsdk_link.MavsdkLink``); the live
 loop (``gcs_planner.live``) and the tests only see this module.  Everything a backend reports is a
-frozen snapshot with units in the names; time stamps are ``time.monotonic()`` seconds on this
-machine.  Every awaitable method takes a ``timeout_s`` bound and raises :class:`LinkTimeout`
-(what was awaited, which vehicle) when it runs out, or :class:`FlightError` when the vehicle
-refused (with the autopilot's STATUSTEXT reason when one arrived).
+frozen snapshot with units in the names; time stamps are seconds of the link's ``clock``
+(:mod:`gcs_planner.clock`: ``time.monotonic()`` by default, a ``ScaledClock`` shared with the mock
+and the live loop in tests that fly faster than real time).  Every awaitable method takes a
+``timeout_s`` bound, in wall seconds (it protects the process from a silent network), and raises
+:class:`LinkTimeout` (what was awaited, which vehicle) when it runs out, or :class:`FlightError`
+when the vehicle refused (with the autopilot's STATUSTEXT reason when one arrived).
 
 Frames: ``vel_ned_mps`` north/east/down [m/s]; geodetic lat/lon [deg] and altitude AMSL [m].
 Traffic from ADSB_VEHICLE is decoded as v_n = v cos(hdg), v_e = v sin(hdg), v_d = -ver_velocity.
@@ -21,6 +23,7 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any, Awaitable, Callable, TypeVar
 
+from gcs_planner.clock import REAL_CLOCK, Clock
 from gcs_planner.errors import LinkTimeout
 
 T = TypeVar("T")
@@ -67,7 +70,7 @@ class LandedState(Enum):
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class VehicleTelemetry:
-    """Latest known state of one vehicle (one sysid).  Times are monotonic [s]; 0.0 = never."""
+    """Latest known state of one vehicle (one sysid).  Times are the link's clock [s]; 0.0 = never."""
 
     sysid: int  # MAVLink system id
     flavour: Flavour  # autopilot family
@@ -194,6 +197,7 @@ class Link(abc.ABC):
     """
 
     url: str
+    clock: Clock = REAL_CLOCK  # what the receive time stamps are measured on (a backend takes it in __init__)
 
     @abc.abstractmethod
     async def open(self, timeout_s: float) -> None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from gcs_planner.clock import REAL_CLOCK, Clock
 from gcs_planner.errors import ConfigError
 from gcs_planner.link.base import MAVSDK_NO_SIGNING, Link
 from gcs_planner.link.url import parse_url
@@ -16,12 +17,14 @@ from gcs_planner.link.url import parse_url
 BACKENDS: tuple[str, ...] = ("pymavlink", "mavsdk")
 
 
-def open_link(url: str, backend: str = "pymavlink", *, gcs_sysid: int = 255, signing: Any = None) -> Link:
+def open_link(url: str, backend: str = "pymavlink", *, gcs_sysid: int = 255, signing: Any = None,
+              clock: Clock = REAL_CLOCK) -> Link:
     """A :class:`Link` for ``url`` (any form ``gcs_planner.link.url`` accepts).
 
     ``backend`` is ``"pymavlink"`` or ``"mavsdk"``.  The link is not opened yet.  ``signing``: a
     :class:`gcs_planner.link.signing.SigningConfig` (MAVLink 2 signing), pymavlink only: MAVSDK's
-    Python binding has no signing (ConfigError).
+    Python binding has no signing (ConfigError).  ``clock``: the time base of the link's receive
+    stamps (:mod:`gcs_planner.clock`; the live loop's and the mock's when they fly faster than real time).
     """
     parsed = parse_url(url)
     if signing is not None and backend == "mavsdk":
@@ -29,9 +32,9 @@ def open_link(url: str, backend: str = "pymavlink", *, gcs_sysid: int = 255, sig
     if backend == "pymavlink":
         from gcs_planner.link.pymavlink_link import PymavlinkLink
 
-        return PymavlinkLink(parsed, gcs_sysid=gcs_sysid, signing=signing)
+        return PymavlinkLink(parsed, gcs_sysid=gcs_sysid, signing=signing, clock=clock)
     if backend == "mavsdk":
         from gcs_planner.link.mavsdk_link import MavsdkLink
 
-        return MavsdkLink(parsed, gcs_sysid=gcs_sysid)
+        return MavsdkLink(parsed, gcs_sysid=gcs_sysid, clock=clock)
     raise ConfigError(f"unknown backend {backend!r} ({', '.join(BACKENDS)})", field="backend")

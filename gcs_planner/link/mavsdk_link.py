@@ -38,6 +38,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
+from gcs_planner.clock import REAL_CLOCK, Clock
 from gcs_planner.errors import FlightError, LinkError, LinkTimeout
 from gcs_planner.link.base import (
     Flavour,
@@ -147,8 +148,9 @@ class _Sys(VehicleRecord):
 class MavsdkLink(Link):
     """A :class:`Link` over one MAVSDK connection (any number of autopilots on it)."""
 
-    def __init__(self, url: ConnectionUrl, *, gcs_sysid: int = 255):
+    def __init__(self, url: ConnectionUrl, *, gcs_sysid: int = 255, clock: Clock = REAL_CLOCK):
         self.url = url.mavsdk()
+        self.clock = clock  # receive stamps; waits are bounded in wall seconds
         self._gcs_sysid = gcs_sysid  # ArduPilot's GCS failsafe listens to SYSID_MYGCS (255), not MAVSDK's 245
         self._url = url
         self._m: Any = None
@@ -279,14 +281,13 @@ class MavsdkLink(Link):
         s = _Sys(sysid=sysid, system=system, flavour=flavour, tel=TelemetryAsync(system), act=ActionAsync(system),
                  off=OffboardAsync(system), par=ParamAsync(system), tra=TransponderAsync(system),
                  direct=MavlinkDirectAsync(system))
-        s.t_hb = time.monotonic()
+        s.t_hb = self.clock.now_s()
         self._records[sysid] = s
         self._tap_system(s.direct)
         modes, landed = _modes(), _landed()
         tel = s.tel
 
-        def now() -> float:
-            return time.monotonic()
+        now = self.clock.now_s
 
         async def position():
             async for p in tel.subscribe_position():
@@ -406,7 +407,7 @@ class MavsdkLink(Link):
             self._traffic[int(a.icao_address)] = TrafficTrack(
                 icao=int(a.icao_address), lat_deg=a.latitude_deg, lon_deg=a.longitude_deg,
                 alt_amsl_m=a.absolute_altitude_m, vel_ned_mps=(vn, ve, vd), tslc_s=float(a.tslc_s),
-                t_s=time.monotonic(), callsign=a.callsign)
+                t_s=self.clock.now_s(), callsign=a.callsign)
 
     def _tap_system(self, direct: Any) -> None:
         """Every message MAVSDK receives from this system -> the raw tap (re-encoded on its caller's
@@ -416,10 +417,10 @@ class MavsdkLink(Link):
             return
         if self._encoder is None:
             self._encoder = _DirectEncoder()
-        enc = self._encoder
+        enc, clock = self._encoder, self.clock
 
         def on_message(m: Any, _ud: Any) -> None:  # on MAVSDK's thread: hand over, do not encode here
-            tap(time.time(), lambda: enc(m))
+            tap(clock.unix_s(), lambda: enc(m))
 
         plugin = direct._plugin  # the sync plugin: its callback runs on MAVSDK's thread, no event-loop hop
         self._direct_subs.append((plugin, plugin.subscribe_message("", on_message)))
@@ -614,10 +615,10 @@ class MavsdkLink(Link):
         deadline = time.monotonic() + timeout_s
         what = f"setting the current mission item to {seq}"
         while True:
-            t_sent = time.monotonic()
+            t_sent, stamp_sent = time.monotonic(), self.clock.now_s()  # resend after 0.5 wall s; stamps: the clock
             await self._direct_message(s, "MISSION_SET_CURRENT", {"seq": int(seq)}, timeout_s, what)
             while time.monotonic() - t_sent < 0.5:
-                if s.mission_seq == seq and s.t_mission_current >= t_sent:
+                if s.mission_seq == seq and s.t_mission_current >= stamp_sent:
                     return
                 if time.monotonic() >= deadline:
                     raise LinkTimeout(f"vehicle sysid {sysid}: {what}: no MISSION_CURRENT showing it "

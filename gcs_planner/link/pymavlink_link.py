@@ -26,6 +26,7 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink import mavutil  # noqa: E402
 
+from gcs_planner.clock import REAL_CLOCK, Clock  # noqa: E402
 from gcs_planner.errors import FlightError, LinkError, LinkTimeout  # noqa: E402
 from gcs_planner.link.base import (  # noqa: E402
     Flavour,
@@ -95,7 +96,7 @@ class _Vehicle(VehicleRecord):
     custom_mode: int = 0  # HEARTBEAT custom_mode (decoded per flavour in snapshots)
     t_first_unknown_s: float = 0.0  # when wait_heartbeat first saw this sysid with no supported autopilot type
     gps_fix: int = -1  # GPS_RAW_INT fix_type; -1 = never heard
-    t_landed: float = 0.0  # monotonic time of the last EXTENDED_SYS_STATE [s]
+    t_landed: float = 0.0  # time (the link's clock) of the last EXTENDED_SYS_STATE [s]
     param_types: dict[str, int] = field(default_factory=dict)
     streams_requested: bool = False
 
@@ -104,8 +105,9 @@ class PymavlinkLink(Link):
     """A :class:`Link` over one pymavlink connection (any number of sysids on it)."""
 
     def __init__(self, url: ConnectionUrl, *, gcs_sysid: int = 255, gcs_compid: int = 190,
-                 signing: sg.SigningConfig | None = None):
+                 signing: sg.SigningConfig | None = None, clock: Clock = REAL_CLOCK):
         self.url = url.mavsdk()
+        self.clock = clock  # receive stamps and the setpoints' time_boot_ms; waits are bounded in wall seconds
         self._url = url
         self._gcs_sysid = gcs_sysid
         self._gcs_compid = gcs_compid
@@ -116,7 +118,7 @@ class PymavlinkLink(Link):
         self._tasks: list[asyncio.Task] = []
         self._loop: asyncio.AbstractEventLoop | None = None
         self._fd: int | None = None
-        self._t0 = time.monotonic()
+        self._t0 = clock.now_s()
         self.n_setpoints_sent = 0  # counter for diagnostics
         self.n_heartbeats_ignored = 0  # heartbeats claiming another autopilot type for a known sysid
         self._signing = signing  # MAVLink 2 signing (gcs_planner.link.signing); None: unsigned
@@ -183,7 +185,7 @@ class PymavlinkLink(Link):
         if tap is not None and msg.get_type() != "BAD_DATA":
             buf = msg.get_msgbuf()
             if buf:
-                tap(time.time(), bytes(buf))
+                tap(self.clock.unix_s(), bytes(buf))
 
     def _drain(self) -> None:
         conn = self._conn
@@ -208,7 +210,7 @@ class PymavlinkLink(Link):
         mtype = msg.get_type()
         if mtype == "BAD_DATA":
             return
-        now = time.monotonic()
+        now = self.clock.now_s()
         src = msg.get_srcSystem()
         if mtype == "ADSB_VEHICLE":
             vn, ve, vd = adsb_velocity_ned(msg.hor_velocity, msg.heading, msg.ver_velocity)
@@ -496,7 +498,7 @@ class PymavlinkLink(Link):
 
     async def send_velocity_ned(self, sysid: int, vel_ned_mps: tuple[float, float, float], yaw_rad: float) -> None:
         conn = self._require()
-        t_ms = int((time.monotonic() - self._t0) * 1000) & 0xFFFFFFFF
+        t_ms = int((self.clock.now_s() - self._t0) * 1000) & 0xFFFFFFFF
         vn, ve, vd = (float(c) for c in vel_ned_mps)
         conn.mav.set_position_target_local_ned_send(t_ms, sysid, 1, FRAME_LOCAL_NED, TYPE_MASK_VEL_YAW,
                                                     0.0, 0.0, 0.0, vn, ve, vd, 0.0, 0.0, 0.0, float(yaw_rad), 0.0)

@@ -46,6 +46,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
+from gcs_planner.clock import REAL_CLOCK, Clock, check_same_rate
 from gcs_planner.errors import ConfigError, FlightError, GcsPlannerError, LinkError, LinkTimeout
 from gcs_planner.link.base import FlightMode, Link, TrafficTrack, VehicleTelemetry
 from gcs_planner.live.guard import Setpoint, SetpointLimits, guard_setpoint
@@ -77,7 +78,9 @@ class LiveLoop:
     ``controller`` defaults to :class:`DwaController`.  ``status`` is called every
     ``cfg.status_period_s`` with the loop (read ``runs``, ``t_plan_s``).  ``traffic_links``: more
     links to read ADSB_VEHICLE traffic from (a ground receiver, a MAVProxy output: links no vehicle
-    is on); the vehicles' own links are always read.
+    is on); the vehicles' own links are always read.  ``clock`` (:mod:`gcs_planner.clock`, real time
+    by default): the flight's time base - rates, ages, staleness, retries, the plan clock; the links
+    (and the recorder) must run on a clock of the same rate.
     """
 
     def __init__(self, plan: Plan, links: Mapping[int, Link], cfg: LiveConfig = LiveConfig(), *,
@@ -85,10 +88,12 @@ class LiveLoop:
                  traffic_links: Sequence[Link] = (), zones_file: str | Path | None = None,
                  replan_dir: str | Path | None = None, on_event: EventFn | None = None,
                  replan_cfg: ReplanConfig = ReplanConfig(),
-                 recorder: "FlightRecorder | None" = None):
+                 recorder: "FlightRecorder | None" = None, clock: Clock = REAL_CLOCK):
         missing = [s for s in plan.vehicle_sysids if s not in links]
         if missing:
             raise ConfigError(f"no link for vehicle sysid(s) {missing}", field="connect")
+        check_same_rate(clock, (*links.values(), *traffic_links, *((recorder,) if recorder else ())), "live loop")
+        self.clock = clock
         self.plan = plan
         self.cfg = cfg
         self.controller = controller
@@ -97,7 +102,8 @@ class LiveLoop:
         self.links = dict(links)
         self.traffic_links = tuple({id(lk): lk for lk in (*links.values(), *traffic_links)}.values())
         self.runs = [VehicleRun(index=i, sysid=s, link=links[s], sm=VehicleStateMachine(sysid=s),
-                                goal_m=plan.waypoints_m[i, -1].copy()) for i, s in enumerate(plan.vehicle_sysids)]
+                                goal_m=plan.waypoints_m[i, -1].copy(), clock=clock)
+                     for i, s in enumerate(plan.vehicle_sysids)]
         safety = plan.safety_distance_m if plan.safety_distance_m > 0 else 5.0
         # the DWA adds its own radius and margin: a fleet vehicle's hard bound is about the safety distance
         self.fleet_radius_m = cfg.fleet_radius_m or max(0.5, safety - 2.0)
@@ -179,7 +185,7 @@ class LiveLoop:
             if build is not None:
                 self.controller = await build
             # synchronized start
-            now = time.monotonic()
+            now = self.clock.now_s()
             for v in self.runs:
                 v.sm.to(VehicleState.FOLLOWING, now)
             self.started = True
@@ -194,11 +200,11 @@ class LiveLoop:
                     interrupted = True
                     await self._end_all(self.cfg.on_stop)
                     break
-                if time.monotonic() > deadline:
+                if self.clock.now_s() > deadline:
                     await self._end_all(self.cfg.on_stop)
                     late = [v.sysid for v in self.runs if not v.sm.visited(VehicleState.ARRIVED)]
                     raise FlightError(f"flight timeout: vehicle sysid(s) {late} did not reach their goals")
-                await asyncio.sleep(0.05)
+                await self.clock.sleep(0.05)
             return self._report(interrupted=interrupted)
         finally:
             for t in (replans, planner, sender, status_task, record_task):
@@ -228,13 +234,13 @@ class LiveLoop:
             yaw = math.atan2(first_leg[0], first_leg[1])
             v.setpoint = Setpoint(vel_ned_mps=(0.0, 0.0, 0.0), yaw_rad=yaw, clipped=False, rejected=False)
             v.streaming = True
-            await asyncio.sleep(max(0.3, 3.0 / cfg.rate_hz))  # a few setpoints out before the switch
+            await self.clock.sleep(max(0.3, 3.0 / cfg.rate_hz))  # a few setpoints out before the switch
             tel = link.telemetry(s)
             if tel is None or tel.mode is not FlightMode.OFFBOARD:
                 await self._set_mode(v, FlightMode.OFFBOARD)
-            v.sm.to(VehicleState.OFFBOARD, time.monotonic())
+            v.sm.to(VehicleState.OFFBOARD, self.clock.now_s())
         except GcsPlannerError as exc:
-            v.sm.to(VehicleState.ABORTED, time.monotonic(), error=str(exc))
+            v.sm.to(VehicleState.ABORTED, self.clock.now_s(), error=str(exc))
             raise
 
     async def _wait(self, v: VehicleRun, pred: Callable[[VehicleTelemetry], bool], timeout_s: float, what: str,
@@ -388,7 +394,7 @@ class LiveLoop:
             await v.link.set_mode(v.sysid, FlightMode.OFFBOARD, self.cfg.mode_timeout_s)
         except GcsPlannerError as exc:
             log.warning("vehicle sysid %d: re-entering offboard failed: %s", v.sysid, exc)
-            await asyncio.sleep(1.0)
+            await self.clock.sleep(1.0)
 
     def _needs_end(self, v: VehicleRun) -> bool:
         """Armed (maybe climbing, maybe failed half-way) or streaming: it needs a hold / land."""
@@ -407,7 +413,7 @@ class LiveLoop:
         finally:
             v.streaming = False
             if v.sm.can(VehicleState.DONE):
-                v.sm.to(VehicleState.DONE, time.monotonic())
+                v.sm.to(VehicleState.DONE, self.clock.now_s())
 
     async def _end_all(self, action: ArrivalAction) -> None:
         """Hold (or land) every vehicle that needs it, at once; bounded."""
@@ -420,16 +426,16 @@ class LiveLoop:
             elif self._needs_end(v):
                 tasks.append(asyncio.create_task(self._end(v, action), name=f"{action.value} sysid {v.sysid}"))
             elif v.sm.can(VehicleState.DONE):
-                v.sm.to(VehicleState.DONE, time.monotonic())
+                v.sm.to(VehicleState.DONE, self.clock.now_s())
         if tasks:
             await asyncio.wait(tasks, timeout=self.cfg.mode_timeout_s + 2.0)
 
     async def _sender(self) -> None:
         period = 1.0 / self.cfg.rate_hz
-        next_t = time.monotonic()
+        next_t = self.clock.now_s()
         last = next_t
         while True:
-            now = time.monotonic()
+            now = self.clock.now_s()
             if self.started:
                 active = [v for v in self.runs if v.sm.state in (VehicleState.FOLLOWING, VehicleState.FAILSAFE)]
                 if active and not all(v.sm.state is VehicleState.FAILSAFE for v in active):
@@ -452,11 +458,11 @@ class LiveLoop:
                 if sends:
                     await asyncio.gather(*sends)
             next_t += period
-            delay = next_t - time.monotonic()
+            delay = next_t - self.clock.now_s()
             if delay < -period:  # fell behind (a stall): re-anchor instead of bursting
-                next_t = time.monotonic()
+                next_t = self.clock.now_s()
                 delay = 0.0
-            await asyncio.sleep(max(delay, 0.0))
+            await self.clock.sleep(max(delay, 0.0))
 
     async def _send(self, v: VehicleRun, sp: Setpoint, now: float) -> None:
         safe = guard_setpoint(_ned_to_enu_t(sp.vel_ned_mps), self.limits, sp.yaw_rad)  # final guard
@@ -472,7 +478,7 @@ class LiveLoop:
         period = 1.0 / self.cfg.decide_hz
         assert self.controller is not None
         while True:
-            t_cycle = time.monotonic()
+            t_cycle = self.clock.now_s()
             fleet = self._fleet_tracks(t_cycle)
             traffic = self._traffic(t_cycle)
             for v in self.runs:
@@ -491,16 +497,16 @@ class LiveLoop:
                 sp = guard_setpoint(cmd, self.limits, v.setpoint.yaw_rad)
                 v.n_rejected += int(sp.rejected)
                 v.n_clipped += int(sp.clipped)
-                v.setpoint, v.t_cmd_s = sp, time.monotonic()
+                v.setpoint, v.t_cmd_s = sp, self.clock.now_s()
                 v.control_mode, v.min_ttc_s = out.mode, out.min_ttc_s
-            await asyncio.sleep(max(0.0, period - (time.monotonic() - t_cycle)))
+            await self.clock.sleep(max(0.0, period - (self.clock.now_s() - t_cycle)))
 
     async def _status_task(self) -> None:
         if self.status is None:
             return
         while True:
             self.status(self)
-            await asyncio.sleep(self.cfg.status_period_s)
+            await self.clock.sleep(self.cfg.status_period_s)
 
     def _report(self, *, interrupted: bool) -> FlightReport:
         return FlightReport(
@@ -533,8 +539,8 @@ def _ned_to_enu_t(v: tuple[float, float, float]) -> tuple[float, float, float]:
 async def assign_links(links: list[Link], sysids: tuple[int, ...], timeout_s: float) -> dict[int, Link]:
     """Which link carries which vehicle: one link for all, or one link per vehicle (or a mix).
 
-    Waits (bounded) until every sysid's HEARTBEAT was heard on some link; LinkTimeout naming the
-    missing ones otherwise.  With a single link every sysid maps to it (its heartbeat is awaited
+    Waits (bounded, ``timeout_s`` wall seconds: a wait on the network) until every sysid's HEARTBEAT
+    was heard on some link; LinkTimeout naming the missing ones otherwise.  With a single link every sysid maps to it (its heartbeat is awaited
     later, per vehicle).
     """
     if len(links) == 1:

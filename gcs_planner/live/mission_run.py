@@ -35,12 +35,12 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
-import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from gcs_planner.clock import REAL_CLOCK, Clock, check_same_rate
 from gcs_planner.errors import ConfigError, FlightError, GcsPlannerError
 from gcs_planner.link.base import FlightMode, Link
 from gcs_planner.live import steps
@@ -99,7 +99,7 @@ class MissionVehicle:
     route: MissionRoute
     fence: tuple[FenceShape, ...] = ()
     phase: str = "init"  # init, airborne, mission, arrived, stopped, aborted
-    t_started_s: float = math.nan  # monotonic time mission mode showed [s]
+    t_started_s: float = math.nan  # time mission mode showed (the flight's clock) [s]
     leg: int = 0
     pos_m: np.ndarray | None = None  # (3,) ENU [m]
     lag_s: float = 0.0  # behind the plan's (formation's) clock [s]
@@ -159,18 +159,21 @@ class MissionStart:
     def __init__(self, routes: Sequence[MissionRoute], links: Mapping[int, Link], origin: GeoOrigin,
                  cfg: StartConfig = StartConfig(), *, fences: Mapping[int, tuple[FenceShape, ...]] | None = None,
                  status: Callable[["MissionStart"], None] | None = None, on_event: EventFn | None = None,
-                 on_sample: SampleFn | None = None, traffic_links: Sequence[Link] = ()):
+                 on_sample: SampleFn | None = None, traffic_links: Sequence[Link] = (), clock: Clock = REAL_CLOCK):
         missing = [r.sysid for r in routes if r.sysid not in links]
         if missing:
             raise ConfigError(f"no link for vehicle sysid(s) {missing}", field="connect")
+        check_same_rate(clock, (*links.values(), *traffic_links), "start")
+        self.clock = clock  # the flight's time base (gcs_planner.clock): the plan clock, the monitor, every wait
         self.cfg, self.origin, self.status = cfg, origin, status
         self.on_event, self.on_sample = on_event, on_sample
         self.vehicles = [MissionVehicle(run=VehicleRun(index=i, sysid=r.sysid, link=links[r.sysid],
-                                                       sm=VehicleStateMachine(sysid=r.sysid), goal_m=r.nodes_m[-1]),
+                                                       sm=VehicleStateMachine(sysid=r.sysid), goal_m=r.nodes_m[-1],
+                                                       clock=clock),
                                         route=r, fence=(fences or {}).get(r.sysid, ()))
                          for i, r in enumerate(routes)]
         self.traffic_links = tuple({id(lk): lk for lk in (*links.values(), *traffic_links)}.values())
-        self.t0: float | None = None  # monotonic time of the plan's t = 0
+        self.t0: float | None = None  # time of the plan's t = 0 (the flight's clock)
         self.formation_delay_s = 0.0
         self.start_spread_s = math.nan
         self._stop = asyncio.Event()
@@ -183,7 +186,7 @@ class MissionStart:
     @property
     def t_plan_s(self) -> float:
         """The formation's plan time [s] (0 before the start)."""
-        return 0.0 if self.t0 is None else time.monotonic() - self.t0 - self.formation_delay_s
+        return 0.0 if self.t0 is None else self.clock.now_s() - self.t0 - self.formation_delay_s
 
     async def run(self) -> StartReport:
         status_task = asyncio.create_task(self._status_task(), name="start status")
@@ -243,7 +246,7 @@ class MissionStart:
             self._event("airborne", mv.sysid, alt_m=z)
         except GcsPlannerError as exc:
             mv.phase = "aborted"
-            v.sm.to(VehicleState.ABORTED, time.monotonic(), error=str(exc))
+            v.sm.to(VehicleState.ABORTED, self.clock.now_s(), error=str(exc))
             raise
 
     def _horizontal_to_start(self, mv: MissionVehicle, tel) -> float:
@@ -262,7 +265,7 @@ class MissionStart:
         timeout = self.cfg.live.mode_timeout_s
         await asyncio.gather(*(mv.run.link.set_mission_current(mv.sysid, mv.route.start_seq, timeout)
                                for mv in self.vehicles))
-        t_cmd = time.monotonic()
+        t_cmd = self.clock.now_s()
         await asyncio.gather(*(self._start_one(mv) for mv in self.vehicles))
         starts = [mv.t_started_s for mv in self.vehicles]
         self.t0 = t_cmd
@@ -275,16 +278,16 @@ class MissionStart:
             await steps.set_mode(mv.run, FlightMode.MISSION, self.cfg.live)
         except GcsPlannerError as exc:
             mv.phase = "aborted"
-            mv.run.sm.to(VehicleState.ABORTED, time.monotonic(), error=str(exc))
+            mv.run.sm.to(VehicleState.ABORTED, self.clock.now_s(), error=str(exc))
             raise
-        mv.t_started_s = time.monotonic()
+        mv.t_started_s = self.clock.now_s()
         mv.phase = "mission"
 
     async def _monitor(self) -> StartReport:
         cfg = self.cfg
         period = 1.0 / cfg.monitor_hz
         latest = max(mv.route.arrival_s for mv in self.vehicles)
-        deadline = time.monotonic() + (cfg.flight_timeout_s or 2.0 * latest + 60.0)
+        deadline = self.clock.now_s() + (cfg.flight_timeout_s or 2.0 * latest + 60.0)
         while True:
             if self._stop.is_set():
                 self._event("stop", 0, action=cfg.live.on_stop.value)
@@ -294,12 +297,12 @@ class MissionStart:
             flying = [mv for mv in self.vehicles if mv.phase == "mission"]
             if not flying:
                 break
-            if time.monotonic() > deadline:
+            if self.clock.now_s() > deadline:
                 late = [mv.sysid for mv in flying]
                 raise FlightError(f"flight timeout: vehicle sysid(s) {late} did not reach their last node")
             if cfg.keep_time:
                 await asyncio.gather(*(self._keep_time(mv) for mv in flying))
-            await asyncio.sleep(period)
+            await self.clock.sleep(period)
         aborted = [mv for mv in self.vehicles if mv.phase == "aborted"]
         if aborted:
             await self._end_all(cfg.live.on_stop)
@@ -307,7 +310,7 @@ class MissionStart:
 
     # ------------------------------------------------------------------ one monitor tick
     def _tick(self) -> None:
-        now = time.monotonic()
+        now = self.clock.now_s()
         t_plan = self.t_plan_s
         tels = {mv.sysid: mv.run.link.telemetry(mv.sysid) for mv in self.vehicles}
         for mv in self.vehicles:
@@ -376,7 +379,7 @@ class MissionStart:
         if mv.route.n_legs in mv.node_lag_s:
             mv.phase = "arrived"
             if mv.run.sm.can(VehicleState.DONE):
-                mv.run.sm.to(VehicleState.DONE, time.monotonic())
+                mv.run.sm.to(VehicleState.DONE, self.clock.now_s())
             self._event("arrived", mv.sysid, lag_s=mv.node_lag_s[mv.route.n_legs])
 
     async def _keep_time(self, mv: MissionVehicle) -> None:
@@ -388,7 +391,7 @@ class MissionStart:
             return  # a hold: the autopilot waits at the node
         speed, saturated = keep_time_speed(planned, mv.lag_s, gain_per_s=cfg.gain_per_s,
                                            speed_min_mps=cfg.speed_min_mps, speed_max_mps=cfg.speed_max_mps)
-        now = time.monotonic()
+        now = self.clock.now_s()
         if saturated and mv.lag_s > cfg.time_tol_s:
             mv.saturated_since_s = min(mv.saturated_since_s, now)
             if not mv.cannot_keep_up and now - mv.saturated_since_s >= cfg.slow_after_s:
@@ -432,7 +435,7 @@ class MissionStart:
             if mv.phase != "aborted":
                 mv.phase = "stopped"
             if mv.run.sm.can(VehicleState.DONE):
-                mv.run.sm.to(VehicleState.DONE, time.monotonic())
+                mv.run.sm.to(VehicleState.DONE, self.clock.now_s())
 
         await asyncio.wait_for(asyncio.gather(*(end(mv) for mv in self.vehicles), return_exceptions=True),
                                timeout=self.cfg.live.mode_timeout_s + 2.0)
@@ -447,7 +450,7 @@ class MissionStart:
             return
         while True:
             self.status(self)
-            await asyncio.sleep(self.cfg.live.status_period_s)
+            await self.clock.sleep(self.cfg.live.status_period_s)
 
     def _report(self, *, interrupted: bool) -> StartReport:
         return StartReport(

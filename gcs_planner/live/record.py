@@ -35,7 +35,6 @@ plan's timestamps.
 
 from __future__ import annotations
 
-import asyncio
 import csv
 import json
 import logging
@@ -43,7 +42,6 @@ import math
 import queue
 import struct
 import threading
-import time
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -51,6 +49,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from gcs_planner.clock import REAL_CLOCK, Clock
 from gcs_planner.errors import PlanFileError
 from gcs_planner.geo import geodetic_to_enu
 from gcs_planner.link.base import TrafficTrack
@@ -83,7 +82,7 @@ class TrackSample:
     """One vehicle at one telemetry update (what the flying side knows then).  NaN / "" = unknown."""
 
     sysid: int
-    t_mono_s: float  # time.monotonic() of the update [s]
+    t_mono_s: float  # time of the update on the recorder's clock (time.monotonic() in real time) [s]
     plan_t_s: float  # the plan clock then [s]; NaN before the synchronized start
     lat_deg: float  # [deg]
     lon_deg: float  # [deg]
@@ -110,10 +109,11 @@ class FlightRecorder:
 
     ``folder`` is created (it must not exist: a record is never overwritten, see :func:`new_record_dir`).
     ``plan`` gives the ENU frame (its origin) and the planned positions; ``meta`` goes to record.json.
+    ``clock`` (:mod:`gcs_planner.clock`): the flight's; every time in the record is in its seconds.
     """
 
     def __init__(self, folder: str | Path, plan: Plan, *, meta: Mapping[str, Any] | None = None,
-                 queue_size: int = 50_000, flush_s: float = 0.5):
+                 queue_size: int = 50_000, flush_s: float = 0.5, clock: Clock = REAL_CLOCK):
         if not 0 < flush_s <= 1.0:
             raise ValueError("flush_s must be in (0, 1] s")
         self.folder = Path(folder)
@@ -123,8 +123,9 @@ class FlightRecorder:
         self.dropped = 0  # items that did not fit in the queue
         self.counts: dict[str, int] = {}  # rows / events / packets written, by file
         self._q: queue.Queue = queue.Queue(maxsize=queue_size)
-        self._t0_mono = time.monotonic()
-        self._t0_unix = time.time()
+        self.clock = clock
+        self._t0_mono = clock.now_s()
+        self._t0_unix = clock.unix_s()
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._closed = False
@@ -153,8 +154,8 @@ class FlightRecorder:
         self.close()
 
     def t_s(self, t_mono_s: float | None = None) -> float:
-        """Seconds since the record started (of a monotonic time, default now)."""
-        return (time.monotonic() if t_mono_s is None else t_mono_s) - self._t0_mono
+        """Seconds since the record started (of a time on the recorder's clock, default now)."""
+        return (self.clock.now_s() if t_mono_s is None else t_mono_s) - self._t0_mono
 
     # ------------------------------------------------------------------ feeding (never blocks)
     def _put(self, item: tuple) -> None:
@@ -180,8 +181,8 @@ class FlightRecorder:
         ``kind`` names it (``state``, ``failsafe``, ``arm_refused``, ``warning``, ``start``, ``end``,
         ``replan``, ...); ``t_plan_s`` the plan clock [s] (None before the start); ``fields`` any
         JSON-ready values (numpy and NaN are converted: NaN -> null); ``at_mono_s`` when it happened
-        (``time.monotonic()``; default now)."""
-        now = time.monotonic() if at_mono_s is None else at_mono_s
+        (on the recorder's clock; default now)."""
+        now = self.clock.now_s() if at_mono_s is None else at_mono_s
         t_plan = None if t_plan_s is None or not math.isfinite(t_plan_s) else round(float(t_plan_s), 3)
         self._put(("event", {"t_s": round(now - self._t0_mono, 3), "unix_s": round(self._t0_unix + now - self._t0_mono, 3),
                              "t_plan_s": t_plan, "kind": str(kind), "sysid": sysid, **fields}))
@@ -390,7 +391,7 @@ class LoopSampler:
         try:
             while True:
                 self.poll()
-                await asyncio.sleep(self.period_s)
+                await self.rec.clock.sleep(self.period_s)
         finally:
             self.poll()
 
@@ -414,7 +415,7 @@ class LoopSampler:
                 if state.value == "aborted" and v.sm.error:
                     f["error"] = v.sm.error
                 # the plan clock at the change: back from now (exact unless it paused in between)
-                t_at = None if tp is None else max(0.0, tp - (time.monotonic() - now_s))
+                t_at = None if tp is None else max(0.0, tp - (rec.clock.now_s() - now_s))
                 rec.event("state", t_at, s, at_mono_s=now_s, **f)
             self._n_hist[s] = len(hist)
             for t_fs, why in v.failsafes[self._n_fs.get(s, 0):]:

@@ -155,7 +155,7 @@ class LiveReplanner:
                     continue
                 self._wake.clear()
                 try:
-                    await asyncio.wait_for(self._wake.wait(), timeout=self.cfg.zones_poll_s)
+                    await asyncio.wait_for(self._wake.wait(), timeout=self.loop.clock.wall_s(self.cfg.zones_poll_s))
                 except asyncio.TimeoutError:
                     pass
         finally:
@@ -191,7 +191,7 @@ class LiveReplanner:
     def _check_blocked(self) -> None:
         if not self.cfg.blocked_s or not self.loop.started:
             return
-        now = time.monotonic()
+        now = self.loop.clock.now_s()
         plan = self.loop.plan
         for v in self.loop.runs:
             blocked = (v.sm.state is VehicleState.FOLLOWING and v.pos_m is not None
@@ -268,7 +268,7 @@ class LiveReplanner:
             return
         finally:
             self._running = False
-            self._t_last = time.monotonic()
+            self._t_last = self.loop.clock.now_s()
         # the switch: one instant for every vehicle
         self.loop.switch_plan(rp.plan)
         self._apply_zones()  # zones added while it ran stay in the DWA's set (a new replan is pending)

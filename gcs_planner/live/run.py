@@ -7,6 +7,7 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 import numpy as np
+from gcs_planner.clock import REAL_CLOCK, Clock
 from gcs_planner.link.base import Flavour, FlightMode, Link
 from gcs_planner.live.guard import Setpoint
 from gcs_planner.live.state import VehicleState, VehicleStateMachine
@@ -25,7 +26,7 @@ class VehicleRun:
     streaming: bool = False
     setpoint: Setpoint = field(default_factory=lambda: Setpoint(vel_ned_mps=(0.0, 0.0, 0.0), yaw_rad=0.0,
                                                                 clipped=False, rejected=False))
-    t_cmd_s: float = 0.0  # monotonic time of the last decision [s]
+    t_cmd_s: float = 0.0  # time of the last decision (the flight's clock) [s]
     control_mode: str = ""
     min_ttc_s: float = math.inf
     pos_m: np.ndarray | None = None  # (3,) ENU [m]
@@ -36,16 +37,17 @@ class VehicleRun:
     nearest_id: str = ""
     min_sep_traffic_m: float = math.inf  # smallest centre distance to any ADS-B track, while following [m]
     min_sep_fleet_m: float = math.inf  # smallest centre distance to another vehicle, while following [m]
-    sent_s: deque = field(default_factory=lambda: deque(maxlen=400))  # monotonic send times
+    sent_s: deque = field(default_factory=lambda: deque(maxlen=400))  # send times (the flight's clock) [s]
     n_sent: int = 0
     n_rejected: int = 0  # non-finite commands replaced by a stop
     n_clipped: int = 0
     arm_refusals: list[str] = field(default_factory=list)  # refusal messages before arming succeeded
-    t_own_gap_s: float = -math.inf  # last time the vehicle's own telemetry had a gap (monotonic) [s]
+    t_own_gap_s: float = -math.inf  # last time the vehicle's own telemetry had a gap (the flight's clock) [s]
     reentry: asyncio.Task | None = None
     ending: asyncio.Task | None = None
     warnings: list[str] = field(default_factory=list)
     failsafes: list[tuple[float, str]] = field(default_factory=list)  # (plan time [s], reason)
+    clock: Clock = REAL_CLOCK  # the flight's time base (gcs_planner.clock): every step's waits and stamps
 
     def rate_hz(self, now_s: float, window_s: float = 2.0) -> float:
         """Setpoints sent per second over the last ``window_s``."""

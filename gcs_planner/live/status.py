@@ -18,6 +18,8 @@ from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 
+from gcs_planner.clock import clock_of
+
 if TYPE_CHECKING:  # pragma: no cover
     from gcs_planner.live.loop import LiveLoop
     from gcs_planner.live.mission_run import MissionStart
@@ -37,7 +39,7 @@ class StatusRow:
 
 
 def status_rows(loop: "LiveLoop", now_s: float | None = None) -> list[StatusRow]:
-    now = time.monotonic() if now_s is None else now_s
+    now = clock_of(loop).now_s() if now_s is None else now_s
     rows = []
     for v in loop.runs:
         state = v.sm.state.value + (f" ({v.sm.reason.value})" if v.sm.reason is not None else "")

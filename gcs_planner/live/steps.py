@@ -9,15 +9,14 @@ and raises :class:`LinkTimeout` / :class:`FlightError` naming the vehicle and th
     with the STATUSTEXT reason) -> take-off to an altitude AMSL -> at altitude (not in TAKEOFF mode)
 
 ``cfg`` is a :class:`~gcs_planner.live.config.LiveConfig` (its timeouts and ``flavour`` choice);
-``v`` a :class:`~gcs_planner.live.run.VehicleRun` (link, sysid, state machine, refusals).
+``v`` a :class:`~gcs_planner.live.run.VehicleRun` (link, sysid, state machine, refusals, and the
+flight's ``clock``: every wait, retry and time stamp here is in its seconds).
 """
 
 from __future__ import annotations
 
-import asyncio
 import logging
 import math
-import time
 from typing import Awaitable, Callable
 
 from gcs_planner.errors import FlightError, LinkTimeout
@@ -33,19 +32,19 @@ async def wait_for(v: VehicleRun, pred: Callable[[VehicleTelemetry], bool], time
                    poll: Callable[[VehicleRun], Awaitable[object]] | None = None) -> VehicleTelemetry:
     """Poll ``v``'s telemetry every 50 ms until ``pred`` holds; ``poll(v)`` once a second meanwhile;
     LinkTimeout naming ``what`` after ``timeout_s``."""
-    deadline = time.monotonic() + timeout_s
-    next_poll = time.monotonic() + 1.0
+    deadline = v.clock.now_s() + timeout_s
+    next_poll = v.clock.now_s() + 1.0
     while True:
         tel = v.link.telemetry(v.sysid)
         if tel is not None and pred(tel):
             return tel
-        now = time.monotonic()
+        now = v.clock.now_s()
         if now >= deadline:
             raise LinkTimeout(f"vehicle sysid {v.sysid}: {what}: not within {timeout_s:.1f} s")
         if poll is not None and now >= next_poll:
             next_poll = now + 1.0
             await poll(v)
-        await asyncio.sleep(0.05)
+        await v.clock.sleep(0.05)
 
 
 async def poke_home(v: VehicleRun) -> None:
@@ -72,17 +71,17 @@ async def arm(v: VehicleRun, cfg: LiveConfig) -> None:
     tel = v.link.telemetry(v.sysid)
     if tel is not None and tel.armed:
         return
-    deadline = time.monotonic() + cfg.arm_timeout_s
+    deadline = v.clock.now_s() + cfg.arm_timeout_s
     while True:
         try:
             await v.link.arm(v.sysid, cfg.command_timeout_s)
         except FlightError as exc:  # refused: retry while the EKF settles
             v.arm_refusals.append(str(exc))
-            if time.monotonic() + cfg.arm_retry_s >= deadline:
+            if v.clock.now_s() + cfg.arm_retry_s >= deadline:
                 raise FlightError(f"vehicle sysid {v.sysid}: arming refused for {cfg.arm_timeout_s:.0f} s; "
                                   f"last: {exc}") from None
             log.info("vehicle sysid %d: %s; retrying", v.sysid, exc)
-            await asyncio.sleep(cfg.arm_retry_s)
+            await v.clock.sleep(cfg.arm_retry_s)
             continue
         await wait_for(v, lambda t: t.armed, cfg.mode_timeout_s, "armed state in the heartbeat")
         return
@@ -90,15 +89,15 @@ async def arm(v: VehicleRun, cfg: LiveConfig) -> None:
 
 async def set_mode(v: VehicleRun, mode: FlightMode, cfg: LiveConfig) -> None:
     """Mode change, retried while temporarily rejected, within ``mode_timeout_s`` x 2."""
-    deadline = time.monotonic() + 2 * cfg.mode_timeout_s
+    deadline = v.clock.now_s() + 2 * cfg.mode_timeout_s
     while True:
         try:
             await v.link.set_mode(v.sysid, mode, cfg.mode_timeout_s)
             return
         except FlightError:
-            if time.monotonic() + 0.3 >= deadline:
+            if v.clock.now_s() + 0.3 >= deadline:
                 raise
-            await asyncio.sleep(0.3)
+            await v.clock.sleep(0.3)
 
 
 def takeoff_alt_rel(z_amsl_m: float, z_plan_m: float, tel: VehicleTelemetry | None) -> float:
@@ -125,21 +124,21 @@ async def take_off(v: VehicleRun, cfg: LiveConfig, z_amsl_m: float, z_plan_m: fl
     link, s = v.link, v.sysid
     v.flavour = await link.wait_heartbeat(s, cfg.heartbeat_timeout_s)
     check_flavour(v, cfg.flavour)
-    v.sm.to(VehicleState.CONNECTED, time.monotonic())
+    v.sm.to(VehicleState.CONNECTED, v.clock.now_s())
     await wait_for(v, lambda t: t.position_ok and t.home_ok, cfg.health_timeout_s,
                    "health (position estimate and home)", poll=poke_home)
     if after_health is not None:
         await after_health(v)
-    v.sm.to(VehicleState.HEALTHY, time.monotonic())
+    v.sm.to(VehicleState.HEALTHY, v.clock.now_s())
     if v.flavour is Flavour.ARDUPILOT:  # ArduCopter takes off in GUIDED only
         await set_mode(v, FlightMode.OFFBOARD, cfg)
     await arm(v, cfg)
-    v.sm.to(VehicleState.ARMED, time.monotonic())
+    v.sm.to(VehicleState.ARMED, v.clock.now_s())
     tel = link.telemetry(s)
     alt_rel = takeoff_alt_rel(z_amsl_m, z_plan_m, tel)
     if tel is None or tel.rel_alt_m < alt_rel - alt_tol(alt_rel):
         await link.takeoff(s, alt_rel, cfg.command_timeout_s)
     await wait_for(v, lambda t: t.rel_alt_m >= alt_rel - alt_tol(alt_rel) and t.mode is not FlightMode.TAKEOFF,
                    cfg.takeoff_timeout_s, f"reaching take-off altitude {alt_rel:.1f} m")
-    v.sm.to(VehicleState.AIRBORNE, time.monotonic())
+    v.sm.to(VehicleState.AIRBORNE, v.clock.now_s())
     return alt_rel

@@ -1,20 +1,25 @@
 """Shared helpers of the live tests: a copter-scale synthetic plan, mock homes, a crossing obstacle,
-and a runner that flies a LiveLoop against a sitl_mock fleet while sampling the mock."""
+and a runner that flies a LiveLoop against a sitl_mock fleet while sampling the mock.
+
+``FAST`` is the clock of the flights whose subject is not wall-clock behaviour: the mock, the links
+and the loop share it (:mod:`gcs_planner.clock`), so every rule (staleness, rates, timeouts, the
+plan clock) holds in its seconds while the flight takes 1 / ``FAST.rate`` of the wall time."""
 
 from __future__ import annotations
 
 import asyncio
 import math
 import threading
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from gcs_planner.clock import REAL_CLOCK, ScaledClock
 from gcs_planner.geo import enu_to_geodetic
 from gcs_planner.plan import GeoOrigin, Plan
 
 ORIGIN = GeoOrigin(lat_deg=47.397742, lon_deg=8.545594, alt_m=488.0)
+FAST = ScaledClock(3.0)  # clock seconds per wall second of the flights that are not about wall-clock behaviour
 
 
 def lanes_plan(n: int = 3, *, length_m: float = 70.0, spacing_m: float = 15.0, alt_m: float = 5.0,
@@ -64,7 +69,8 @@ class Samples:
 
 
 class Sampler:
-    """Samples the mock fleet from a thread: positions in the plan's ENU, speeds, setpoint rates."""
+    """Samples the mock fleet from a thread (``period_s`` of the fleet's clock): positions in the plan's
+    ENU, speeds, setpoint rates; ``t`` on the fleet's clock."""
 
     def __init__(self, fleet, plan: Plan, period_s: float = 0.1):
         self.fleet, self.plan, self.period_s = fleet, plan, period_s
@@ -84,9 +90,10 @@ class Sampler:
         from gcs_planner.geo import geodetic_to_enu
 
         vs = [self.fleet.vehicle(s) for s in self.plan.vehicle_sysids]
+        clock = self.fleet.clock
         while not self._stop.is_set():
             geo = np.array([v.geodetic_now() for v in vs])
-            self.s.t.append(time.monotonic())
+            self.s.t.append(clock.now_s())
             self.s.enu.append(geodetic_to_enu(geo, self.plan.origin).reshape(-1, 3))
             self.s.speed.append(np.array([float(np.linalg.norm(v.velocity_ned_mps[:2])) for v in vs]))
             self.s.rate.append(np.array([v.setpoint_rate_hz(1.0) for v in vs]))
@@ -98,7 +105,7 @@ class Sampler:
             tr = self.fleet.traffic
             self.s.traffic.append(None if tr is None else
                                   np.asarray(tr.positions_m(self.fleet.traffic_time_s)).reshape(-1, 3))
-            self._stop.wait(self.period_s)
+            self._stop.wait(clock.wall_s(self.period_s))
 
     def min_separations(self, from_t: float = -math.inf) -> tuple[float, float]:
         """(min distance vehicle-vehicle, min distance vehicle-traffic) over the samples after ``from_t``."""
@@ -116,9 +123,11 @@ class Sampler:
         return vv, vt
 
 
-def run_loop(plan, links, cfg, controller=None, stop_after_s: float | None = None, hook=None, traffic_links=()):
+def run_loop(plan, links, cfg, controller=None, stop_after_s: float | None = None, hook=None, traffic_links=(),
+             clock=REAL_CLOCK):
     """Run a LiveLoop to completion in a fresh event loop; returns (report, loop).  ``traffic_links``:
-    more links (no vehicle on them) the loop reads traffic from, opened and closed here too."""
+    more links (no vehicle on them) the loop reads traffic from, opened and closed here too; ``clock``:
+    the flight's (the links' and the mock's)."""
     from gcs_planner.live.loop import LiveLoop
 
     every = list({id(lk): lk for lk in (*links.values(), *traffic_links)}.values())
@@ -127,7 +136,7 @@ def run_loop(plan, links, cfg, controller=None, stop_after_s: float | None = Non
         for lk in every:
             await lk.open(timeout_s=5.0)
         try:
-            loop = LiveLoop(plan, links, cfg, controller=controller, traffic_links=tuple(traffic_links))
+            loop = LiveLoop(plan, links, cfg, controller=controller, traffic_links=tuple(traffic_links), clock=clock)
             tasks = []
             if hook is not None:
                 tasks.append(asyncio.create_task(hook(loop)))
