@@ -15,13 +15,14 @@ os.environ.setdefault("MAVLINK20", "1")
 import numpy as np
 import pytest
 
+from gcs_planner.clock import REAL_CLOCK
 from gcs_planner.link import open_link
 from gcs_planner.link.base import FlightMode
 from gcs_planner.live.loop import ArrivalAction, LiveConfig, OnboardAvoidance
 from gcs_planner.live.state import FailsafeReason, VehicleState
 from sitl_mock.fleet import MockFleet
 from sitl_mock.modes import ApMode, Px4Mode
-from .helpers import Sampler, crossing_traffic, ensure_avoidance_param, homes_for, lanes_plan, run_loop
+from .helpers import FAST, Sampler, crossing_traffic, ensure_avoidance_param, homes_for, lanes_plan, run_loop
 
 HOLD = {"px4": {Px4Mode.HOLD}, "ardupilot": {ApMode.LOITER, ApMode.BRAKE}}  # MAVSDK holds an ArduCopter in BRAKE
 OFFBOARD = {"px4": Px4Mode.OFFBOARD, "ardupilot": ApMode.GUIDED}
@@ -31,23 +32,24 @@ LAND = {"px4": Px4Mode.LAND, "ardupilot": ApMode.LAND}
 async def _start_traffic_at_sync(loop, fleet, x_m: float, y0_m: float, speed_mps: float):
     """At the synchronized start put an obstacle on a collision course (mock clock = fleet.sim_time)."""
     while not loop.started:
-        await asyncio.sleep(0.02)
+        await fleet.clock.sleep(0.02)
     fleet.traffic = crossing_traffic(x_m, y0_m=y0_m, speed_mps=speed_mps, start_s=fleet.sim_time)
 
 
 @pytest.mark.parametrize("flavour, backend, port", [("px4", "pymavlink", 22010), ("ardupilot", "mavsdk", 22020)])
 def test_three_vehicles_reach_goals_around_a_crossing_obstacle(flavour, backend, port):
+    clock = REAL_CLOCK  # the setpoint rate at the mock is asserted: a wall-clock rate, real time
     plan = lanes_plan(3, length_m=44.0, speed_mps=7.0, spacing_m=15.0, alt_m=4.0, safety_m=5.0)
     # the obstacle flies north along x = 22 and crosses the middle lane exactly when vehicle 2 is there
     t_mid = 22.0 / 7.0
     speed = 5.0
     y0 = -speed * t_mid
     with MockFleet(n_vehicles=3, flavour=flavour, base_port=port, gcs_port=port + 5, homes=homes_for(plan),
-                   arm_delay_s=0.5) as fleet:
+                   arm_delay_s=0.5, clock=clock) as fleet:
         for v in fleet.vehicles:  # every vehicle refuses to arm until each has been refused once: retried
             v.faults.refuse_arm = True
         ensure_avoidance_param(fleet, flavour, 1.0)
-        link = open_link(fleet.gcs_url(), backend)  # one link carrying the three sysids
+        link = open_link(fleet.gcs_url(), backend, clock=clock)  # one link carrying the three sysids
         cfg = LiveConfig(onboard_avoidance=OnboardAvoidance.KEEP)
         avoid_seen = set()
         rates = []  # setpoint rate at the mock (1 s window) while every vehicle follows
@@ -61,11 +63,11 @@ def test_three_vehicles_reach_goals_around_a_crossing_obstacle(flavour, backend,
                 avoid_seen.update(v.sysid for v in loop.runs if v.control_mode in ("avoid", "brake"))
                 if loop.t_plan_s > 1.2 and all(v.sm.state is VehicleState.FOLLOWING for v in loop.runs):
                     rates.append([fleet.vehicle(s).setpoint_rate_hz(1.0) for s in plan.vehicle_sysids])
-                await asyncio.sleep(0.1)
+                await clock.sleep(0.1)
             await t  # pragma: no cover
 
         with Sampler(fleet, plan) as smp:
-            report, loop = run_loop(plan, {s: link for s in plan.vehicle_sysids}, cfg, hook=hook)
+            report, loop = run_loop(plan, {s: link for s in plan.vehicle_sysids}, cfg, hook=hook, clock=clock)
         modes = [fleet.vehicle(s).mode for s in plan.vehicle_sysids]
 
     assert report.all_arrived and not report.interrupted
@@ -104,38 +106,36 @@ def test_arming_refused_until_the_deadline_is_a_flight_error_naming_vehicle_and_
         assert not fleet.vehicle(1).armed and fleet.vehicle(1).mode is ApMode.GUIDED
 
 
-@pytest.mark.parametrize("flavour, backend, port, outage_s, shared", [
-    ("px4", "mavsdk", 22030, 3.8, False),
-    ("ardupilot", "pymavlink", 22040, 2.0, False),
-    ("px4", "mavsdk", 22080, 3.8, True),  # one MAVSDK link carrying both: one of its systems goes silent
+@pytest.mark.parametrize("flavour, backend, port, outage_s, shared, clock", [
+    ("px4", "mavsdk", 22030, 3.8, False, FAST),
+    ("ardupilot", "pymavlink", 22040, 2.0, False, REAL_CLOCK),  # the staleness rules against real time
+    ("px4", "mavsdk", 22080, 3.8, True, FAST),  # one MAVSDK link carrying both: one of its systems goes silent
 ])
-def test_telemetry_outage_holds_the_fleet_then_resumes(flavour, backend, port, outage_s, shared):
+def test_telemetry_outage_holds_the_fleet_then_resumes(flavour, backend, port, outage_s, shared, clock):
     plan = lanes_plan(2, length_m=42.0, speed_mps=7.0, spacing_m=12.0, alt_m=4.0)
     with MockFleet(n_vehicles=2, flavour=flavour, base_port=port, homes=homes_for(plan), arm_delay_s=0.5,
-                   gcs_port=port + 5 if shared else None) as fleet:
+                   gcs_port=port + 5 if shared else None, clock=clock) as fleet:
         ensure_avoidance_param(fleet, flavour, 1.0)
         if shared:
-            link = open_link(fleet.gcs_url(), backend)
+            link = open_link(fleet.gcs_url(), backend, clock=clock)
             links = {s: link for s in plan.vehicle_sysids}
-        else:
-            links = {s: open_link(fleet.url(s), backend) for s in plan.vehicle_sysids}  # one link per vehicle
+        else:  # one link per vehicle
+            links = {s: open_link(fleet.url(s), backend, clock=clock) for s in plan.vehicle_sysids}
         cfg = LiveConfig(onboard_avoidance=OnboardAvoidance.DISABLE)
         marks = {}
 
         async def hook(loop):
             while loop.t_plan_s < 2.0 or not loop.started:
-                await asyncio.sleep(0.02)
-            marks["t0"] = asyncio.get_running_loop().time()
-            import time as _t
-            marks["mono0"] = _t.monotonic()
+                await clock.sleep(0.02)
+            marks["mono0"] = clock.now_s()  # the outage's start on the flight's clock (the Sampler's too)
             fleet.vehicle(1).faults.outage(outage_s)
             while True:
-                await asyncio.sleep(0.05)
+                await clock.sleep(0.05)
                 states = {v.sysid: (v.sm.state, v.sm.reason) for v in loop.runs}
-                marks.setdefault("states", []).append((_t.monotonic() - marks["mono0"], states))
+                marks.setdefault("states", []).append((clock.now_s() - marks["mono0"], states))
 
         with Sampler(fleet, plan) as smp:
-            report, loop = run_loop(plan, links, cfg, hook=hook)
+            report, loop = run_loop(plan, links, cfg, hook=hook, clock=clock)
         v1, v2 = fleet.vehicle(1), fleet.vehicle(2)
         params = [v.params.get("NAV_TRAFF_AVOID" if flavour == "px4" else "AVD_ENABLE") for v in (v1, v2)]
         v1_modes = v1.modes_seen()

@@ -17,7 +17,7 @@ from gcs_planner.live.loop import LiveConfig, LiveLoop
 from gcs_planner.live.record import open_recorder, read_events
 from gcs_planner.plan_file import read_plan
 from sitl_mock.fleet import MockFleet
-from .helpers import Sampler, homes_for, lanes_plan
+from .helpers import FAST, Sampler, homes_for, lanes_plan
 
 ZONE = (38.0, -7.5, 8.0)  # x, y, radius [m]: across lanes y = -15 and y = 0 (lane y = +15 stays clear)
 
@@ -45,21 +45,21 @@ def test_zone_from_the_watched_file_is_replanned_around(tmp_path):
 
     async def main():
         with MockFleet(n_vehicles=3, flavour="px4", base_port=28400, gcs_port=28405, homes=homes_for(plan),
-                       arm_delay_s=0.5) as fleet:
-            link = open_link(fleet.gcs_url(), "pymavlink")
+                       arm_delay_s=0.5, clock=FAST) as fleet:
+            link = open_link(fleet.gcs_url(), "pymavlink", clock=FAST)
             await link.open(timeout_s=5.0)
             try:
-                rec = open_recorder(tmp_path / "flights", plan, meta={"test": "replan"})
+                rec = open_recorder(tmp_path / "flights", plan, meta={"test": "replan"}, clock=FAST)
                 loop = LiveLoop(plan, {s: link for s in plan.vehicle_sysids}, LiveConfig(), zones_file=zones,
-                                replan_dir=tmp_path, on_event=on_event, recorder=rec)
+                                replan_dir=tmp_path, on_event=on_event, recorder=rec, clock=FAST)
 
                 async def drop_zone():
                     while loop.t_plan_s < 1.5:
-                        await asyncio.sleep(0.05)
+                        await FAST.sleep(0.05)
                     _write_atomic(zones, f"[[nfz]]\nx_m = {zx}\ny_m = {zy}\nradius_m = {zr}\nheight_m = 100.0\n")
                     while not any(k == "zone_added" for k, *_ in events):
-                        await asyncio.sleep(0.02)
-                    t_added.append(__import__("time").monotonic())
+                        await FAST.sleep(0.02)
+                    t_added.append(FAST.now_s())  # the Sampler's clock
 
                 with Sampler(fleet, plan, period_s=0.05) as smp:
                     task = asyncio.create_task(drop_zone())

@@ -7,7 +7,6 @@ Ports 25600-25699 (this file's range).  Every wait is bounded (LiveConfig timeou
 
 from __future__ import annotations
 
-import asyncio
 import os
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -19,7 +18,7 @@ from gcs_planner.link import open_link
 from gcs_planner.live.loop import LiveConfig
 from gcs_planner.live.state import FailsafeReason, VehicleState
 from sitl_mock.fleet import MockFleet
-from .helpers import Sampler, crossing_traffic, ensure_avoidance_param, homes_for, lanes_plan, run_loop
+from .helpers import FAST, Sampler, crossing_traffic, ensure_avoidance_param, homes_for, lanes_plan, run_loop
 
 STALE = FailsafeReason.STALE_OBSTACLE.value
 RECEIVER = dict(adsb_rate_hz=1.0, adsb_tslc_s=1.0, adsb_loss=0.2, seed=7)
@@ -29,24 +28,24 @@ def _fly(plan, flavour, backend, port, traffic_at_start):
     """Fly ``plan`` on the mock's shared link; traffic only from the ground receiver on port + 9.
     ``traffic_at_start(t_sim)`` -> the Traffic put in at the synchronized start (mock clock)."""
     with MockFleet(n_vehicles=plan.n_vehicles, flavour=flavour, base_port=port, gcs_port=port + 5,
-                   adsb_port=port + 9, homes=homes_for(plan), arm_delay_s=0.5, **RECEIVER) as fleet:
+                   adsb_port=port + 9, homes=homes_for(plan), arm_delay_s=0.5, clock=FAST, **RECEIVER) as fleet:
         ensure_avoidance_param(fleet, flavour, 0.0)
-        link = open_link(fleet.gcs_url(), backend)  # the three vehicles; the mock sends no traffic here
-        receiver = open_link(fleet.adsb_url(), backend)  # the ground receiver: no vehicle on this link
+        link = open_link(fleet.gcs_url(), backend, clock=FAST)  # the three vehicles; the mock sends no traffic here
+        receiver = open_link(fleet.adsb_url(), backend, clock=FAST)  # the ground receiver: no vehicle on this link
         seen = {"vehicle_link": 0, "receiver": 0}
 
         async def hook(loop):
             while not loop.started:
-                await asyncio.sleep(0.02)
+                await FAST.sleep(0.02)
             fleet.traffic = traffic_at_start(fleet.sim_time)
             while True:
                 seen["vehicle_link"] = max(seen["vehicle_link"], len(link.traffic()))
                 seen["receiver"] = max(seen["receiver"], len(receiver.traffic()))
-                await asyncio.sleep(0.1)
+                await FAST.sleep(0.1)
 
         with Sampler(fleet, plan) as smp:
             report, _ = run_loop(plan, {s: link for s in plan.vehicle_sysids}, LiveConfig(), hook=hook,
-                                 traffic_links=[receiver])
+                                 traffic_links=[receiver], clock=FAST)
         stats = (fleet.adsb.n_sent, fleet.adsb.n_lost)
     return report, smp, seen, stats
 
