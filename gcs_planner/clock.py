@@ -9,9 +9,13 @@ telemetry rates, arm delays, setpoint timeouts and link faults (``MockFleet(cloc
 flight uses :data:`REAL_CLOCK` (``time.monotonic``, ``asyncio.sleep``): the default everywhere.
 
 A test that flies the mock faster than real time gives the fleet, the links and the loop one
-``ScaledClock(rate)``: ``now_s = rate * time.monotonic()``, so every part that uses the same rate
-reads the same time (in any thread or process) without sharing state, and every duration in clock
-seconds passes ``rate`` times faster on the wall.  What protects the process stays in wall seconds:
+``ScaledClock(rate)`` object: ``rate`` clock seconds pass per wall second, so every duration in
+clock seconds passes ``rate`` times faster on the wall.  A simulation clock, it does not run while
+its process does not: a wall gap longer than ``max_step_s`` between two readings (the process
+descheduled on a loaded machine, every thread stalled) advances it by ``rate * max_step_s`` only,
+so the mock's physics, its timeouts and the loop's staleness rules all see the same short pause
+instead of a starved process's seconds (a real-time flight cannot do that: its tests stay on
+:data:`REAL_CLOCK`).  Parts in another process run on their own clock of the same rate.  What protects the process stays in wall seconds:
 a link's bounded await of an answer over the network (an ACK, a PARAM_VALUE), joining a thread, a
 shutdown; and the mission protocol between a ground station and the mock (``mission_io`` runs on
 the wall clock).  Mixing clocks of different rates in one flight is refused
@@ -22,6 +26,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import threading
 import time
 from typing import Iterable
 
@@ -54,20 +59,45 @@ class Clock:
 
 
 class ScaledClock(Clock):
-    """``rate`` clock seconds per wall second: ``now_s = rate * time.monotonic()``."""
+    """``rate`` clock seconds per wall second, a wall gap between readings counted as at most
+    ``max_step_s`` (see the module doc).  Thread-safe; starts at ``rate * time.monotonic()``."""
 
-    def __init__(self, rate: float):
+    def __init__(self, rate: float, *, max_step_s: float = 0.05):
         if not (math.isfinite(rate) and rate > 0):
-            raise ConfigError(f"clock rate must be finite and > 0, got {rate}", field="clock_rate")
+            raise ConfigError(f"clock rate must be finite and > 0, got {rate}", field="clock-rate")
+        if not (math.isfinite(max_step_s) and max_step_s > 0):
+            raise ConfigError(f"max_step_s must be finite and > 0, got {max_step_s}", field="max_step_s")
         self.rate = float(rate)
-        self._mono0 = time.monotonic()
-        self._unix0 = time.time()
+        self.max_step_s = float(max_step_s)  # [wall s]
+        self._lock = threading.Lock()
+        self._wall = time.monotonic()  # wall time of the last reading [s]
+        self._t = self.rate * self._wall  # clock time of the last reading [s]
+        self._t0, self._unix0 = self._t, time.time()
+        self.stalled_s = 0.0  # wall seconds not counted (gaps beyond max_step_s), for diagnostics
 
     def now_s(self) -> float:
-        return self.rate * time.monotonic()
+        with self._lock:
+            w = time.monotonic()
+            dt = w - self._wall
+            self._wall = w
+            if dt > self.max_step_s:
+                self.stalled_s += dt - self.max_step_s
+                dt = self.max_step_s
+            self._t += self.rate * dt
+            return self._t
 
     def unix_s(self) -> float:
-        return self._unix0 + self.rate * (time.monotonic() - self._mono0)
+        return self._unix0 + (self.now_s() - self._t0)
+
+    async def sleep(self, clock_s: float) -> None:
+        """Sleep until ``clock_s`` clock seconds have passed on this clock, waking at least every
+        ``max_step_s / 2`` wall seconds (a sleeper keeps its clock running)."""
+        if clock_s <= 0:
+            await asyncio.sleep(0)
+            return
+        end = self.now_s() + clock_s
+        while (left := end - self.now_s()) > 0:
+            await asyncio.sleep(min(left / self.rate, 0.5 * self.max_step_s))
 
     def __repr__(self) -> str:
         return f"ScaledClock({self.rate:g})"

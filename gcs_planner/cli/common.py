@@ -46,6 +46,21 @@ def progress_enabled() -> bool:
 #
 # print_signing_counts(...) prints the drop counters in a command's summary.
 
+def clock_rate_option():
+    """``--clock-rate R`` (hidden): the flight's clock runs R clock seconds per wall second
+    (:mod:`gcs_planner.clock`); for a mock on the same clock only (``gcs-planner mock --clock-rate R``,
+    or a test's ``MockFleet(clock=ScaledClock(R))``).  1 (real time) is the only rate for a vehicle."""
+    return typer.Option(1.0, "--clock-rate", hidden=True,
+                        help="Clock seconds per wall second, for a mock on the same clock only (1: real time).")
+
+
+def clock_of_rate(rate: float):
+    """The clock of ``--clock-rate``: real time at 1, else a ScaledClock (ConfigError if not > 0)."""
+    from gcs_planner.clock import REAL_CLOCK, ScaledClock
+
+    return REAL_CLOCK if rate == 1.0 else ScaledClock(rate)
+
+
 def signing_key_option():
     """``--signing-key FILE`` (or the file named by $GCS_SIGNING_KEY): a fresh typer option."""
     from gcs_planner.link.signing import SIGNING_KEY_ENV

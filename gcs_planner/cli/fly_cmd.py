@@ -11,8 +11,9 @@ from typing import List, Optional
 
 import typer
 
-from gcs_planner.cli.common import (allow_unsigned_option, end_of_flight, print_signing_counts, run_stoppable,
-                                    signing_key_option, signing_options, user_errors)
+from gcs_planner.cli.common import (allow_unsigned_option, clock_of_rate, clock_rate_option, end_of_flight,
+                                    print_signing_counts, run_stoppable, signing_key_option, signing_options,
+                                    user_errors)
 
 
 def fly(
@@ -44,6 +45,7 @@ def fly(
     no_record: bool = typer.Option(False, "--no-record", help="Write no flight record."),
     signing_key: Optional[Path] = signing_key_option(),
     allow_unsigned: bool = allow_unsigned_option(),
+    clock_rate: float = clock_rate_option(),
 ) -> None:
     """Connect, arm, take off, switch to OFFBOARD (PX4) / GUIDED (ArduPilot) and fly the plan with DWA
     velocity setpoints around traffic (ADSB_VEHICLE) and the other vehicles, until each reaches its goal."""
@@ -64,17 +66,18 @@ def fly(
         from gcs_planner.live.record import report_summary, summary_line
 
         signing = signing_options(signing_key, allow_unsigned, backend=backend)
+        clock = clock_of_rate(clock_rate)
         plan = read_plan(result)
         rec = None
         if not no_record:
             rec = _open_record(record if record is not None else result.parent / "flights", plan, result,
-                               list(connect), backend)
+                               list(connect), backend, clock)
         held: dict = {}
         replans: list[dict] = []
         replan_dir = rec.folder if rec is not None else result.parent
         try:
             report = asyncio.run(_fly(plan, list(connect), backend, cfg, quiet, rec, held, zones_updates,
-                                      replan_dir, replans, signing))
+                                      replan_dir, replans, signing, clock))
         except BaseException as exc:
             if rec is not None:
                 _close_record(rec, plan, held.get("loop"), None, exc)
@@ -91,13 +94,13 @@ def fly(
         end_of_flight(report, lambda v: v.warnings, cfg.on_stop.value, "goal")
 
 
-def _open_record(parent: Path, plan, result: Path, urls: list[str], backend: str):
+def _open_record(parent: Path, plan, result: Path, urls: list[str], backend: str, clock):
     from gcs_planner.errors import PlanFileError
     from gcs_planner.live.record import open_recorder
 
     meta = {"result": str(result), "backend": backend, "links": {f"link{k + 1}": u for k, u in enumerate(urls)}}
     try:
-        return open_recorder(parent, plan, meta=meta)
+        return open_recorder(parent, plan, meta=meta, clock=clock)
     except OSError as exc:
         raise PlanFileError(f"cannot create the flight record folder ({exc.strerror or exc})", path=parent) from None
 
@@ -129,12 +132,15 @@ def _close_record(rec, plan, loop, report, exc: BaseException | None) -> None:
 
 
 async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool, rec=None, held: dict | None = None,
-               zones_file=None, replan_dir=None, replans: list | None = None, signing=None):
+               zones_file=None, replan_dir=None, replans: list | None = None, signing=None, clock=None):
     from gcs_planner.link import open_link
     from gcs_planner.live.loop import LiveLoop, assign_links
     from gcs_planner.live.status import StatusDisplay
 
-    links = [open_link(u, backend, signing=signing) for u in urls]
+    from gcs_planner.clock import REAL_CLOCK
+
+    clock = clock or REAL_CLOCK
+    links = [open_link(u, backend, signing=signing, clock=clock) for u in urls]
     if rec is not None:
         for k, link in enumerate(links):
             link.set_raw_tap(rec.tlog_tap(f"link{k + 1}"))
@@ -147,7 +153,7 @@ async def _fly(plan, urls: list[str], backend: str, cfg, quiet: bool, rec=None, 
         with StatusDisplay(quiet=quiet) as display:
             # traffic is read from every link opened, also those no vehicle is on (a ground ADS-B receiver)
             loop = LiveLoop(plan, mapping, cfg, status=display, traffic_links=opened, recorder=rec,
-                            zones_file=zones_file, replan_dir=replan_dir)
+                            zones_file=zones_file, replan_dir=replan_dir, clock=clock)
             if held is not None:
                 held["loop"] = loop
             try:

@@ -8,7 +8,8 @@ from typing import Optional
 
 import typer
 
-from gcs_planner.cli.common import allow_unsigned_option, signing_key_option, signing_options, user_errors
+from gcs_planner.cli.common import (allow_unsigned_option, clock_of_rate, clock_rate_option, signing_key_option,
+                                    signing_options, user_errors)
 
 
 def mock(
@@ -32,6 +33,7 @@ def mock(
     adsb_port: Optional[int] = typer.Option(None, "--adsb-port", help="A separate ground ADS-B receiver (own sysid, traffic only) sending to 127.0.0.1:PORT; the vehicles then forward no traffic."),
     signing_key: Optional[Path] = signing_key_option(),
     allow_unsigned: bool = allow_unsigned_option(),
+    clock_rate: float = clock_rate_option(),
 ) -> None:
     """Start simulated PX4 / ArduCopter autopilots and print where each one sends (clients listen
     there with udpin, as for PX4 SITL: MAVSDK ``udpin://127.0.0.1:14540``)."""
@@ -56,7 +58,8 @@ def mock(
                           speedup=speedup, rate_hz=rate_hz, sysid_base=1 if sysid_base is None else sysid_base,
                           relay_peers=not no_relay, traffic_clock=traffic_clock, adsb_rate_hz=adsb_rate,
                           adsb_tslc_s=adsb_tslc, adsb_loss=adsb_loss, adsb_port=adsb_port,
-                          signing_key=signing.key if signing else None, allow_unsigned=allow_unsigned)
+                          signing_key=signing.key if signing else None, allow_unsigned=allow_unsigned,
+                          clock=clock_of_rate(clock_rate))
         with fleet:
             if plan is not None:
                 typer.echo(f"vehicles at the start slots of {plan}")

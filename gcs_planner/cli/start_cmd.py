@@ -14,8 +14,9 @@ from typing import List, Optional
 
 import typer
 
-from gcs_planner.cli.common import (allow_unsigned_option, end_of_flight, print_signing_counts, run_stoppable,
-                                    signing_key_option, signing_options, user_errors)
+from gcs_planner.cli.common import (allow_unsigned_option, clock_of_rate, clock_rate_option, end_of_flight,
+                                    print_signing_counts, run_stoppable, signing_key_option, signing_options,
+                                    user_errors)
 from gcs_planner.cli.fly_cmd import _enum
 
 
@@ -44,6 +45,7 @@ def start(
                                           help="Write the flight record to a new folder DIR/<UTC time>/ "
                                                "(default: flights/ next to the export folder)."),
     no_record: bool = typer.Option(False, "--no-record", help="Write no flight record."),
+    clock_rate: float = clock_rate_option(),
 ) -> None:
     """Check every vehicle holds its mission, fence and rally; arm, take off to the first node and hold;
     start every mission at one instant (the plan's t = 0) and watch lag, separation and fences."""
@@ -65,12 +67,13 @@ def start(
                           speed_max_mps=speed_max_mps or min(12.0, 1.5 * legs_max), start_tol_m=start_tol_m,
                           flight_timeout_s=timeout_s)
         signing = signing_options(signing_key, allow_unsigned, backend=backend)
+        clock = clock_of_rate(clock_rate)
         _check_held(missions, manifest, vms, list(connect), upload, connect_timeout_s, signing)
         folder = missions if missions.is_dir() else missions.parent
         rec = None if no_record else _open_record(record if record is not None else folder.parent / "flights",
-                                                  manifest, folder, list(connect), backend)
+                                                  manifest, folder, list(connect), backend, clock)
         try:
-            report = asyncio.run(_start(manifest, vms, list(connect), backend, cfg, quiet, signing, rec))
+            report = asyncio.run(_start(manifest, vms, list(connect), backend, cfg, quiet, signing, rec, clock))
         except BaseException as exc:
             if rec is not None:
                 rec.event("end", None, None, error=str(exc))
@@ -122,7 +125,7 @@ def _check_held(missions: Path, manifest, vms, urls: list[str], upload: bool, ti
         typer.echo(f"sysid {r.sysid}: {r.detail}")
 
 
-def _open_record(parent: Path, manifest, folder: Path, urls: list[str], backend: str):
+def _open_record(parent: Path, manifest, folder: Path, urls: list[str], backend: str, clock):
     """The flight record of a ``start`` (the same folder layout as ``fly``'s, docs/live.md), on the
     plan the missions were exported from (``fleet.json`` ``source.path``); None with a warning when
     that plan cannot be read (the record needs its frame and timestamps)."""
@@ -144,7 +147,7 @@ def _open_record(parent: Path, manifest, folder: Path, urls: list[str], backend:
     meta = {"command": "start", "missions": str(folder), "result": str(path), "backend": backend,
             "links": {f"link{k + 1}": u for k, u in enumerate(urls)}}
     try:
-        return open_recorder(parent, plan, meta=meta)
+        return open_recorder(parent, plan, meta=meta, clock=clock)
     except OSError as exc:
         raise PlanFileError(f"cannot create the flight record folder ({exc.strerror or exc})", path=parent) from None
 
@@ -195,7 +198,7 @@ def _close_record(rec, report) -> None:
         typer.echo(f"warning: flight record {rec.folder}: {err}", err=True)
 
 
-async def _start(manifest, vms, urls: list[str], backend: str, cfg, quiet: bool, signing=None, rec=None):
+async def _start(manifest, vms, urls: list[str], backend: str, cfg, quiet: bool, signing=None, rec=None, clock=None):
     from gcs_planner.errors import PlanFileError
     from gcs_planner.link import open_link
     from gcs_planner.live.loop import assign_links
@@ -214,7 +217,10 @@ async def _start(manifest, vms, urls: list[str], backend: str, cfg, quiet: bool,
         except ValueError as exc:
             raise PlanFileError(str(exc), key=f"vehicles[{fv.index}].legs") from None
         fences[vm.sysid] = fence_shapes(vm.fence_items, origin)
-    links = [open_link(u, backend, signing=signing) for u in urls]
+    from gcs_planner.clock import REAL_CLOCK
+
+    clock = clock or REAL_CLOCK
+    links = [open_link(u, backend, signing=signing, clock=clock) for u in urls]
     if rec is not None:
         for k, link in enumerate(links):
             link.set_raw_tap(rec.tlog_tap(f"link{k + 1}"))
@@ -227,7 +233,7 @@ async def _start(manifest, vms, urls: list[str], backend: str, cfg, quiet: bool,
         with StatusDisplay(quiet=quiet, kind="start") as display:
             on_event, on_sample = _recorder_hooks(rec, mapping, origin) if rec is not None else (None, None)
             flight = MissionStart(routes, mapping, origin, cfg, fences=fences, status=display, traffic_links=opened,
-                                  on_event=on_event, on_sample=on_sample)
+                                  on_event=on_event, on_sample=on_sample, clock=clock)
             return await run_stoppable(flight)
     finally:
         for link in opened:

@@ -114,6 +114,8 @@ class LiveLoop:
         self.t_plan_s = 0.0
         self.started = False
         self._stop = asyncio.Event()
+        self._build: asyncio.Future | None = None
+        self._warming: asyncio.Future | None = None
         self._t_last_tick = 0.0
         if on_event is None and recorder is not None:  # replans and zone events go into the flight record
             on_event = recorder.event
@@ -158,6 +160,8 @@ class LiveLoop:
         build: asyncio.Future | None = None
         if self.controller is None:  # built (and warmed up) off the event loop, while the vehicles get ready
             build = asyncio.get_running_loop().run_in_executor(self._pool, DwaController, self.plan)
+        self._build = build
+        self._warming = self.replanner.start_warm_up()  # its kernels load now too, not when the stream runs
         status_task = asyncio.create_task(self._status_task(), name="live status")
         record_task = (asyncio.create_task(LoopSampler(self, self.recorder).run(), name="live record")
                        if self.recorder is not None else None)
@@ -221,6 +225,7 @@ class LiveLoop:
                     if t is not None and not t.done():
                         t.cancel()
             self._pool.shutdown(wait=False, cancel_futures=True)
+            self.replanner.shutdown()
             if self.status is not None:
                 self.status(self)
 
@@ -230,6 +235,9 @@ class LiveLoop:
         try:
             z_plan = float(self.plan.waypoints_m[v.index, 0, 2])
             await steps.take_off(v, cfg, self.plan.origin.alt_m + z_plan, z_plan, after_health=self._check_avoidance)
+            for ready in (self._build, self._warming):  # the controller's first build and the replanner's
+                if ready is not None:  # warm-up load kernels (seconds of CPU in a cold process): done before
+                    await asyncio.shield(ready)  # the stream has to keep its rate
             first_leg = self.plan.waypoints_m[v.index, 1] - self.plan.waypoints_m[v.index, 0]
             yaw = math.atan2(first_leg[0], first_leg[1])
             v.setpoint = Setpoint(vel_ned_mps=(0.0, 0.0, 0.0), yaw_rad=yaw, clipped=False, rejected=False)

@@ -108,6 +108,7 @@ class LiveReplanner:
         self._blocked_since: dict[int, float] = {}
         self._t_last = -math.inf
         self._pool: ThreadPoolExecutor | None = None
+        self._warming: asyncio.Future | None = None
         safety = loop.plan.safety_distance_m if loop.plan.safety_distance_m > 0 else 5.0
         self._blocked_dist_m = cfg.blocked_dist_m or 2.0 * safety
         self._height_default = zone_top_default(loop.plan)
@@ -140,13 +141,22 @@ class LiveReplanner:
             setter(self.zones)
 
     # ------------------------------------------------------------------ task
+    def start_warm_up(self) -> "asyncio.Future | None":
+        """Start the warm-up (``cfg.warm_up``) in the worker now (the loop does it while the vehicles
+        get ready, before any setpoint stream has to keep its rate); :meth:`run` awaits it."""
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="live-replan")
+        if self.cfg.warm_up and self._warming is None:
+            self._warming = asyncio.get_running_loop().run_in_executor(self._pool, self._warm_up)
+        return self._warming
+
     async def run(self) -> None:
         """Watch the zones file and the blocked rule; run the replans.  Cancelled with the flight."""
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="live-replan")
+        warming = self.start_warm_up()
         try:
             self._apply_zones()  # zones added before the start
-            if self.cfg.warm_up:
-                await asyncio.get_running_loop().run_in_executor(self._pool, self._warm_up)
+            if warming is not None:
+                await warming
             while True:
                 self._poll_file()
                 self._check_blocked()
@@ -159,6 +169,11 @@ class LiveReplanner:
                 except asyncio.TimeoutError:
                     pass
         finally:
+            self.shutdown()
+
+    def shutdown(self) -> None:
+        """Stop the worker (a warm-up or replan still running ends on its own; nothing waits for it)."""
+        if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
 
     def _poll_file(self) -> None:
