@@ -25,8 +25,17 @@ def test_a_scaled_clock_runs_rate_times_real_time_and_sleeps_in_its_seconds():
     assert t1 - t0 >= 0.4 - 1e-3 and t1 - t0 == pytest.approx(4.0 * (w1 - w0), rel=0.05, abs=0.02)
     assert u1 - u0 == pytest.approx(t1 - t0, abs=0.02)  # unix time advances in clock seconds too
     assert c.wall_s(2.0) == 0.5 and REAL_CLOCK.wall_s(2.0) == 2.0
-    assert ScaledClock(4.0).now_s() == pytest.approx(c.now_s(), abs=0.02)  # one time base per rate, no shared state
     assert REAL_CLOCK.now_s() == pytest.approx(time.monotonic(), abs=0.01)
+
+
+def test_a_scaled_clock_does_not_run_while_nobody_reads_it_for_longer_than_its_step():
+    c = ScaledClock(4.0, max_step_s=0.05)
+    t0 = c.now_s()
+    time.sleep(0.3)  # a stall: nobody reads the clock (a descheduled process)
+    t1 = c.now_s()
+    assert t1 - t0 == pytest.approx(4.0 * 0.05, abs=1e-6) and c.stalled_s >= 0.25 - 1e-3
+    ts = [c.now_s() for _ in range(1000)]
+    assert all(b >= a for a, b in zip(ts, ts[1:]))  # monotonic
 
 
 @pytest.mark.parametrize("rate", [0.0, -1.0, float("nan"), float("inf")])

@@ -28,7 +28,7 @@ from gcs_planner.live.record import (TRACK_COLUMNS, FlightRecorder, TrackSample,
 from gcs_planner.plan_file import write_plan
 from sitl_mock.fleet import MockFleet
 from sitl_mock.modes import Px4Mode
-from .helpers import StandInLink, crossing_traffic, ensure_avoidance_param, homes_for, lanes_plan
+from .helpers import FAST, StandInLink, crossing_traffic, ensure_avoidance_param, homes_for, lanes_plan
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -82,7 +82,7 @@ def test_a_flight_writes_its_record_folder(tmp_path, flavour, backend, port):
     parent = tmp_path / "records"
     far = crossing_traffic(200.0, y0_m=-30.0, speed_mps=3.0)  # reported, far from the lanes
     with MockFleet(n_vehicles=2, flavour=flavour, base_port=port, gcs_port=port + 5, homes=homes_for(plan),
-                   arm_delay_s=0.5, traffic=far) as fleet:
+                   arm_delay_s=0.5, traffic=far, clock=FAST) as fleet:
         ensure_avoidance_param(fleet, flavour, 0.0)
         for v in fleet.vehicles:
             v.faults.refuse_arm = True
@@ -91,7 +91,8 @@ def test_a_flight_writes_its_record_folder(tmp_path, flavour, backend, port):
         th.start()
         try:
             r = CliRunner().invoke(app, ["fly", str(result), "--connect", fleet.gcs_url(), "--backend", backend,
-                                         "--quiet", "--record", str(parent), "--connect-timeout", "10"])
+                                         "--quiet", "--record", str(parent), "--connect-timeout", "10",
+                                         "--clock-rate", str(FAST.rate)])
         finally:
             stop.set()
             th.join(2.0)
@@ -179,7 +180,8 @@ def test_a_flight_writes_its_record_folder(tmp_path, flavour, backend, port):
 
 def _fly_subprocess(result: Path, fleet, parent: Path, *extra: str) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "gcs_planner", "fly", str(result), "--connect", fleet.url(1), "--connect",
-           fleet.url(2), "--backend", "pymavlink", "--connect-timeout", "10", "--record", str(parent), *extra]
+           fleet.url(2), "--backend", "pymavlink", "--connect-timeout", "10", "--record", str(parent),
+           "--clock-rate", str(fleet.clock.rate), *extra]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=dict(os.environ, MAVLINK20="1"))
 
@@ -197,7 +199,8 @@ def test_ctrl_c_or_a_kill_mid_flight_leaves_a_readable_record(tmp_path, how, por
     plan = lanes_plan(2, length_m=60.0, speed_mps=6.0, spacing_m=12.0, alt_m=4.0)
     result = write_plan(plan, tmp_path / "result.json")
     parent = tmp_path / "rec"
-    with MockFleet(n_vehicles=2, flavour="px4", base_port=port, homes=homes_for(plan), arm_delay_s=0.5) as fleet:
+    with MockFleet(n_vehicles=2, flavour="px4", base_port=port, homes=homes_for(plan), arm_delay_s=0.5,
+                   clock=FAST) as fleet:
         ensure_avoidance_param(fleet, "px4", 0.0)
         proc = _fly_subprocess(result, fleet, parent, "--quiet")
         try:

@@ -3,7 +3,9 @@ backends (pymavlink for PX4, mavsdk for ArduPilot), the CLI as a user runs it.
 
 Each flight is a short copter-scale export (three 48 m lanes at 6 m/s, 8 s of plan) flown by three
 mock vehicles standing on the plan's start slots.  What is asserted is measured at the mock (its
-mode history, the MISSION_ITEM_REACHED it sent with their times, positions sampled from it).
+mode history, the MISSION_ITEM_REACHED it sent with their times, positions sampled from it).  The
+flights run on the FAST clock (the mock's, and ``start --clock-rate`` the same): every time below is
+in its seconds.
 Ports 26000-26199 (this file's range); every wait is bounded (LiveConfig / StartConfig timeouts).
 """
 
@@ -19,12 +21,13 @@ import pytest
 from typer.testing import CliRunner
 
 from gcs_planner.cli.app import app
+from gcs_planner.clock import REAL_CLOCK
 from gcs_planner.plan_file import write_plan
 from mission_io.fleet import read_fleet
 from sitl_mock.fleet import MockFleet
 from sitl_mock.modes import ApMode, Px4Mode
 from sitl_mock.placement import placement_from_file
-from .helpers import Sampler, lanes_plan
+from .helpers import FAST, Sampler, lanes_plan
 
 runner = CliRunner()
 MISSION_MODE = {"px4": Px4Mode.MISSION, "ardupilot": ApMode.AUTO}
@@ -39,14 +42,17 @@ def _export(tmp_path, flavour: str):
     return plan, out
 
 
-def _fleet(out, flavour: str, port: int) -> MockFleet:
+def _fleet(out, flavour: str, port: int, clock=FAST, **kw) -> MockFleet:
     pl = placement_from_file(out)
     return MockFleet(n_vehicles=pl.n_vehicles, flavour=flavour, base_port=port, gcs_port=port + 5, homes=list(pl.homes),
-                     sysid_base=pl.sysid_base, arm_delay_s=0.5)
+                     sysid_base=pl.sysid_base, arm_delay_s=0.5, clock=clock, **kw)
+
+
+FAST_START = ("--clock-rate", str(FAST.rate))  # start on the mock's clock
 
 
 def _mission_starts(fleet, mode) -> list[float]:
-    """Monotonic time each mock vehicle entered mission mode (the last time)."""
+    """Time (the fleet's clock) each mock vehicle entered mission mode (the last time)."""
     return [max(t for t, m in v.mode_history if m is mode) for v in fleet.vehicles]
 
 
@@ -57,7 +63,7 @@ def test_start_keeps_the_plans_clock(tmp_path, flavour, backend, port):
     with _fleet(out, flavour, port) as fleet:
         with Sampler(fleet, plan) as smp:
             r = runner.invoke(app, ["start", str(out), "--connect", fleet.gcs_url(), "--upload", "--keep-time",
-                                    "--backend", backend, "--quiet", "--timeout", "60"])
+                                    "--backend", backend, "--quiet", "--timeout", "60", *FAST_START])
         starts = _mission_starts(fleet, MISSION_MODE[flavour])
         reached = {v.sysid: dict(v.reached_at) for v in fleet.vehicles}
         speed_cmds = {v.sysid: [m for _, m in v.received if m.get_type() == "COMMAND_LONG" and m.command == 178]
@@ -121,7 +127,7 @@ def test_ardupilot_entering_auto_in_flight_sends_reached_65535(tmp_path):
 
     _plan, out = _export(tmp_path, "ardupilot")
     _m, vms = load_fleet_missions(out)
-    with _fleet(out, "ardupilot", 26100) as fleet, PymavlinkClient(fleet.url(1)) as c:
+    with _fleet(out, "ardupilot", 26100, clock=REAL_CLOCK) as fleet, PymavlinkClient(fleet.url(1)) as c:
         c.send_heartbeat()
         c.heartbeat(sysid=1)
         fleet.wait_until(lambda: fleet.vehicle(1).uptime_s() > 0.6, 5.0)
@@ -173,15 +179,14 @@ def test_start_signs_with_the_key_and_without_it_exits_5(tmp_path):
     key = write_new_key(key_path)
     plan, out = _export(tmp_path, "px4")
     pl = placement_from_file(out)
-    with MockFleet(n_vehicles=pl.n_vehicles, flavour="px4", base_port=26100, gcs_port=26105, homes=list(pl.homes),
-                   sysid_base=pl.sysid_base, arm_delay_s=0.5, signing_key=key) as fleet:
+    with _fleet(out, "px4", 26100, signing_key=key) as fleet:
         bad = runner.invoke(app, ["start", str(out), "--connect", fleet.gcs_url(), "--upload", "--quiet",
-                                  "--connect-timeout", "5"])
+                                  "--connect-timeout", "5", *FAST_START])
         assert bad.exit_code == 5, bad.output
         assert "signs its messages: pass --signing-key" in bad.output and "Traceback" not in bad.output
         assert not any(v.armed for v in fleet.vehicles)
         ok = runner.invoke(app, ["start", str(out), "--connect", fleet.gcs_url(), "--upload", "--quiet",
-                                 "--timeout", "60", "--signing-key", str(key_path)])
+                                 "--timeout", "60", "--signing-key", str(key_path), *FAST_START])
         arrived = [v.reached_at for v in fleet.vehicles]
     assert ok.exit_code == 0, ok.output
     assert all(arrived), arrived
@@ -201,7 +206,7 @@ def test_ctrl_c_during_start_holds_every_vehicle_and_exits_130(tmp_path):
     assert r.exit_code == 0, r.output
     with _fleet(out, "px4", 26120) as fleet:
         cmd = [sys.executable, "-m", "gcs_planner", "start", str(out), "--connect", fleet.gcs_url(), "--upload",
-               "--quiet", "--no-record"]
+               "--quiet", "--no-record", *FAST_START]
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 env=dict(os.environ, MAVLINK20="1"))
         try:
