@@ -123,14 +123,14 @@ def test_ardupilot_entering_auto_in_flight_sends_reached_65535(tmp_path):
     """The mock traces "What a real ArduCopter does": switched to AUTO in flight it first sends a
     MISSION_ITEM_REACHED with seq 65535 (no such item)."""
     from mission_io.fleet import load_fleet_missions
-    from sitl_mock.testing import PymavlinkClient
+    from sitl_mock.testing import PymavlinkClient, wait_mission_store_ready
 
     _plan, out = _export(tmp_path, "ardupilot")
     _m, vms = load_fleet_missions(out)
     with _fleet(out, "ardupilot", 26100, clock=REAL_CLOCK) as fleet, PymavlinkClient(fleet.url(1)) as c:
         c.send_heartbeat()
         c.heartbeat(sysid=1)
-        fleet.wait_until(lambda: fleet.vehicle(1).uptime_s() > 0.6, 5.0)
+        wait_mission_store_ready(fleet)  # a mock ArduCopter refuses uploads in its first second (NO_SPACE)
         assert c.upload(vms[0].items, sysid=1) == 0
         assert c.command(176, 1, 4, sysid=1) == 0  # GUIDED
         assert c.command(400, 1, sysid=1) == 0

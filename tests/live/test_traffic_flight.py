@@ -14,6 +14,7 @@ os.environ.setdefault("MAVLINK20", "1")
 import numpy as np
 import pytest
 
+from gcs_planner.clock import REAL_CLOCK
 from gcs_planner.link import open_link
 from gcs_planner.live.loop import LiveConfig
 from gcs_planner.live.state import FailsafeReason, VehicleState
@@ -24,28 +25,28 @@ STALE = FailsafeReason.STALE_OBSTACLE.value
 RECEIVER = dict(adsb_rate_hz=1.0, adsb_tslc_s=1.0, adsb_loss=0.2, seed=7)
 
 
-def _fly(plan, flavour, backend, port, traffic_at_start):
+def _fly(plan, flavour, backend, port, traffic_at_start, clock=FAST):
     """Fly ``plan`` on the mock's shared link; traffic only from the ground receiver on port + 9.
     ``traffic_at_start(t_sim)`` -> the Traffic put in at the synchronized start (mock clock)."""
     with MockFleet(n_vehicles=plan.n_vehicles, flavour=flavour, base_port=port, gcs_port=port + 5,
-                   adsb_port=port + 9, homes=homes_for(plan), arm_delay_s=0.5, clock=FAST, **RECEIVER) as fleet:
+                   adsb_port=port + 9, homes=homes_for(plan), arm_delay_s=0.5, clock=clock, **RECEIVER) as fleet:
         ensure_avoidance_param(fleet, flavour, 0.0)
-        link = open_link(fleet.gcs_url(), backend, clock=FAST)  # the three vehicles; the mock sends no traffic here
-        receiver = open_link(fleet.adsb_url(), backend, clock=FAST)  # the ground receiver: no vehicle on this link
+        link = open_link(fleet.gcs_url(), backend, clock=clock)  # the three vehicles; the mock sends no traffic here
+        receiver = open_link(fleet.adsb_url(), backend, clock=clock)  # the ground receiver: no vehicle on this link
         seen = {"vehicle_link": 0, "receiver": 0}
 
         async def hook(loop):
             while not loop.started:
-                await FAST.sleep(0.02)
+                await clock.sleep(0.02)
             fleet.traffic = traffic_at_start(fleet.sim_time)
             while True:
                 seen["vehicle_link"] = max(seen["vehicle_link"], len(link.traffic()))
                 seen["receiver"] = max(seen["receiver"], len(receiver.traffic()))
-                await FAST.sleep(0.1)
+                await clock.sleep(0.1)
 
         with Sampler(fleet, plan) as smp:
             report, _ = run_loop(plan, {s: link for s in plan.vehicle_sysids}, LiveConfig(), hook=hook,
-                                 traffic_links=[receiver], clock=FAST)
+                                 traffic_links=[receiver], clock=clock)
         stats = (fleet.adsb.n_sent, fleet.adsb.n_lost)
     return report, smp, seen, stats
 
@@ -96,7 +97,8 @@ def test_intruder_whose_reports_end_while_it_closes_in_holds_the_nearby_vehicle(
     y0 = y_lane1 - speed * t_cross
     report, _, seen, _ = _fly(
         plan, "ardupilot", "pymavlink", 25660,
-        lambda t0: crossing_traffic(60.0, y0_m=y0, speed_mps=speed, alt_m=4.0, start_s=t0, t_end_s=t0 + 3.0))
+        lambda t0: crossing_traffic(60.0, y0_m=y0, speed_mps=speed, alt_m=4.0, start_s=t0, t_end_s=t0 + 3.0),
+        clock=REAL_CLOCK)  # real time: the silent track's reach of vehicle 2 is a near thing (FAST: once seen)
     assert seen["receiver"] == 1
     v1, v2, v3 = report.vehicles
     assert STALE in {r for _, r in v1.failsafes}, v1.failsafes  # its silent track could reach vehicle 1
