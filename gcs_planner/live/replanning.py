@@ -29,6 +29,7 @@ from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
+from gcs_planner.clock import Clock
 from gcs_planner.errors import ConfigError, GcsPlannerError
 from gcs_planner.live.state import VehicleState
 from gcs_planner.plan import NoFlyZoneM, Plan
@@ -48,6 +49,7 @@ class ReplanHost(Protocol):
     started: bool  # the formation has been started on the plan's clock
     runs: Sequence[Any]  # per vehicle: ``index``, ``pos_m``, ``vel_mps`` (plan frame), ``sm.state``
     t_plan_s: float  # the plan clock now [s]
+    clock: Clock  # the flight's time base (gcs_planner.clock): the blocked rule, the zones file poll
 
     def switch_plan(self, plan: Plan) -> None:
         """Fly ``plan`` from now on (every vehicle at one instant)."""

@@ -10,7 +10,7 @@ import pytest
 
 from gcs_planner.clock import REAL_CLOCK, ScaledClock, check_same_rate, clock_of
 from gcs_planner.errors import ConfigError
-from gcs_planner.link.base import open_link
+from gcs_planner.link import open_link
 from gcs_planner.live.loop import LiveConfig, LiveLoop
 
 from .helpers import lanes_plan
