@@ -30,6 +30,7 @@ from gcs_planner.plan_file import write_plan  # noqa: E402
 from mission_io.export import export_fleet  # noqa: E402
 from mission_io.fleet import load_fleet_missions  # noqa: E402
 from mission_io.verified import compare_items  # noqa: E402
+from gcs_planner.clock import ScaledClock  # noqa: E402
 from sitl_mock.fleet import MockFleet  # noqa: E402
 
 runner = CliRunner()
@@ -293,8 +294,11 @@ def test_signed_fly_passes_unsigned_and_wrong_key_fail_in_one_line(tmp_path, key
     good, key, other = keys
     plan = _plan(1)
     result = write_plan(plan, tmp_path / "result.json")
-    with MockFleet(n_vehicles=1, flavour="px4", base_port=28040, homes=_homes(plan), signing_key=key) as fleet:
-        args = ["fly", str(result), "-c", fleet.url(1), "--backend", "pymavlink", "--quiet", "--connect-timeout", "5"]
+    fast = ScaledClock(3.0)  # the flight is not about time: the mock and fly on one 3x clock
+    with MockFleet(n_vehicles=1, flavour="px4", base_port=28040, homes=_homes(plan), signing_key=key,
+                   clock=fast) as fleet:
+        args = ["fly", str(result), "-c", fleet.url(1), "--backend", "pymavlink", "--quiet", "--connect-timeout", "5",
+                "--clock-rate", str(fast.rate)]
         for k, text in ((None, "vehicle 1 signs its messages: pass --signing-key"),
                         (other, "vehicle 1 signs its messages with a different key: check --signing-key")):
             r = runner.invoke(app, args + (["--signing-key", str(k)] if k else []))
