@@ -27,6 +27,9 @@ from mission_io.items import MissionItem
 from sitl_mock.modes import MISSION_MODES, Flavour
 
 
+_NAV_CMDS = frozenset({16, 17, 18, 19, 20, 21, 22, 31, 82, 84, 85})  # items flown (the rest run at once)
+
+
 class MissionExecMixin:
     """Flying the held mission (MISSION / AUTO) for :class:`MockVehicle`."""
 
@@ -95,6 +98,13 @@ class MissionExecMixin:
         return ned
 
     def _reached(self, seq: int) -> None:
+        items = self.missions.held[0]
+        if (self.flavour is Flavour.PX4 and 0 <= seq < len(items) and items[seq].command == 16
+                and not (math.isfinite(items[seq].param1) and items[seq].param1 > 0)):
+            # measured on PX4 v1.16 SITL (start on the rig): a waypoint followed by DO_ items is
+            # reported reached with the seq of the last of those (they run at once after it)
+            while seq + 1 < len(items) and items[seq + 1].command not in _NAV_CMDS:
+                seq += 1
         if self._item_reached_sent != seq:
             self._item_reached_sent = seq
             self.reached.append(seq)

@@ -14,7 +14,9 @@ mission mode at one instant - that instant is the plan's t = 0.  A PX4 that refu
 While the missions run, every ``1 / monitor_hz`` s per vehicle: the leg (MISSION_CURRENT and
 MISSION_ITEM_REACHED; ArduCopter's seq 65535 on entering AUTO is no item and ignored), the lag
 behind the plan's timestamps (:mod:`gcs_planner.live.route`), the node times (lag at each node
-from MISSION_ITEM_REACHED), separation to the other vehicles and to ADS-B traffic, fence
+from MISSION_ITEM_REACHED of it or of a later item, or from MISSION_CURRENT moving past it:
+PX4 reports a waypoint followed by DO_ items with the DO_ item's seq, and may skip the last
+waypoint before a LAND), separation to the other vehicles and to ADS-B traffic, fence
 breaches of the held fence.  ``keep_time``: DO_CHANGE_SPEED with the proportional law of
 :func:`~gcs_planner.live.route.keep_time_speed` (resent when it changes by ``speed_step_mps`` or
 a new leg starts, whose DO_CHANGE_SPEED item reset it); a vehicle whose law saturates with a lag
@@ -35,8 +37,10 @@ missions: when a pair is closing and closer than the guard distance ::
 does the approaching (the larger component of its own velocity toward the other; within 0.3 m/s
 of each other, the one further ahead of the plan's clock) is switched to hold; if the other keeps
 closing on it, that one holds too (the pair).  A held vehicle resumes its mission (mission mode;
-the leg's speed is sent again) once the pair is opening or ``guard_resume_m`` beyond the guard,
-after at least ``guard_min_hold_s``.  A pair still both held after ``guard_max_hold_s`` ends the
+the leg's speed is sent again) after at least ``guard_min_hold_s`` once the pair is opening, or
+``guard_resume_m`` beyond the guard, or its way to its next node passes the other (where it is)
+at least safety + ``guard_margin_m`` away while the other is not flying at it (of a pair both held
+that could both go, the one behind the plan's clock goes first).  A pair still both held after ``guard_max_hold_s`` ends the
 flight (everything holds, FlightError): the vehicles cannot pass each other safely on their
 missions.  Every hold and resume is an event (``separation_hold`` / ``separation_resume``) and a
 line in the vehicle's warnings ("held 3 times, 7.5 s in all, to keep 5 m from vehicle(s) 2: ...").
@@ -151,6 +155,7 @@ class MissionVehicle:
     guard_hold_s: float = 0.0  # held in all [s]
     guard_closest_m: float = math.inf  # the least distance while held or holding [m]
     guard_others: set = field(default_factory=set)  # sysids it was held for
+    command_task: asyncio.Task | None = None  # the speed / hold / resume command in flight (one at a time)
 
     @property
     def sysid(self) -> int:
@@ -315,7 +320,30 @@ class MissionStart:
         mv.t_started_s = time.monotonic()
         mv.phase = "mission"
 
+    def _launch(self, mv: MissionVehicle, coro) -> bool:
+        """Run ``coro`` (a command to ``mv``) as a task unless one is in flight; False if one is."""
+        if mv.command_task is not None and not mv.command_task.done():
+            coro.close()
+            return False
+        mv.command_task = asyncio.create_task(coro, name=f"command sysid {mv.sysid}")
+        return True
+
+    async def _commands_done(self) -> None:
+        """Let the commands in flight finish (bounded by their own timeouts), or cancel them."""
+        tasks = [mv.command_task for mv in self.vehicles if mv.command_task is not None and not mv.command_task.done()]
+        if tasks:
+            await asyncio.wait(tasks, timeout=self.cfg.live.mode_timeout_s + 1.0)
+            for t in tasks:
+                t.cancel()
+            await asyncio.gather(*tasks, return_exceptions=True)
+
     async def _monitor(self) -> StartReport:
+        try:
+            return await self._monitor_loop()
+        finally:
+            await self._commands_done()
+
+    async def _monitor_loop(self) -> StartReport:
         cfg = self.cfg
         period = 1.0 / cfg.monitor_hz
         latest = max(mv.route.arrival_s for mv in self.vehicles)
@@ -332,10 +360,15 @@ class MissionStart:
             if time.monotonic() > deadline:
                 late = [mv.sysid for mv in flying]
                 raise FlightError(f"flight timeout: vehicle sysid(s) {late} did not reach their last node")
+            # commands go out as tasks (one per vehicle at a time): a vehicle slow to answer must
+            # not stop the watch (measured on 3 PX4 at load 11-15: DO_CHANGE_SPEED ACKs 3 s late
+            # held the monitor to one tick in 2 s, and two vehicles came within 1.3 m unseen)
             if cfg.safety_distance_m > 0:
-                await self._guard()
+                self._guard()
             if cfg.keep_time:
-                await asyncio.gather(*(self._keep_time(mv) for mv in flying if mv.guard_held_since_s is None))
+                for mv in flying:
+                    if mv.guard_held_since_s is None:
+                        self._keep_time(mv)
             await asyncio.sleep(period)
         aborted = [mv for mv in self.vehicles if mv.phase == "aborted"]
         if aborted:
@@ -397,19 +430,15 @@ class MissionStart:
         st = mv.run.link.mission_status(mv.sysid)
         if st is None:
             return
-        t0 = self.t0 or 0.0
         new = [(seq, t) for seq, t in st.reached if t >= mv.t_started_s][mv.n_reached_seen:]
         mv.n_reached_seen += len(new)
         for seq, t in new:
-            node = mv.route.node_of_seq(seq)
-            if node is None or node == 0:
-                continue  # 65535 (ArduCopter entering AUTO), a DO_ item, or the start node itself
-            lag = (t - t0 - self.formation_delay_s) - mv.route.node_t_s[node]
-            if node not in mv.node_lag_s:
-                mv.node_lag_s[node] = lag
-                self._event("node", mv.sysid, node=node, seq=seq, lag_s=lag)
-        reached_nodes = list(mv.node_lag_s)
+            if seq < 65535:  # 65535: ArduCopter entering AUTO, no item
+                self._nodes_passed(mv, seq, t, inclusive=True)
         cur = st.current_seq if st.t_current_s >= mv.t_started_s else mv.route.start_seq
+        if st.t_current_s >= mv.t_started_s and cur < 65535:
+            self._nodes_passed(mv, cur, st.t_current_s, inclusive=False)
+        reached_nodes = list(mv.node_lag_s)
         mv.leg = mv.route.leg_of(cur, reached_nodes)
         if mv.route.n_legs in mv.node_lag_s:
             mv.phase = "arrived"
@@ -417,7 +446,23 @@ class MissionStart:
                 mv.run.sm.to(VehicleState.DONE, time.monotonic())
             self._event("arrived", mv.sysid, lag_s=mv.node_lag_s[mv.route.n_legs])
 
-    async def _keep_time(self, mv: MissionVehicle) -> None:
+    def _nodes_passed(self, mv: MissionVehicle, seq: int, t: float, *, inclusive: bool) -> None:
+        """Every node up to item ``seq`` (``inclusive``: MISSION_ITEM_REACHED of ``seq``; else
+        MISSION_CURRENT = ``seq``, so the nodes before it) was reached by ``t``: record the lag of
+        those not seen yet.  Measured on PX4 v1.16 (sitl start): a waypoint followed by DO_ items
+        is reported reached with the last DO_ item's seq, and the last waypoint before a LAND at the
+        same spot may not be reported at all; the mission's current item moves on either way."""
+        t0 = self.t0 or 0.0
+        for node in range(1, len(mv.route.node_seq)):
+            nseq = mv.route.node_seq[node]
+            if not (nseq <= seq if inclusive else nseq < seq):
+                break
+            if node not in mv.node_lag_s:
+                lag = (t - t0 - self.formation_delay_s) - mv.route.node_t_s[node]
+                mv.node_lag_s[node] = lag
+                self._event("node", mv.sysid, node=node, seq=nseq, lag_s=lag)
+
+    def _keep_time(self, mv: MissionVehicle) -> None:
         cfg = self.cfg
         if mv.pos_m is None or mv.leg >= mv.route.n_legs:
             return
@@ -445,13 +490,17 @@ class MissionStart:
             return
         if not new_leg and now - mv.t_speed_s < 1.0 / cfg.monitor_hz:
             return
+        self._launch(mv, self._send_speed(mv, speed, mv.leg, mv.lag_s))
+
+    async def _send_speed(self, mv: MissionVehicle, speed: float, leg: int, lag_s: float) -> None:
+        mv.t_speed_s = time.monotonic()
         try:
-            await mv.run.link.change_speed(mv.sysid, speed, cfg.live.command_timeout_s)
+            await mv.run.link.change_speed(mv.sysid, speed, self.cfg.live.command_timeout_s)
         except GcsPlannerError as exc:
             log.warning("vehicle sysid %d: speed change failed: %s", mv.sysid, exc)
             return
-        mv.speed_cmd_mps, mv.speed_leg, mv.t_speed_s = speed, mv.leg, now
-        self._event("speed", mv.sysid, speed_mps=speed, lag_s=mv.lag_s, leg=mv.leg)
+        mv.speed_cmd_mps, mv.speed_leg = speed, leg
+        self._event("speed", mv.sysid, speed_mps=speed, lag_s=lag_s, leg=leg)
 
     # ------------------------------------------------------------------ separation guard
     def guard_distance_m(self, closing_mps: float) -> float:
@@ -473,7 +522,17 @@ class MissionStart:
         toward_a, toward_b = float(va @ u), float(-vb @ u)
         return d, toward_a + toward_b, toward_a, toward_b
 
-    async def _guard(self) -> None:
+    def _path_clear(self, mv: MissionVehicle, other: MissionVehicle) -> bool:
+        """Whether ``mv``'s way to its next node passes ``other`` (where it is now) at least the
+        safety distance plus the guard margin away."""
+        if mv.pos_m is None or other.pos_m is None or mv.leg >= mv.route.n_legs:
+            return False
+        a, b, p = mv.pos_m, mv.route.nodes_m[mv.leg + 1], other.pos_m
+        ab = b - a
+        t = float(np.clip((p - a) @ ab / max(float(ab @ ab), 1e-9), 0.0, 1.0))
+        return float(np.linalg.norm(a + t * ab - p)) >= self.cfg.safety_distance_m + self.cfg.guard_margin_m
+
+    def _guard(self) -> None:
         """One look at every pair flying its mission: hold the approaching vehicle of a pair inside its
         guard distance, resume held vehicles whose pair is clear (module docstring)."""
         cfg, now = self.cfg, time.monotonic()
@@ -498,39 +557,46 @@ class MissionStart:
                     who, other = (b, a) if a.phase == "arrived" else (a, b)
                     if who.guard_held_since_s is not None:
                         continue
-                elif held_a or held_b:  # the other keeps closing on a held one: the pair holds
+                elif held_a or held_b:  # the other flies at a held one: the pair holds
                     who, other = (b, a) if held_a else (a, b)
+                    if (tb if held_a else ta) <= 0.3:
+                        continue  # only the held one's braking closes: not the other's doing
                 elif abs(ta - tb) > 0.3:
                     who, other = (a, b) if ta > tb else (b, a)
                 else:  # the one further ahead of the plan's clock
                     who, other = (a, b) if a.lag_s <= b.lag_s else (b, a)
                 to_hold.setdefault(who.sysid, (who, other, d, closing))
         for who, other, d, closing in to_hold.values():
-            await self._guard_hold(who, other, d, closing)
-        both = [mv for mv in fly if mv.guard_held_since_s is not None]
-        for mv in both:
+            self._guard_hold(who, other, d, closing)
+        held = [mv for mv in fly if mv.guard_held_since_s is not None]
+        for mv in held:
             other = next((o for o in fly if o.sysid == mv.guard_other), None)
             if other is None:
-                await self._guard_resume(mv, math.inf)
+                self._guard_resume(mv, math.inf)
                 continue
             d, closing, _ta, _tb = self._pair_geometry(mv, other)
             held_for = now - mv.guard_held_since_s
             if other.guard_held_since_s is not None and held_for > cfg.guard_max_hold_s:
                 raise FlightError(f"vehicles {mv.sysid} and {other.sysid} cannot pass each other on their missions: "
                                   f"both held {held_for:.0f} s, {d:.1f} m apart (safety {cfg.safety_distance_m:g} m)")
+            if held_for < cfg.guard_min_hold_s:
+                continue
             clear = closing < -0.2 or d > self.guard_distance_m(closing) + cfg.guard_resume_m
-            if clear and held_for >= cfg.guard_min_hold_s and other.guard_held_since_s is None:
-                await self._guard_resume(mv, d)
-            elif clear and held_for >= cfg.guard_min_hold_s and mv.lag_s >= other.lag_s:
-                await self._guard_resume(mv, d)  # both held: the one behind the clock goes first
+            _d, _c, _ta, toward_mv = self._pair_geometry(mv, other)
+            # or its way to its next node passes the other with the margin kept, the other not flying
+            # at it (a pair held side by side resumes; one held in the other's path waits for it)
+            passes = toward_mv <= 0.3 and self._path_clear(mv, other)
+            if other.guard_held_since_s is not None and passes and self._path_clear(other, mv) \
+                    and mv.lag_s < other.lag_s:
+                continue  # both held, both could go: the one behind the plan's clock goes first
+            if clear or passes:
+                self._guard_resume(mv, d)
 
-    async def _guard_hold(self, mv: MissionVehicle, other: MissionVehicle, d: float, closing: float) -> None:
-        try:
-            await mv.run.link.set_mode(mv.sysid, FlightMode.HOLD, self.cfg.live.mode_timeout_s)
-        except GcsPlannerError as exc:
-            log.warning("vehicle sysid %d: separation hold failed: %s", mv.sysid, exc)
-            mv.warnings.append(f"separation hold failed: {exc}")
-            return
+    def _guard_hold(self, mv: MissionVehicle, other: MissionVehicle, d: float, closing: float) -> None:
+        if mv.command_task is not None and not mv.command_task.done():
+            mv.command_task.cancel()  # a speed change in flight: the hold goes first
+        mv.command_task = None
+        self._launch(mv, self._send_hold(mv))
         mv.guard_held_since_s, mv.guard_other = time.monotonic(), other.sysid
         mv.guard_holds += 1
         mv.guard_others.add(other.sysid)
@@ -540,7 +606,19 @@ class MissionStart:
         self._event("separation_hold", mv.sysid, other=other.sysid, distance_m=round(d, 2),
                     closing_mps=round(closing, 2))
 
-    async def _guard_resume(self, mv: MissionVehicle, d: float) -> None:
+    async def _send_hold(self, mv: MissionVehicle) -> None:
+        try:
+            await mv.run.link.set_mode(mv.sysid, FlightMode.HOLD, self.cfg.live.mode_timeout_s)
+        except GcsPlannerError as exc:
+            log.warning("vehicle sysid %d: separation hold failed: %s", mv.sysid, exc)
+            mv.warnings.append(f"separation hold failed: {exc}")
+
+    def _guard_resume(self, mv: MissionVehicle, d: float) -> None:
+        self._launch(mv, self._send_resume(mv, d))
+
+    async def _send_resume(self, mv: MissionVehicle, d: float) -> None:
+        if mv.guard_held_since_s is None:
+            return
         try:
             await steps.set_mode(mv.run, FlightMode.MISSION, self.cfg.live)
         except GcsPlannerError as exc:  # stays held; the next tick tries again

@@ -182,7 +182,7 @@ class ProbeClient:
         self.target = 1
         self.statustexts: list[tuple[float, int, str]] = []  # (monotonic time, severity, text)
         self.seen: list[tuple[float, str, bool]] = []  # (monotonic time, type, signed) of what the vehicle sent
-        self._chunk: tuple | None = None  # (time, severity, id, text so far) of a text that filled its field
+        self._chunks: dict[int, tuple] = {}  # STATUSTEXT id -> the entry a further chunk continues
         self.signed_seen = 0  # frames from the vehicle that arrived signed
         self.unsigned_seen = 0
         self._hb_next = 0.0
@@ -235,17 +235,18 @@ class ProbeClient:
             self._statustext(m)
 
     def _statustext(self, m) -> None:
-        """Record a STATUSTEXT, joining PX4's 50-character chunks (a text that fills the field is
-        continued by the next one with the same non-zero ``id``)."""
+        """Record a STATUSTEXT, joining PX4's 50-character chunks (one ``id`` per long text, its
+        chunks in order: a chunk that fills the field is continued by the next with that id)."""
         now, text = time.monotonic(), m.text
         sid = int(getattr(m, "id", 0) or 0)
-        prev = self._chunk
-        if prev is not None and sid and prev[2] == sid:
-            text = prev[3] + text
-            self.statustexts.remove(prev[:1] + (prev[1], prev[3]))
-        self.statustexts.append((now, m.severity, text))
-        full = len(m.text.encode()) >= 50
-        self._chunk = (now, m.severity, sid, text) if full else None
+        prev = self._chunks.pop(sid, None) if sid else None
+        if prev is not None:
+            self.statustexts.remove(prev)
+            text = prev[2] + text
+        entry = (now, m.severity, text)
+        self.statustexts.append(entry)
+        if sid and len(m.text.encode()) >= 50:
+            self._chunks[sid] = entry
 
     def seen_since(self, t0: float, msg_type: str) -> int:
         """How many ``msg_type`` messages from the vehicle arrived since ``t0`` (monotonic)."""

@@ -270,7 +270,13 @@ def _dist_m(lat_e7: int, lon_e7: int, home) -> float:
 @home_position.must_hold
 def _home_real(obs, flavour):
     hp = obs["home_position"]
-    assert hp is not None and hp["offset_m"] <= 0.5 and abs(hp["dalt_m"]) <= 0.5, obs
+    assert hp is not None and hp["offset_m"] <= 0.5 and abs(hp["dalt_m"]) <= _alt_tol(flavour), obs
+
+
+def _alt_tol(flavour: str) -> float:
+    """How far the home altitude may be from the given one [m]: PX4 sets its home again at every
+    arming from its estimate (measured 0.1 and -1.0 m on the rig), ArduCopter keeps the given one."""
+    return 1.5 if flavour == "px4" else 0.5
 
 
 @home_position.comparing
@@ -281,4 +287,5 @@ def _home_compare(mock, real, flavour):
         if r is None:
             continue
         for k, v in r.items():  # metres: the rigs keep their home in float32 (PX4: ~0.05 m off)
-            assert abs(m[k] - v) <= 0.5, f"{key}.{k}: mock {m[k]}, real {v}"
+            tol = 0.5 if k == "offset_m" else _alt_tol(flavour)
+            assert abs(m[k] - v) <= tol, f"{key}.{k}: mock {m[k]}, real {v}"

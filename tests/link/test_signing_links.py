@@ -347,3 +347,53 @@ def _read_until(proc, marker: str, timeout_s: float = 30.0) -> str:
             assert chunk, f"mock exited: {text}"
             text += chunk
     return text
+
+
+# ------------------------------------------------------------------------------------- key install, per vehicle
+def test_key_install_installs_on_every_link_and_names_each_vehicle(keys):
+    """Issue 20, finding 5: every --connect gets the key (it took the last one only), one line per
+    vehicle, the SERIAL0 warning for ArduCopter; an armed vehicle is refused by name before anything
+    is sent; PX4 (no signing in v1.16) fails saying so."""
+    good, key, _other = keys
+    with MockFleet(n_vehicles=3, flavour="ardupilot", base_port=28050, arm_delay_s=0.0) as fleet:
+        from sitl_mock.testing import PymavlinkClient
+
+        with PymavlinkClient(fleet.url(3)) as c:  # vehicle 3 armed (GUIDED, on the ground)
+            c.send_heartbeat()
+            c.heartbeat(sysid=3)
+            assert c.command(176, 1, 4, sysid=3) == 0 and c.command(400, 1, sysid=3) == 0
+            r = runner.invoke(app, ["key", "install", str(good), "-c", fleet.url(1), "-c", fleet.url(2),
+                                    "-c", fleet.url(3), "--timeout", "5"])
+            assert fleet.vehicle(3).armed
+        assert r.exit_code == 5, r.output + r.stderr
+        assert f"vehicle 1 signs with {good} now" in r.stdout and f"vehicle 2 signs with {good} now" in r.stdout
+        assert "vehicle 3 (" in r.stdout and "is armed: ArduPilot refuses SETUP_SIGNING while armed; disarm first" in r.stdout
+        assert r.stdout.count("warning: vehicle ") == 2 and "first serial port (SERIAL0" in r.stdout
+        assert "installed on 2 of 3 vehicles; not on 3" in _one_line_error(r)
+        assert fleet.vehicle(1).signing.key == key and fleet.vehicle(2).signing.key == key
+        assert fleet.vehicle(3).signing is None  # nothing was sent to it
+    with MockFleet(n_vehicles=1, flavour="px4", base_port=28060) as fleet:
+        r = runner.invoke(app, ["key", "install", str(good), "-c", fleet.url(1), "--timeout", "3"])
+        assert r.exit_code == 5 and "PX4 (v1.16) has no MAVLink signing" in r.stdout, r.output + r.stderr
+        assert fleet.vehicle(1).signing is None
+
+
+def test_the_mock_arducopter_acts_on_unsigned_messages_on_its_first_serial_port_only(keys):
+    """As the real one (conformance probe signing.links): with a key, its own link (SERIAL0) answers
+    an unsigned MISSION_REQUEST_LIST, its other link (the shared GCS link: SERIAL1) does not."""
+    from sitl_mock.testing import PymavlinkClient
+
+    _good, key, _other = keys
+    with MockFleet(n_vehicles=1, flavour="ardupilot", base_port=28070, gcs_port=28075, signing_key=key) as fleet:
+        for url, answered in ((fleet.url(1), True), (fleet.gcs_url(), False)):
+            with PymavlinkClient(url) as c:
+                c.send_heartbeat()
+                c.heartbeat(sysid=1)
+                c.mav.mission_request_list_send(1, 1, 0)
+                try:
+                    c.wait("MISSION_COUNT", timeout_s=1.5, sysid=1)
+                    got = True
+                except TimeoutError:
+                    got = False
+                assert got is answered, url
+        assert fleet.signing_counts(1).unsigned_dropped >= 1  # counted on the GCS link only

@@ -244,8 +244,9 @@ def _converging_plan():
 @pytest.mark.parametrize("guard, port", [(True, 26140), (False, 26160)])
 def test_the_separation_guard_holds_the_approaching_vehicle_before_the_safety_distance(tmp_path, guard, port):
     """Issue 20, finding 7: ``start`` watches the pairs in AUTO and holds the one closing in (here
-    vehicle 2, whose lane bends toward vehicle 1's) before the safety distance, resumes it when clear,
-    and says so; every vehicle still reaches its last node.  Without the guard the same flight comes
+    vehicle 2, whose lane bends toward vehicle 1's; vehicle 1 too if it then flies at the held one)
+    before the safety distance, resumes it when clear, and says so; every vehicle still reaches its
+    last node.  Without the guard the same flight comes
     within 3.5 m (what the plan asks for: 3 m)."""
     plan = _converging_plan()
     (tmp_path / "out").mkdir()
@@ -266,7 +267,7 @@ def test_the_separation_guard_holds_the_approaching_vehicle_before_the_safety_di
     assert len(lines) == 2 and all("last node reached" in ln for ln in lines), r.output
     if guard:
         assert vv > plan.safety_distance_m, vv
-        assert "separation holds" in lines[1] and "separation holds" not in lines[0], lines  # vehicle 1 flies on
+        assert "separation holds" in lines[1], lines  # vehicle 2, the one closing in (vehicle 1 may hold too)
         held = modes2.index(Px4Mode.HOLD)  # held in flight, then back on its mission
         assert Px4Mode.MISSION in modes2[held:], modes2
         assert "sysid 2: warning: separation guard: held" in r.output and "from vehicle(s) 1" in r.output

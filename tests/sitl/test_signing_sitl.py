@@ -30,8 +30,12 @@ def test_key_install_on_every_arducopter_then_only_signed_tools_pass(sitl_fleet,
     (readme_flow.root / key).unlink(missing_ok=True)
     readme_flow.run("key", "new", key)
     # an armed vehicle is refused by name, before anything is sent (ArduPilot would refuse it too)
-    with ProbeClient(fleet.urls[1]) as c:
+    serial1 = fleet.urls[1].replace(":5770", ":5772")  # SITL's TCP port serves one client: arm over SERIAL1
+    with ProbeClient(serial1) as c:
         c.heartbeat(10.0)
+        # no auto-disarm on the ground (DISARM_DELAY 10 s) while the command starts: the rig restarts after
+        c.mav.param_set_send(c.target, 1, b"DISARM_DELAY", 0.0, 2)
+        assert c.wait("PARAM_VALUE", lambda m: m.param_id == "DISARM_DELAY", 5.0) is not None
         set_mode(c, "ardupilot", "offboard")
         assert c.command(400, 1) == 0 and _armed(c)
         r = readme_flow.run("key", "install", key, "--connect", fleet.urls[1], "--timeout", "20", check=False)
