@@ -97,7 +97,7 @@ def _install(path: Path, urls: list[str], sysids: list[int], timeout_s: float, c
         done |= {o.sysid for o in outcomes}
     missing = [s for s in sysids if s not in done]
     for o in outcomes:
-        typer.echo(f"vehicle {o.sysid} ({o.url}): {o.text}" if not o.ok else f"vehicle {o.sysid} {o.text}")
+        typer.echo(f"vehicle {o.sysid} {o.text}" + ("" if o.ok else f" ({o.url})"))
         if o.ok and o.ardupilot:
             typer.echo(f"warning: vehicle {o.sysid}: {SERIAL0_WARNING}")
     bad = [o for o in outcomes if not o.ok]
@@ -160,7 +160,7 @@ def _install_on_link(url: str, path: Path, new, current, want: list[int] | None,
                 link.wait_autopilot(s, timeout_s=timeout_s)
             except LinkError as exc:
                 hint = f" ({_PX4_HINT})" if o.autopilot == 12 else ""
-                o.ok, o.text = False, f"sent SETUP_SIGNING, but it does not sign with {path}: {exc}{hint}"
+                o.ok, o.text = False, f"does not sign with {path} after SETUP_SIGNING: {exc}{hint}"
             out.append(o)
     return sorted(out, key=lambda o: o.sysid)
 

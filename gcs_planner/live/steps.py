@@ -76,6 +76,14 @@ async def arm(v: VehicleRun, cfg: LiveConfig) -> None:
     while True:
         try:
             await v.link.arm(v.sysid, cfg.command_timeout_s)
+        except LinkTimeout as exc:  # no ACK (a busy link or machine): armed anyway, or try again
+            t = v.link.telemetry(v.sysid)
+            if t is not None and t.armed:
+                return
+            if time.monotonic() + cfg.arm_retry_s >= deadline:
+                raise
+            log.info("vehicle sysid %d: %s; retrying", v.sysid, exc)
+            continue
         except FlightError as exc:  # refused: retry while the EKF settles
             v.arm_refusals.append(str(exc))
             if time.monotonic() + cfg.arm_retry_s >= deadline:

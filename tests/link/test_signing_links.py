@@ -367,7 +367,7 @@ def test_key_install_installs_on_every_link_and_names_each_vehicle(keys):
             assert fleet.vehicle(3).armed
         assert r.exit_code == 5, r.output + r.stderr
         assert f"vehicle 1 signs with {good} now" in r.stdout and f"vehicle 2 signs with {good} now" in r.stdout
-        assert "vehicle 3 (" in r.stdout and "is armed: ArduPilot refuses SETUP_SIGNING while armed; disarm first" in r.stdout
+        assert "vehicle 3 is armed: ArduPilot refuses SETUP_SIGNING while armed; disarm first" in r.stdout
         assert r.stdout.count("warning: vehicle ") == 2 and "first serial port (SERIAL0" in r.stdout
         assert "installed on 2 of 3 vehicles; not on 3" in _one_line_error(r)
         assert fleet.vehicle(1).signing.key == key and fleet.vehicle(2).signing.key == key
