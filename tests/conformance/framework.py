@@ -40,8 +40,9 @@ Targets (:class:`Target`) give a probe its vehicle: ``t.client(link, signing_key
 SERIAL0 = TCP 5760, PX4's API link = UDP 14540; ``"SERIAL1"`` / ``"SERIAL2"`` on ArduCopter
 (TCP 5762 / 5763); ``"gcs"`` on PX4, the shared GCS link UDP 14550), ``t.home`` (lat, lon, alt
 AMSL), ``t.flavour``, ``t.kind`` ("mock" / "real") and, on the mock, ``t.fleet``.  A probe that
-changes stored state a reset cannot undo (a signing key, parameters) declares ``dirty=True``: the
-real rig is restarted after it.  Mock targets use UDP ports 27000-27199 (this folder's range).
+changes stored state a reset cannot undo (parameters) declares ``dirty=True``: the real rig is
+restarted after it (a reset restarts it anyway when a vehicle is left armed, in the air or signing);
+one that needs the vehicle on its home (not where a flight left it) declares ``needs_home=True``.  Mock targets use UDP ports 27000-27199 (this folder's range).
 """
 
 from __future__ import annotations
@@ -78,6 +79,7 @@ class Probe:
     flavours: tuple[str, ...] = FLAVOURS
     links: tuple[str, ...] = ("primary",)  # which links it needs
     dirty: bool = False  # leaves stored state a reset does not undo: restart the real rig after
+    needs_home: bool = False  # the vehicle must stand on its home (not where a flight left it)
     timeout_s: float = 120.0  # per run [s]
     doc: str = ""
     check_real: CheckFn | None = None
@@ -101,13 +103,14 @@ _PROBES: dict[str, Probe] = {}
 
 
 def probe(name: str, *, flavours: tuple[str, ...] = FLAVOURS, links: tuple[str, ...] = ("primary",),
-          dirty: bool = False, timeout_s: float = 120.0) -> Callable[[ObsFn], Probe]:
+          dirty: bool = False, needs_home: bool = False, timeout_s: float = 120.0) -> Callable[[ObsFn], Probe]:
     """Register ``fn`` as the probe ``name`` (unique)."""
 
     def deco(fn: ObsFn) -> Probe:
         if name in _PROBES:
             raise ValueError(f"probe {name!r} declared twice")
-        p = Probe(name=name, fn=fn, flavours=tuple(flavours), links=tuple(links), dirty=dirty, timeout_s=timeout_s,
+        p = Probe(name=name, fn=fn, flavours=tuple(flavours), links=tuple(links), dirty=dirty,
+                  needs_home=needs_home, timeout_s=timeout_s,
                   doc=(fn.__doc__ or "").strip().split("\n")[0])
         _PROBES[name] = p
         return p

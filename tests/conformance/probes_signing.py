@@ -6,7 +6,7 @@ SERIAL0/1/2 = TCP 5760/5762/5763, PX4 its API link and the shared GCS link UDP 1
 MISSION_REQUEST_LIST unsigned, signed with the key and signed with another key: is it answered,
 and does the vehicle sign what it sends there; last, an all-zero key (signed with the key) to turn
 signing off.  Measured: PX4 v1.16 SITL has no signing (no MAV_SIGN_CFG parameter): it ignores
-SETUP_SIGNING and answers everything.  ``dirty``: the key is stored (ArduCopter's eeprom), so the rig restarts after it.
+SETUP_SIGNING and answers everything.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def _others(flavour: str) -> list[str]:
     return ["SERIAL1", "SERIAL2"] if flavour == "ardupilot" else ["gcs"]
 
 
-@probe("signing.links", links=("primary", "SERIAL1", "SERIAL2", "gcs"), dirty=True, timeout_s=240.0)
+@probe("signing.links", links=("primary", "SERIAL1", "SERIAL2", "gcs"), timeout_s=240.0)
 def signing_links(t):
     """SETUP_SIGNING armed and disarmed; then unsigned / signed / wrongly signed on every link."""
     f = t.flavour

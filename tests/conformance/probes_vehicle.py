@@ -239,7 +239,7 @@ def _arming_compare(mock, real, flavour):
 
 
 # ------------------------------------------------------------------------------ home.position
-@probe("home.position")
+@probe("home.position", needs_home=True)
 def home_position(t):
     """HOME_POSITION and GLOBAL_POSITION_INT on the ground against the home the rig was given."""
     out = {}

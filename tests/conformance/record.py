@@ -66,6 +66,8 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             for p in todo:
                 t0 = time.monotonic()
+                if rig is not None and p.needs_home:
+                    rig.at_home()
                 target = real_target(flavour, urls, rig.homes[0] if rig is not None else None, rig)
                 try:
                     obs = p.run(target)

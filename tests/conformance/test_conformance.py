@@ -39,7 +39,7 @@ def test_mock(name, flavour):
 @pytest.mark.parametrize(("name", "flavour"), CASES, ids=IDS)
 def test_real(name, flavour, sitl_fleet, tmp_path):
     p = PROBES[name]
-    fleet = sitl_fleet(flavour)
+    fleet = sitl_fleet(flavour, at_home=p.needs_home)
     if p.dirty:
         fleet.mark_dirty()
     t = real_target(flavour, fleet.urls, fleet.homes[0] if fleet.homes else None, fleet.rig)

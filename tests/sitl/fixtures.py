@@ -74,8 +74,12 @@ def sitl_fleet(sitl_rigs):
     """``sitl_fleet(flavour) -> SitlFleet``; afterwards its vehicles are put back as found."""
     got: list[SitlFleet] = []
 
-    def get(flavour: str) -> SitlFleet:
+    def get(flavour: str, *, at_home: bool = False) -> SitlFleet:
+        """``at_home``: the vehicles must stand on their homes (the plan's start slots): a rig whose
+        vehicles an earlier flight left elsewhere restarts first."""
         f = _get(flavour, sitl_rigs)
+        if at_home and f.rig is not None:
+            f.rig.at_home()
         got.append(f)
         return f
 

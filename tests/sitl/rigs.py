@@ -27,9 +27,11 @@ that rig (never a hang: every wait has a deadline).  Naming autopilots by URL
 (``GCS_SITL_ARDUPILOT=tcp://...,...`` / ``GCS_SITL_PX4=udpin://...,...``) still works for your own
 SITL; the rigs are then not touched.
 
-Tests leave the vehicles as they found them (:meth:`Rig.reset`: disarmed, on their home spot,
-no mission, fence or rally) or the rig is restarted with ``--wipe`` (a flight ends 300 m away,
-a key install changes the stored state).
+Tests leave the vehicles as they found them (:meth:`Rig.reset`: disarmed on the ground, not
+signing, no mission, fence or rally) or the rig is restarted with ``--wipe``; vehicles landed away
+from their homes after a flight are used where they are by the tests that do not fly from the
+plan's start slots, and the next test that does (``sitl_fleet(flavour, at_home=True)``) restarts
+the rig first.
 
 By hand (the same code; Ctrl-C stops them)::
 
@@ -160,6 +162,7 @@ class Rig:
     homes: list[tuple[float, float, float]]
     python: str = sys.executable
     started: bool = False
+    displaced: bool = False  # landed away from their homes (a restart puts them back)
     starts: int = 0  # how many times it was (re)started this session
     start_s: list[float] = field(default_factory=list)  # wall time of each start until ready [s]
     log: list[str] = field(default_factory=list)
@@ -204,7 +207,7 @@ class Rig:
             self.stop()
             raise RigError(f"{self.flavour} rig ({self.root}): start.sh exited {proc.returncode}\n"
                            + _tail(proc.stdout + "\n" + proc.stderr))
-        self.started = True
+        self.started, self.displaced = True, False
         self.starts += 1
         if self.flavour == "ardupilot":
             try:
@@ -231,16 +234,27 @@ class Rig:
         self.start()
 
     def reset(self) -> str:
-        """Leave the vehicles as a test found them: disarmed on their home spots with nothing
-        stored, or restart the rig with ``--wipe``.  Returns what it did ("cleared" / "restarted: why")."""
+        """Leave the vehicles as a test found them: disarmed on the ground with nothing stored, or
+        restart the rig with ``--wipe``.  Vehicles landed away from their homes (after a flight)
+        are only marked :attr:`displaced`: the next test that needs them on their start slots
+        restarts the rig (:meth:`at_home`), the others use them where they are.  Returns what it
+        did ("cleared" / "displaced: ..." / "restarted: why")."""
         if not self.started:
             self.start()
             return "started"
-        why = vehicles_dirty(self.flavour, self.urls(), self.homes)
+        why, away = inspect_vehicles(self.flavour, self.urls(), self.homes)
         if why:
             self.restart()
             return f"restarted: {why}"
+        if away:
+            self.displaced = True
+            return "displaced: " + "; ".join(away)
         return "cleared"
+
+    def at_home(self) -> None:
+        """Restart the rig if its vehicles were left away from their homes (their start slots)."""
+        if self.displaced or not self.started:
+            self.restart()
 
 
 # ------------------------------------------------------------------------------ checks over MAVLink
@@ -332,30 +346,51 @@ def _distance_m(a: tuple[float, float], b: tuple[float, float]) -> float:
 def vehicles_dirty(flavour: str, urls: list[str], homes: list[tuple[float, float, float]] | None,
                    timeout_s: float = 15.0) -> str:
     """Why the vehicles are not as a fresh start left them ("" when they are, after clearing their
-    mission, fence and rally): armed, away from home (``homes`` None: not checked), no answer.
-    ``timeout_s`` per vehicle."""
+    mission, fence and rally): armed, in the air, signing (a key is stored), no answer; a vehicle
+    on the ground away from its home counts too here (:func:`inspect_vehicles` tells them apart).
+    ``homes`` None: positions not checked.  ``timeout_s`` per vehicle."""
+    why, displaced = inspect_vehicles(flavour, urls, homes, timeout_s)
+    return why or "; ".join(displaced)
+
+
+def inspect_vehicles(flavour: str, urls: list[str], homes: list[tuple[float, float, float]] | None,
+                     timeout_s: float = 15.0) -> tuple[str, list[str]]:
+    """(why the vehicles need a restart, or ""; the vehicles that are merely landed elsewhere,
+    disarmed: "vehicle 2: 370.1 m from its home"); clears every vehicle's mission, fence and rally."""
     homes = homes or [None] * len(urls)
+    displaced = []
     for i, url in enumerate(urls):
         try:
             m = _connect(url)
         except OSError as exc:
-            return f"vehicle {i + 1}: cannot connect ({exc})"
+            return f"vehicle {i + 1}: cannot connect ({exc})", displaced
         try:
-            why = _vehicle_dirty(m, i + 1, homes[i], flavour, time.monotonic() + timeout_s)
+            why, away = _vehicle_dirty(m, i + 1, homes[i], flavour, time.monotonic() + timeout_s)
         finally:
             m.close()
         if why:
-            return f"vehicle {i + 1}: {why}"
-    return ""
+            return f"vehicle {i + 1}: {why}", displaced
+        if away:
+            displaced.append(f"vehicle {i + 1}: {away}")
+    return "", displaced
 
 
-def _vehicle_dirty(m, sysid: int, home: tuple[float, float, float] | None, flavour: str, deadline: float) -> str:
+def _signed(msg) -> bool:
+    try:
+        return bool(msg.get_header().incompat_flags & 0x01)  # MAVLINK_IFLAG_SIGNED
+    except AttributeError:
+        return False
+
+
+def _vehicle_dirty(m, sysid: int, home: tuple[float, float, float] | None, flavour: str,
+                   deadline: float) -> tuple[str, str]:
+    """(why it needs a restart or "", where it stands if not at home or "")."""
     hb = pos = None
     next_ask = 0.0
     while hb is None or pos is None:
         now = time.monotonic()
         if now > deadline:
-            return "no heartbeat" if hb is None else "no position"
+            return ("no heartbeat" if hb is None else "no position"), ""
         if now >= next_ask:
             m.mav.heartbeat_send(6, 8, 0, 0, 4)
             _set_interval(m, 33, 500_000)  # GLOBAL_POSITION_INT
@@ -369,21 +404,21 @@ def _vehicle_dirty(m, sysid: int, home: tuple[float, float, float] | None, flavo
             hb = msg
         elif msg.get_type() == "GLOBAL_POSITION_INT" and hb is not None and msg.get_srcSystem() == sysid:
             pos = msg
+    if _signed(hb):
+        return "signs its messages (a signing key is stored)", ""
     if flavour == "ardupilot":
         _set_interval(m, 33, 0)
     if hb.base_mode & 128:
-        return "armed"
-    d = _distance_m((pos.lat * 1e-7, pos.lon * 1e-7), home[:2]) if home is not None else 0.0
-    if d > HOME_TOL_M:
-        return f"{d:.1f} m from its home"
+        return "armed", ""
     if abs(pos.relative_alt * 1e-3) > GROUND_TOL_M:
-        return f"{pos.relative_alt * 1e-3:.1f} m above its home"
+        return f"{pos.relative_alt * 1e-3:.1f} m above its home", ""
     for mt in (0, 1, 2):  # mission, fence, rally
         m.mav.mission_clear_all_send(sysid, 1, mt)
         ack = m.recv_match(type="MISSION_ACK", blocking=True, timeout=3.0)
         if ack is None or ack.type != 0:
-            return f"clearing mission type {mt} answered {getattr(ack, 'type', 'nothing')}"
-    return ""
+            return f"clearing mission type {mt} answered {getattr(ack, 'type', 'nothing')}", ""
+    d = _distance_m((pos.lat * 1e-7, pos.lon * 1e-7), home[:2]) if home is not None else 0.0
+    return "", (f"{d:.1f} m from its home" if d > HOME_TOL_M else "")
 
 
 # ------------------------------------------------------------------------------ both rigs

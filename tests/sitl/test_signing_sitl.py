@@ -4,7 +4,8 @@ ArduCopter: ``key install`` with three ``--connect`` installs on every vehicle a
 vehicle (with the SERIAL0 warning); a signed upload passes; ``upload`` without the key stops at the
 first heartbeat with exit 5; ``key install`` to an armed vehicle is refused naming it, before
 anything is sent.  PX4 (v1.16: no signing): ``key install`` fails clearly (exit 5, why).
-The key stays in ArduCopter's eeprom: the rig restarts after the test.
+At the end signing is turned off again (an all-zero key, signed) and DISARM_DELAY restored; if that
+fails the reset sees the vehicles sign and restarts the rig.
 """
 
 from __future__ import annotations
@@ -13,7 +14,9 @@ import time
 
 import pytest
 
+from gcs_planner.link.signing import load_key
 from tests.conformance.framework import ProbeClient
+from tests.conformance.probes_signing import _setup_signing
 from tests.conformance.probes_vehicle import _armed, _disarm, set_mode
 
 pytestmark = pytest.mark.sitl
@@ -25,7 +28,6 @@ def _connects(urls):
 
 def test_key_install_on_every_arducopter_then_only_signed_tools_pass(sitl_fleet, readme_flow):
     fleet = sitl_fleet("ardupilot")
-    fleet.mark_dirty()
     key = "fleet-sitl.key"
     (readme_flow.root / key).unlink(missing_ok=True)
     readme_flow.run("key", "new", key)
@@ -41,6 +43,7 @@ def test_key_install_on_every_arducopter_then_only_signed_tools_pass(sitl_fleet,
         r = readme_flow.run("key", "install", key, "--connect", fleet.urls[1], "--timeout", "20", check=False)
         _disarm(c)
         set_mode(c, "ardupilot", "stabilize")
+        c.mav.param_set_send(c.target, 1, b"DISARM_DELAY", 10.0, 2)  # as it was
     assert r.returncode == 5, r.stdout + r.stderr
     assert "vehicle 2 is armed: ArduPilot refuses SETUP_SIGNING while armed; disarm first" in r.stdout, r.stdout
     assert "Traceback" not in r.stderr
@@ -62,6 +65,11 @@ def test_key_install_on_every_arducopter_then_only_signed_tools_pass(sitl_fleet,
     with ProbeClient(fleet.urls[0]) as c:
         c.heartbeat(10.0)
         assert c.count(0, timeout_s=3.0) is not None
+    secret = load_key(readme_flow.root / key)
+    for url in fleet.urls:  # signing off again (all zeros, signed with the key)
+        with ProbeClient(url, signing_key=secret) as c:
+            c.heartbeat(10.0)
+            _setup_signing(c, bytes(32), 0)
 
 
 def test_key_install_on_px4_says_it_has_no_signing(sitl_fleet, readme_flow):

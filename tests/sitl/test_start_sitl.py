@@ -6,7 +6,8 @@ Asserted: exit 0; every vehicle reaches its last node; the missions start within
 the separation guard keeps every pair beyond the plan's safety distance (issue 20, finding 7);
 the flight record is written where the README's flow expects it (next to the export folder,
 finding 6).  Measured and printed (docs/live.md): the start spread, the lag at each node, the
-least separation, the separation holds.  The vehicles end 370 m from home: the rigs restart.
+least separation, the separation holds.  The vehicles end 370 m from home: the next test that needs
+them on their start slots restarts the rigs.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ def _fleets(sitl_fleet) -> dict:
     out = {}
     for flavour in ("ardupilot", "px4"):
         try:
-            out[flavour] = sitl_fleet(flavour)
+            out[flavour] = sitl_fleet(flavour, at_home=True)  # on the plan's start slots
         except pytest.skip.Exception:
             continue
     if not out:
@@ -72,7 +73,6 @@ def test_start_flies_the_readme_export(keep_time, sitl_fleet, readme_flow, tmp_p
             p.kill()
             out, err = p.communicate()
             problems.append(f"{flavour}: start did not end within {FLIGHT_TIMEOUT_S} s")
-        fleets[flavour].mark_dirty()  # landed at the goals: restart
         res = _parse(out)
         res.update(exit=p.returncode, wall_s=round(time.monotonic() - t0, 1),
                    record=re.search(r"flight record: (\S+)", err).group(1) if "flight record:" in err else None)

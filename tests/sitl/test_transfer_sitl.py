@@ -119,15 +119,16 @@ def test_the_default_export_uploads_verified_to_three_vehicles(flavour, sitl_fle
         _compare_download(readme_flow, folder, flavour, url, s, f"back-{flavour}-uav{s}.plan")
 
 
-@pytest.mark.parametrize("end_action", ["land", "rtl", "loiter"])
+@pytest.mark.parametrize("end_action", ["rtl", "loiter"])
 @pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
 def test_every_end_action_uploads_verified(flavour, end_action, sitl_fleet, readme_flow):
-    """Each end action ``export`` writes (NAV_LAND, NAV_RETURN_TO_LAUNCH, NAV_LOITER_UNLIM) as the
-    last item, on vehicle 1: uploaded verified, read back as the autopilot keeps it."""
+    """The other end actions ``export`` writes (NAV_RETURN_TO_LAUNCH, NAV_LOITER_UNLIM; NAV_LAND is the
+    default export's, above) as the last item, on vehicle 1: uploaded verified, read back as the
+    autopilot keeps it."""
     fleet = sitl_fleet(flavour)
     folder = readme_flow.export(flavour, end_action)
     _m, vms = load_fleet_missions(readme_flow.root / folder)
-    assert vms[0].items[-1].command == {"land": 21, "rtl": 20, "loiter": 17}[end_action]
+    assert vms[0].items[-1].command == {"rtl": 20, "loiter": 17}[end_action]
     r = readme_flow.run("upload", folder, "--connect", fleet.urls[0], "--sysid", "1", "--timeout", "60", check=False)
     assert r.returncode == 0 and " ok " in r.stdout, r.stdout + r.stderr
     _compare_download(readme_flow, folder, flavour, fleet.urls[0], 1, f"back-{flavour}-{end_action}.plan")
