@@ -68,13 +68,8 @@ def test_start_keeps_the_plans_clock(tmp_path, flavour, backend, port, monkeypat
     assert manifest.source["path"] == "../out/result.json"  # from fleet.json's own folder
     with _fleet(out, flavour, port) as fleet:
         with Sampler(fleet, plan) as smp:
-<<<<<<< HEAD
             r = runner.invoke(app, ["start", f"missions-{flavour}", "--connect", fleet.gcs_url(), "--upload", "--keep-time",
-                                    "--backend", backend, "--quiet", "--timeout", "60"])
-=======
-            r = runner.invoke(app, ["start", str(out), "--connect", fleet.gcs_url(), "--upload", "--keep-time",
                                     "--backend", backend, "--quiet", "--timeout", "60", *FAST_START])
->>>>>>> main
         starts = _mission_starts(fleet, MISSION_MODE[flavour])
         reached = {v.sysid: dict(v.reached_at) for v in fleet.vehicles}
         speed_cmds = {v.sysid: [m for _, m in v.received if m.get_type() == "COMMAND_LONG" and m.command == 178]
@@ -141,11 +136,7 @@ def test_ardupilot_entering_auto_in_flight_sends_reached_65535(tmp_path):
     with _fleet(out, "ardupilot", 26100, clock=REAL_CLOCK) as fleet, PymavlinkClient(fleet.url(1)) as c:
         c.send_heartbeat()
         c.heartbeat(sysid=1)
-<<<<<<< HEAD
-        wait_mission_store_ready(fleet)  # ArduCopter refuses uploads in its first second
-=======
         wait_mission_store_ready(fleet)  # a mock ArduCopter refuses uploads in its first second (NO_SPACE)
->>>>>>> main
         assert c.upload(vms[0].items, sysid=1) == 0
         assert c.command(176, 1, 4, sysid=1) == 0  # GUIDED
         assert c.command(400, 1, sysid=1) == 0
@@ -258,8 +249,9 @@ def _converging_plan():
 @pytest.mark.parametrize("guard, port", [(True, 26140), (False, 26160)])
 def test_the_separation_guard_holds_the_approaching_vehicle_before_the_safety_distance(tmp_path, guard, port):
     """Issue 20, finding 7: ``start`` watches the pairs in AUTO and holds the one closing in (here
-    vehicle 2, whose lane bends toward vehicle 1's) before the safety distance, resumes it when clear,
-    and says so; every vehicle still reaches its last node.  Without the guard the same flight comes
+    vehicle 2, whose lane bends toward vehicle 1's; vehicle 1 too if it then flies at the held one)
+    before the safety distance, resumes it when clear, and says so; every vehicle still reaches its
+    last node.  Without the guard the same flight comes
     within 3.5 m (what the plan asks for: 3 m)."""
     plan = _converging_plan()
     (tmp_path / "out").mkdir()
@@ -280,7 +272,7 @@ def test_the_separation_guard_holds_the_approaching_vehicle_before_the_safety_di
     assert len(lines) == 2 and all("last node reached" in ln for ln in lines), r.output
     if guard:
         assert vv > plan.safety_distance_m, vv
-        assert "separation holds" in lines[1] and "separation holds" not in lines[0], lines  # vehicle 1 flies on
+        assert "separation holds" in lines[1], lines  # vehicle 2, the one closing in (vehicle 1 may hold too)
         held = modes2.index(Px4Mode.HOLD)  # held in flight, then back on its mission
         assert Px4Mode.MISSION in modes2[held:], modes2
         assert "sysid 2: warning: separation guard: held" in r.output and "from vehicle(s) 1" in r.output
