@@ -375,7 +375,7 @@ def rollout(pos_m: np.ndarray, vel_mps: np.ndarray, cmds_mps: np.ndarray, cfg: D
 class _EmptyPolygons:
     """The kernel's polygon arguments when there are none."""
 
-    edges = np.zeros((0, 4))
+    edges = np.zeros((0, 6))
     start = np.zeros(1, dtype=np.int64)
     floor = np.zeros(0)
     ceiling = np.zeros(0)

@@ -98,6 +98,9 @@ class CostModel:
     pair_candidates: np.ndarray | None = None
     polygons: PolygonSet = EMPTY  # the polygonal-prism zones (model/polygons.py), beside the cylinders
     area: PolygonSet = EMPTY  # the operating area (0 or 1 ring): outside is forbidden
+    #: ``polygons.track_candidates`` of (polygons, enc): which zones each segment can reach (the
+    #: fused kernel's filter; None: computed when needed)
+    poly_track: tuple | None = None
 
     # ---------------------------------------------------------------- helpers
     def node_violation_m(self, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -67,14 +67,19 @@ def _pair_segment_cost(wp, m, j, s, delta, delta2, Q):
 
 @njit(cache=True, error_model="numpy", fastmath=True)
 def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, box, zmax, clr,
-                     pe, pstart, pbox, pfloor, pceil, pdepth, ae, buf,
+                     pe, pstart, pbox, pfloor, pceil, pdepth, ae, buf, ploose, pcirc, pframe, pc_start, pc_zone,
                      yaw_max, pitch_max, delta, cell, Q, prune, pairs, hi):  # pragma: no cover - compiled
     """(n, 6) raw terms.  With ``prune`` the coordination term of a row inside the bounds
     ``|X| <= hi`` (dim,) sums only the pair-segments ``pairs`` (T, 3) int64 (m, j, s)
     (``costs.pair_segment_candidates``: exact there); without it, or for a row outside the
     bounds, it loops over all pairs and segments.  ``pe .. pdepth`` the polygon zones and ``ae``
     the operating area's edges as flat arrays (``polygons.PolygonSet``; empty: none), ``buf`` a
-    breakpoint buffer (``polygon_kernels.scratch``)."""
+    breakpoint buffer (``polygon_kernels.scratch``), ``ploose`` (P, 6) each zone's box and height
+    range grown by a rounding slack: a (segment, zone) pair outside it is skipped here without a
+    call (the exact test, the same as numpy's, runs inside ``zone_threat``), and so are those
+    farther from ``pcirc`` (P, 3)'s centre than its radius (``PolygonSet.circle``); ``pframe, pc_start,
+    pc_zone`` the zones each segment can reach along its track and their lateral ranges
+    (``polygons.track_candidates``): only those are looked at."""
     n = X.shape[0]
     M = S.shape[0]
     D = X.shape[1] // (2 * M)
@@ -94,6 +99,7 @@ def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, 
     # slightly below the limits so that rounding never hides an excess the atan would see
     tan_yaw = math.tan(math.radians(yaw_max)) * (1.0 - 1e-12)
     tan_pitch = math.tan(math.radians(pitch_max)) * (1.0 - 1e-12)
+    latn = np.zeros((M, N))  # lateral offset of every node [m] (0 at start and goal)
     for a in range(n):
         wp = np.empty((M, N, 3))
         length = 0.0
@@ -120,6 +126,7 @@ def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, 
                     wp[m, k, 0] = px
                     wp[m, k, 1] = py
                     wp[m, k, 2] = z
+                    latn[m, k] = lat
                     h, viol = _violation(grid, gx0, gy0, gdx, gdy, bx0, bx1, by0, by1, zmax, clr, px, py, z)
                     if viol > 0:
                         hgt += HEIGHT_PENALTY * (1.0 + viol / cell)
@@ -218,9 +225,30 @@ def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, 
                 if NP > 0:
                     gp = 0.0
                     hp = 0
-                    for k in range(NP):
-                        gk, ck = zone_threat(pe, pstart, pbox, k, pfloor[k], pceil[k], pdepth[k], ax, ay, az, sx,
-                                             sy, sz, buf)
+                    ex_ = ax + sx
+                    ey_ = ay + sy
+                    ez_ = az + sz
+                    l_lo = min(latn[m, s], latn[m, s + 1])
+                    l_hi = max(latn[m, s], latn[m, s + 1])
+                    cb = m * (N - 1) + s
+                    for c in range(pc_start[cb], pc_start[cb + 1]):
+                        k = pc_zone[c]
+                        if l_hi < pframe[m, k, 2] or l_lo > pframe[m, k, 3]:
+                            continue
+                        if (max(ax, ex_) < ploose[k, 0] or min(ax, ex_) > ploose[k, 1] or max(ay, ey_) < ploose[k, 2]
+                                or min(ay, ey_) > ploose[k, 3] or max(az, ez_) <= ploose[k, 4]
+                                or min(az, ez_) >= ploose[k, 5]):
+                            continue
+                        qx = pcirc[k, 0] - ax
+                        qy = pcirc[k, 1] - ay
+                        tq = (qx * sx + qy * sy) / s2 if s2 > 0 else 0.0
+                        tq = min(max(tq, 0.0), 1.0)
+                        qx -= tq * sx
+                        qy -= tq * sy
+                        if qx * qx + qy * qy > pcirc[k, 2] * pcirc[k, 2]:
+                            continue  # misses the circle about the zone
+                        gk, ck = zone_threat(pe, pstart[k], pstart[k + 1], pfloor[k], pceil[k], pdepth[k], ax, ay,
+                                             az, sx, sy, sz, buf)
                         gp += gk
                         if ck:
                             hp += 1
@@ -265,9 +293,25 @@ def _geometry_args(model: CostModel) -> tuple:
 
 def _polygon_args(model: CostModel) -> tuple:
     """The kernels' polygon arguments: the zones' edges, start, box, floor, ceiling, depth, the
-    area's edges and a breakpoint buffer."""
+    area's edges, a breakpoint buffer and the grown boxes (``PolygonSet.loose``)."""
     ps, ar = model.polygons, model.area
-    return (ps.edges, ps.start, ps.box, ps.floor, ps.ceiling, ps.depth, ar.edges, scratch(ps, ar))
+    return (ps.edges, ps.start, ps.box, ps.floor, ps.ceiling, ps.depth, ar.edges, scratch(ps, ar), ps.loose(),
+            ps.circle)
+
+
+def _track_args(model: CostModel) -> tuple:
+    """(frame, start, zone) of ``polygons.track_candidates`` for the model's encoding: the copy
+    ``build_problem`` made (``CostModel.poly_track``) when it fits the zones, else computed."""
+    enc = model.enc
+    if model.polygons.n == 0:
+        return _NO_TRACK
+    pt = model.poly_track
+    if pt is None or pt[0].shape != (enc.n_uav, model.polygons.n, 4):
+        from gcs_planner.model.polygons import track_candidates
+
+        pt = track_candidates(model.polygons, enc.starts_m, enc.along_unit, enc.lateral_unit, enc.step_x_m,
+                              enc.n_nodes - 1)
+    return pt
 
 
 def dp_polygon_args(model: CostModel, pcost: np.ndarray | None = None) -> tuple:
@@ -288,6 +332,7 @@ def all_pair_segments(M: int, N: int) -> np.ndarray:
 
 
 _NO_PAIRS = np.zeros((0, 3), dtype=np.int64)
+_NO_TRACK = (np.zeros((0, 0, 4)), np.zeros(1, dtype=np.int64), np.zeros(0, dtype=np.int64))
 _NO_BOUNDS = np.zeros(0)
 
 #: the coordination term uses the pruned pair list from this many UAVs on.  Below, the all-pairs
@@ -314,7 +359,7 @@ def raw_terms_numba(model: CostModel, X: np.ndarray, pairs: np.ndarray | None = 
         X, np.ascontiguousarray(enc.starts_m), np.ascontiguousarray(enc.goals_m),
         np.ascontiguousarray(enc.along_unit), np.ascontiguousarray(enc.lateral_unit),
         np.ascontiguousarray(enc.step_x_m), float(enc.t_s), *_geometry_args(model), *_polygon_args(model),
-        float(model.yaw_max_deg), float(model.pitch_max_deg),
+        *_track_args(model), float(model.yaw_max_deg), float(model.pitch_max_deg),
         float(model.safety_distance_m), float(model.cell_size_m), float(model.coord_penalty),
         prune, np.ascontiguousarray(pairs, dtype=np.int64), hi,
     )
@@ -487,7 +532,8 @@ def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others,
 
 @njit(cache=True, error_model="numpy", fastmath=True)
 def node_violations_kernel(X, S, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, box, zmax,
-                           clr, pe, pstart, pbox, pfloor, pceil, pdepth, ae, buf):  # pragma: no cover - compiled
+                           clr, pe, pstart, pbox, pfloor, pceil, pdepth, ae, buf,
+                           ploose, pcirc):  # pragma: no cover - compiled
     """(n, M, D) True where an inner node is outside the height / x-y band, strictly inside a
     no-fly cylinder or polygon prism, or outside the operating area: ``costs.node_violations`` in
     one pass (same formulas, same booleans)."""
@@ -519,6 +565,8 @@ def node_violations_kernel(X, S, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gd
                             break
                 if not bad:
                     for i in range(pfloor.shape[0]):
+                        if px < ploose[i, 0] or px > ploose[i, 1] or py < ploose[i, 2] or py > ploose[i, 3]:
+                            continue  # outside its box: outside it
                         if z > pfloor[i] and z < pceil[i]:
                             inside, _ = point_in(pe, pstart[i], pstart[i + 1], px, py)
                             if inside:

@@ -9,7 +9,7 @@ inlined them could contract or reorder and flip a point lying on an edge.  The k
 (not inlined) once per (segment, zone) whose boxes overlap.
 
 Arguments are the flat arrays of a :class:`~gcs_planner.model.polygons.PolygonSet`: ``edges``
-(E, 4), zone k's edges ``edges[start[k]:start[k + 1]]``.
+(E, 6), zone k's edges ``edges[start[k]:start[k + 1]]``.
 """
 
 from __future__ import annotations
@@ -25,28 +25,54 @@ from gcs_planner.optimize.numba_cache import configure as _configure_numba_cache
 _configure_numba_cache()
 
 
-@njit(cache=True, fastmath=False, error_model="numpy")
-def point_in(edges, e0, e1, x, y):  # pragma: no cover - compiled
-    """(strictly inside the rings edges[e0:e1], distance to their boundary [m]) of point (x, y)."""
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def odd_crossings(edges, e0, e1, x, y):  # pragma: no cover - compiled
+    """The even-odd ray test alone: an odd number of the edges edges[e0:e1] cross the ray east of
+    (x, y) (the edge's precomputed slope: no division)."""
     odd = False
+    for k in range(e0, e1):
+        ay = edges[k, 1]
+        by = edges[k, 3]
+        if (ay <= y) != (by <= y):
+            if x < edges[k, 0] + (y - ay) * edges[k, 4]:
+                odd = not odd
+    return odd
+
+
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def boundary_d2(edges, e0, e1, x, y):  # pragma: no cover - compiled
+    """Squared distance [m^2] from (x, y) to the nearest of the edges edges[e0:e1]."""
     best = np.inf
     for k in range(e0, e1):
         ax = edges[k, 0]
         ay = edges[k, 1]
-        bx = edges[k, 2]
-        by = edges[k, 3]
-        if ((ay <= y) != (by <= y)) and (x < ax + (y - ay) * (bx - ax) / (by - ay)):
-            odd = not odd
-        ex = bx - ax
-        ey = by - ay
-        t = ((x - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey)
+        ex = edges[k, 2] - ax
+        ey = edges[k, 3] - ay
+        t = ((x - ax) * ex + (y - ay) * ey) * edges[k, 5]
         t = min(max(t, 0.0), 1.0)
         dx = x - (ax + t * ex)
         dy = y - (ay + t * ey)
         d2 = dx * dx + dy * dy
         if d2 < best:
             best = d2
-    return odd and best > 0.0, math.sqrt(best)
+    return best
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def point_in(edges, e0, e1, x, y):  # pragma: no cover - compiled
+    """(strictly inside the rings edges[e0:e1], distance to their boundary [m]) of point (x, y)."""
+    d2 = boundary_d2(edges, e0, e1, x, y)
+    return odd_crossings(edges, e0, e1, x, y) and d2 > 0.0, math.sqrt(d2)
+
+
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def inside_depth(edges, e0, e1, x, y):  # pragma: no cover - compiled
+    """The distance [m] from (x, y) to the boundary when strictly inside, else -1 (the distance
+    computed only for inside points: ``point_in``'s values, cheaper for the many outside ones)."""
+    if not odd_crossings(edges, e0, e1, x, y):
+        return -1.0
+    d2 = boundary_d2(edges, e0, e1, x, y)
+    return math.sqrt(d2) if d2 > 0.0 else -1.0
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
@@ -57,10 +83,14 @@ def breakpoints(edges, e0, e1, ax, ay, sx, sy, buf):  # pragma: no cover - compi
     buf[1] = 1.0
     n = 2
     s2 = sx * sx + sy * sy
+    ylo = min(ay, ay + sy)
+    yhi = max(ay, ay + sy)
     if s2 > 0:
         for k in range(e0, e1):
-            qx0 = edges[k, 0]
             qy0 = edges[k, 1]
+            if max(qy0, edges[k, 3]) < ylo or min(qy0, edges[k, 3]) > yhi:
+                continue  # the y ranges are apart: they cannot meet
+            qx0 = edges[k, 0]
             wx = edges[k, 2] - qx0
             wy = edges[k, 3] - qy0
             qpx = qx0 - ax
@@ -68,10 +98,14 @@ def breakpoints(edges, e0, e1, ax, ay, sx, sy, buf):  # pragma: no cover - compi
             den = sx * wy - sy * wx
             num_u = qpx * sy - qpy * sx
             if den != 0:
-                t = (qpx * wy - qpy * wx) / den
-                u = num_u / den
-                if t >= 0 and t <= 1 and u >= 0 and u <= 1:
-                    buf[n] = t
+                num_t = qpx * wy - qpy * wx
+                # t = num_t / den and u = num_u / den in [0, 1], tested without dividing
+                if den > 0:
+                    hit = num_t >= 0 and num_t <= den and num_u >= 0 and num_u <= den
+                else:
+                    hit = num_t <= 0 and num_t >= den and num_u <= 0 and num_u >= den
+                if hit:
+                    buf[n] = num_t / den
                     n += 1
             elif num_u == 0:
                 tc0 = (qpx * sx + qpy * sy) / s2
@@ -92,7 +126,7 @@ def breakpoints(edges, e0, e1, ax, ay, sx, sy, buf):  # pragma: no cover - compi
     return n
 
 
-@njit(cache=True, fastmath=False, error_model="numpy")
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def near(box, k, floor, ceiling, ax, ay, az, sx, sy, sz):  # pragma: no cover - compiled
     """Segment a + t s may touch prism k: boxes meet and heights meet (floor, ceiling); where not,
     nothing of it is inside (``polygons._prefilter``)."""
@@ -104,33 +138,102 @@ def near(box, k, floor, ceiling, ax, ay, az, sx, sy, sz):  # pragma: no cover - 
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
-def zone_threat(edges, start, box, k, floor, ceiling, R, ax, ay, az, sx, sy, sz, buf):  # pragma: no cover
-    """Threat points and crossing of one segment against prism k: (sum of
+def zone_threat(edges, e0, e1, floor, ceiling, R, ax, ay, az, sx, sy, sz, buf):  # pragma: no cover
+    """Threat points and crossing of one segment against the prism of edges[e0:e1]: (sum of
     ``THREAT_SCALE R / max(R - depth, THREAT_MIN_DIST_FRAC R)`` over the five samples 0, 1/4, ..,
-    1 and the midpoint of every inside sub-interval that lie strictly inside, crossed);
-    (0, False) at once when :func:`near` says no."""
-    if not near(box, k, floor, ceiling, ax, ay, az, sx, sy, sz):
-        return 0.0, False
-    e0 = start[k]
-    e1 = start[k + 1]
-    g = 0.0
+    1 and the midpoint of every inside sub-interval that lie strictly inside, crossed).  The
+    caller skips the pairs whose boxes are apart (:meth:`PolygonSet.loose`: nothing of them is
+    inside); two arrays only, so the call from the fused kernel stays cheap.
+
+    A sample's inside status is its sub-interval's (the midpoint's even-odd test), its own test
+    only when it lies on a breakpoint; its depth is its own distance to the boundary (> 0).  One
+    pass over the zone's edges finds the breakpoints and the midpoint of the whole segment's
+    test, which is all a segment meeting no edge needs.  ``buf`` holds 2 (2 E + 2) values (the
+    breakpoints, then the sub-intervals' depths).  The reference is
+    ``polygons.polygon_threat_terms``, the same formulas in the same order."""
     rmin = THREAT_MIN_DIST_FRAC * R
-    for q in range(5):
-        f = q * 0.25
-        pz = az + f * sz
-        if pz > floor and pz < ceiling:
-            inside, d = point_in(edges, e0, e1, ax + f * sx, ay + f * sy)
-            if inside:
-                g += THREAT_SCALE * R / max(R - d, rmin)
+    s2 = sx * sx + sy * sy
+    buf[0] = 0.0
+    buf[1] = 1.0
+    n = 2
+    ylo = min(ay, ay + sy)
+    yhi = max(ay, ay + sy)
+    pxm = ax + 0.5 * sx
+    pym = ay + 0.5 * sy
+    mid_odd = False
+    for e in range(e0, e1):
+        qy0 = edges[e, 1]
+        qy1 = edges[e, 3]
+        if max(qy0, qy1) < ylo or min(qy0, qy1) > yhi:
+            continue  # neither the segment nor the ray of its midpoint meets it (as ``breakpoints``)
+        qx0 = edges[e, 0]
+        qx1 = edges[e, 2]
+        if (qy0 <= pym) != (qy1 <= pym):
+            if pxm < qx0 + (pym - qy0) * edges[e, 4]:
+                mid_odd = not mid_odd
+        if s2 > 0:
+            wx = qx1 - qx0
+            wy = qy1 - qy0
+            qpx = qx0 - ax
+            qpy = qy0 - ay
+            den = sx * wy - sy * wx
+            num_u = qpx * sy - qpy * sx
+            if den != 0:
+                num_t = qpx * wy - qpy * wx
+                if den > 0:
+                    hit = num_t >= 0 and num_t <= den and num_u >= 0 and num_u <= den
+                else:
+                    hit = num_t <= 0 and num_t >= den and num_u <= 0 and num_u >= den
+                if hit:
+                    buf[n] = num_t / den
+                    n += 1
+            elif num_u == 0:
+                tc0 = (qpx * sx + qpy * sy) / s2
+                tc1 = ((qpx + wx) * sx + (qpy + wy) * sy) / s2
+                if tc0 >= 0 and tc0 <= 1:
+                    buf[n] = tc0
+                    n += 1
+                if tc1 >= 0 and tc1 <= 1:
+                    buf[n] = tc1
+                    n += 1
+    g = 0.0
     crossed = False
-    n = breakpoints(edges, e0, e1, ax, ay, sx, sy, buf)
+    if n == 2:  # the segment meets no edge: all of it inside or all outside, as its midpoint
+        if not mid_odd:
+            return 0.0, False
+        d2m = boundary_d2(edges, e0, e1, pxm, pym)
+        if not d2m > 0.0:
+            return 0.0, False
+        if min(az, az + sz) < ceiling and max(az, az + sz) > floor:
+            crossed = True
+        for q in range(5):
+            f = q * 0.25
+            pz = az + f * sz
+            if pz > floor and pz < ceiling:
+                d2 = d2m if q == 2 else boundary_d2(edges, e0, e1, ax + f * sx, ay + f * sy)
+                if d2 > 0.0:
+                    g += THREAT_SCALE * R / max(R - math.sqrt(d2), rmin)
+        zm = az + 0.5 * sz
+        if zm > floor and zm < ceiling:
+            g += THREAT_SCALE * R / max(R - math.sqrt(d2m), rmin)
+        return g, crossed
+    for i in range(1, n):  # insertion sort: a handful of values
+        v = buf[i]
+        j = i - 1
+        while j >= 0 and buf[j] > v:
+            buf[j + 1] = buf[j]
+            j -= 1
+        buf[j + 1] = v
+    off = buf.shape[0] // 2
     for i in range(n - 1):
         t0 = buf[i]
         t1 = buf[i + 1]
+        buf[off + i] = -1.0
         if t1 > t0:
             tm = 0.5 * (t0 + t1)
-            inside, d = point_in(edges, e0, e1, ax + tm * sx, ay + tm * sy)
-            if inside:
+            d = inside_depth(edges, e0, e1, ax + tm * sx, ay + tm * sy)
+            buf[off + i] = d
+            if d >= 0.0:
                 z0 = az + t0 * sz
                 z1 = az + t1 * sz
                 if min(z0, z1) < ceiling and max(z0, z1) > floor:
@@ -138,6 +241,29 @@ def zone_threat(edges, start, box, k, floor, ceiling, R, ax, ay, az, sx, sy, sz,
                 zm = az + tm * sz
                 if zm > floor and zm < ceiling:
                     g += THREAT_SCALE * R / max(R - d, rmin)
+    for q in range(5):
+        f = q * 0.25
+        pz = az + f * sz
+        if not (pz > floor and pz < ceiling):
+            continue
+        px = ax + f * sx
+        py = ay + f * sy
+        same = 0  # breakpoints equal to f, and the sub-interval holding f
+        below = 0
+        for j in range(n):
+            if buf[j] == f:
+                same += 1
+            if buf[j] <= f if q < 4 else buf[j] < f:
+                below += 1
+        if same > (1 if (q == 0 or q == 4) else 0):  # on a breakpoint: its own test
+            d = inside_depth(edges, e0, e1, px, py)
+        elif buf[off + below - 1] >= 0.0:
+            d2 = boundary_d2(edges, e0, e1, px, py)
+            d = math.sqrt(d2) if d2 > 0.0 else -1.0
+        else:
+            d = -1.0
+        if d >= 0.0:
+            g += THREAT_SCALE * R / max(R - d, rmin)
     return g, crossed
 
 
@@ -217,15 +343,20 @@ def near_zone_2d(edges, e0, e1, ax, ay, bx, by, margin):  # pragma: no cover - c
     """The horizontal segment a-b comes within ``margin`` [m] of zone edges[e0:e1]'s interior: it
     starts strictly inside, or passes within ``margin`` of the boundary (meets it: distance 0).
     A segment inside a hole and ``margin`` from its wall is clear."""
-    inside, _ = point_in(edges, e0, e1, ax, ay)
-    if inside:
-        return True
+    if odd_crossings(edges, e0, e1, ax, ay):
+        return True  # inside (or on the boundary: within the margin anyway)
     m2 = margin * margin
+    lo_x = min(ax, bx) - margin
+    hi_x = max(ax, bx) + margin
+    lo_y = min(ay, by) - margin
+    hi_y = max(ay, by) + margin
     for k in range(e0, e1):
         cx = edges[k, 0]
         cy = edges[k, 1]
         dx = edges[k, 2]
         dy = edges[k, 3]
+        if max(cx, dx) < lo_x or min(cx, dx) > hi_x or max(cy, dy) < lo_y or min(cy, dy) > hi_y:
+            continue  # the edge's box is more than the margin away from the segment's
         o1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
         o2 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
         o3 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
@@ -240,9 +371,10 @@ def near_zone_2d(edges, e0, e1, ax, ay, bx, by, margin):  # pragma: no cover - c
 
 
 def scratch(*sets) -> np.ndarray:
-    """A breakpoint buffer large enough for the zones of every PolygonSet given."""
+    """A breakpoint buffer large enough for the zones of every PolygonSet given: 2 (2 Emax + 2)
+    values."""
     emax = max([s.max_edges for s in sets] + [0])
-    return np.empty(2 * emax + 2)
+    return np.empty(2 * (2 * emax + 2))
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")

@@ -6,7 +6,9 @@ outside its holes (the even-odd rule over all its rings' edges), for floor < z <
 operating area is one ring that paths must stay inside (2-D).  Everything a cost, a test or a
 metric needs reads a :class:`PolygonSet`, built once per problem:
 
-* ``edges`` (E, 4) ``[ax, ay, bx, by]`` [m], every ring's edges, zone after zone;
+* ``edges`` (E, 6) ``[ax, ay, bx, by, slope, inv_l2]`` [m, -, 1/m^2], every ring's edges, zone
+  after zone, with ``slope = (bx - ax) / (by - ay)`` (0 for a horizontal edge: never used) and
+  ``inv_l2 = 1 / |b - a|^2`` computed once, so no loop divides;
 * ``start`` (P + 1,) int64: zone k owns ``edges[start[k]:start[k + 1]]``; ``edge_zone`` (E,);
 * ``box`` (P, 4) ``x_min, x_max, y_min, y_max`` [m] of each outer ring;
 * ``floor`` (P,) [m] (-inf: from the ground), ``ceiling`` (P,) [m] (+inf for the area);
@@ -38,6 +40,7 @@ from gcs_planner.plan import PolygonZoneM, Ring
 __all__ = ["EMPTY", "PolygonSet", "area_set", "points_inside", "polygon_set", "polygon_signed_distance_m",
            "segment_crosses", "segment_exits_area", "segment_polygon_hits", "signed_distance_m"]
 
+SLACK_M, SLACK_REL = 1e-6, 1e-9  # growth of the kernels' conservative filters against rounding [m], [-]
 CHUNK = 256  # rows per block in the vectorized tests (bounds the (rows, zones, intervals, edges) temporaries)
 
 
@@ -45,7 +48,7 @@ CHUNK = 256  # rows per block in the vectorized tests (bounds the (rows, zones, 
 class PolygonSet:
     """Polygon zones (or the operating area) as flat arrays; see the module docstring."""
 
-    edges: np.ndarray  # (E, 4) float64 ax, ay, bx, by [m]
+    edges: np.ndarray  # (E, 6) float64 ax, ay, bx, by [m], slope [-], inv_l2 [1/m^2]
     edge_zone: np.ndarray  # (E,) int64 zone of each edge
     start: np.ndarray  # (P + 1,) int64 first edge of each zone, then E
     box: np.ndarray  # (P, 4) x_min, x_max, y_min, y_max [m]
@@ -54,6 +57,21 @@ class PolygonSet:
     depth: np.ndarray  # (P,) R_k [m], largest inside distance to the boundary
     zones: tuple[PolygonZoneM, ...] = ()  # the zones the arrays were built from (empty for the area)
     ring_m: Ring = ()  # the area's ring (empty for zones)
+    loose_box: np.ndarray = None  # type: ignore[assignment]  # (P, 6) see :meth:`loose` (set on construction)
+    #: (P, 3) x, y [m] of each box's centre and the radius [m] of the circle about it holding every
+    #: vertex, grown by the slack: a segment farther from the centre misses the zone (set on construction)
+    circle: np.ndarray = None  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        v = np.concatenate([self.box, self.floor[:, None], self.ceiling[:, None]], axis=1)
+        grow = SLACK_M + SLACK_REL * np.abs(np.where(np.isfinite(v), v, 0.0))
+        object.__setattr__(self, "loose_box", np.ascontiguousarray(
+            v + np.array([-1.0, 1.0, -1.0, 1.0, -1.0, 1.0]) * grow))
+        c = np.stack([0.5 * (self.box[:, 0] + self.box[:, 1]), 0.5 * (self.box[:, 2] + self.box[:, 3])], axis=1)
+        r = np.array([np.linalg.norm(self.edges[self.start[k]:self.start[k + 1], :2] - c[k], axis=1).max()
+                      for k in range(self.n)]).reshape(-1)
+        r = r + SLACK_M + SLACK_REL * (np.abs(c).max(axis=1, initial=0.0) + r)
+        object.__setattr__(self, "circle", np.ascontiguousarray(np.concatenate([c, r[:, None]], axis=1)))
 
     @property
     def n(self) -> int:
@@ -65,10 +83,16 @@ class PolygonSet:
         """The most edges of one zone (0 when empty)."""
         return int(np.diff(self.start).max()) if self.n else 0
 
+    def loose(self) -> np.ndarray:
+        """(P, 6) x_min, x_max, y_min, y_max, floor, ceiling grown by ``SLACK_M + SLACK_REL |v|``:
+        a point or segment outside it is outside the zone whatever the rounding of its coordinates
+        in a fastmath kernel (the kernels skip such pairs before the exact test)."""
+        return self.loose_box
+
     def padded(self) -> tuple[np.ndarray, np.ndarray]:
-        """(P, Emax, 4) edges per zone and (P, Emax) validity mask (the padding is masked)."""
+        """(P, Emax, 6) edges per zone and (P, Emax) validity mask (the padding is masked)."""
         P, emax = self.n, self.max_edges
-        out = np.zeros((P, emax, 4))
+        out = np.zeros((P, emax, 6))
         mask = np.zeros((P, emax), dtype=bool)
         for k in range(P):
             e = self.edges[self.start[k]:self.start[k + 1]]
@@ -78,8 +102,13 @@ class PolygonSet:
 
 
 def _ring_edges(ring: Ring) -> np.ndarray:
+    """(n, 6) the ring's edges with their slope and inverse squared length (see the module docstring)."""
     a = np.asarray(ring, dtype=float)
-    return np.concatenate([a, np.roll(a, -1, axis=0)], axis=1)
+    b = np.roll(a, -1, axis=0)
+    ex, ey = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = np.where(ey != 0, ex / ey, 0.0)
+    return np.concatenate([a, b, slope[:, None], (1.0 / (ex * ex + ey * ey))[:, None]], axis=1)
 
 
 def _build(rings_per_zone: Sequence[Sequence[Ring]], floor: Sequence[float], ceiling: Sequence[float],
@@ -87,7 +116,7 @@ def _build(rings_per_zone: Sequence[Sequence[Ring]], floor: Sequence[float], cei
     edges = [np.concatenate([_ring_edges(r) for r in rings]) for rings in rings_per_zone]
     counts = [len(e) for e in edges]
     start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-    flat = np.ascontiguousarray(np.concatenate(edges) if edges else np.zeros((0, 4)), dtype=np.float64)
+    flat = np.ascontiguousarray(np.concatenate(edges) if edges else np.zeros((0, 6)), dtype=np.float64)
     box = np.array([[np.min(np.asarray(r[0])[:, 0]), np.max(np.asarray(r[0])[:, 0]),
                      np.min(np.asarray(r[0])[:, 1]), np.max(np.asarray(r[0])[:, 1])] for r in rings_per_zone],
                    dtype=np.float64).reshape(-1, 4)
@@ -144,7 +173,7 @@ def _subset(ps: PolygonSet, k: int) -> PolygonSet:
                       depth=ps.depth[k:k + 1])
 
 
-EMPTY = PolygonSet(edges=np.zeros((0, 4)), edge_zone=np.zeros(0, dtype=np.int64), start=np.zeros(1, dtype=np.int64),
+EMPTY = PolygonSet(edges=np.zeros((0, 6)), edge_zone=np.zeros(0, dtype=np.int64), start=np.zeros(1, dtype=np.int64),
                    box=np.zeros((0, 4)), floor=np.zeros(0), ceiling=np.zeros(0), depth=np.zeros(0))
 
 
@@ -152,14 +181,14 @@ EMPTY = PolygonSet(edges=np.zeros((0, 4)), edge_zone=np.zeros(0, dtype=np.int64)
 
 
 def _point_edge_terms(x: np.ndarray, y: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Points (...,) against edges e (..., 4) broadcast: (crossing flag of the even-odd ray test,
-    squared distance to the edge [m^2]).  The formulas of ``polygon_kernels._point_edge``."""
+    """Points (...,) against edges e (..., 6) broadcast: (crossing flag of the even-odd ray test,
+    squared distance to the edge [m^2]).  The formulas of ``polygon_kernels.odd_crossings`` and
+    ``boundary_d2``."""
     ax, ay, bx, by = e[..., 0], e[..., 1], e[..., 2], e[..., 3]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cross = ((ay <= y) != (by <= y)) & (x < ax + (y - ay) * (bx - ax) / (by - ay))
-        ex = bx - ax
-        ey = by - ay
-        t = ((x - ax) * ex + (y - ay) * ey) / (ex * ex + ey * ey)
+    cross = ((ay <= y) != (by <= y)) & (x < ax + (y - ay) * e[..., 4])
+    ex = bx - ax
+    ey = by - ay
+    t = ((x - ax) * ex + (y - ay) * ey) * e[..., 5]
     t = np.minimum(np.maximum(t, 0.0), 1.0)
     dx = x - (ax + t * ex)
     dy = y - (ay + t * ey)
@@ -210,7 +239,8 @@ def points_inside(pts_m: np.ndarray, ps: PolygonSet) -> np.ndarray:
 def _breakpoints(ax, ay, sx, sy, ze, zm):
     """Segments (n, 1) a + t s against each zone's edges: (n, P, K) sorted parameters in [0, 1]
     where the horizontal projection meets an edge (a collinear edge gives its two ends), with 0
-    and 1, absent ones +inf (K: the most any (segment, zone) has).  The formulas of ``polygon_kernels._breakpoints``."""
+    and 1, absent ones +inf (K: the most any (segment, zone) has).  The formulas of
+    ``polygon_kernels.breakpoints`` (an edge whose y range is apart from the segment's is skipped)."""
     qx0, qy0 = ze[..., 0], ze[..., 1]  # (P, Emax)
     wx, wy = ze[..., 2] - qx0, ze[..., 3] - qy0
     s2 = (sx * sx + sy * sy)[..., None]  # (n, 1, 1)
@@ -220,13 +250,18 @@ def _breakpoints(ax, ay, sx, sy, ze, zm):
     qpy = qy0 - ay3
     den = sx3 * wy - sy3 * wx
     num_u = qpx * sy3 - qpy * sx3
+    num_t = qpx * wy - qpy * wx
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = (qpx * wy - qpy * wx) / den
-        u = num_u / den
+        t = num_t / den
         tc0 = (qpx * sx3 + qpy * sy3) / s2
         tc1 = ((qpx + wx) * sx3 + (qpy + wy) * sy3) / s2
-    ok = zm & (s2 > 0)
-    proper = ok & (den != 0) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
+    ylo, yhi = np.minimum(ay, ay + sy)[..., None], np.maximum(ay, ay + sy)[..., None]
+    apart = (np.maximum(qy0, ze[..., 3]) < ylo) | (np.minimum(qy0, ze[..., 3]) > yhi)  # y ranges apart: skipped
+    ok = zm & (s2 > 0) & ~apart
+    # t = num_t / den and u = num_u / den in [0, 1], tested without dividing (as the kernel does)
+    pos = (num_t >= 0) & (num_t <= den) & (num_u >= 0) & (num_u <= den)
+    neg = (num_t <= 0) & (num_t >= den) & (num_u <= 0) & (num_u >= den)
+    proper = ok & (den != 0) & np.where(den > 0, pos, neg)
     coll = ok & (den == 0) & (num_u == 0)
     t1 = np.where(proper, t, np.where(coll & (tc0 >= 0) & (tc0 <= 1), tc0, np.inf))
     t2 = np.where(coll & (tc1 >= 0) & (tc1 <= 1), tc1, np.inf)
@@ -236,11 +271,13 @@ def _breakpoints(ax, ay, sx, sy, ze, zm):
     return T[..., :max(2, int(np.isfinite(T).sum(axis=-1).max()))]  # drop the all-absent tail
 
 
-def _intervals(a: np.ndarray, s: np.ndarray, ze: np.ndarray, zm: np.ndarray):
-    """Segments a (n, 3) + t s (n, 3): per zone the sub-intervals between breakpoints.
-    Returns (valid (n, P, K), t0, t1, tm (n, P, K), inside (n, P, K) midpoint strictly inside,
-    depth (n, P, K) midpoint distance to the boundary [m])."""
-    T = _breakpoints(a[:, 0, None], a[:, 1, None], s[:, 0, None], s[:, 1, None], ze, zm)
+def _intervals(a: np.ndarray, s: np.ndarray, ze: np.ndarray, zm: np.ndarray, T: np.ndarray | None = None):
+    """Segments a (n, 3) + t s (n, 3): per zone the sub-intervals between breakpoints ``T``
+    (:func:`_breakpoints`, computed when None).  Returns (valid (n, P, K-1), t0, t1, tm
+    (n, P, K-1), inside (n, P, K-1) midpoint strictly inside, depth (n, P, K-1) midpoint distance
+    to the boundary [m], midpoint off the boundary (n, P, K-1))."""
+    if T is None:
+        T = _breakpoints(a[:, 0, None], a[:, 1, None], s[:, 0, None], s[:, 1, None], ze, zm)
     valid = np.isfinite(T[..., 1:]) & (T[..., 1:] > T[..., :-1])
     t0 = np.where(valid, T[..., :-1], 0.0)
     t1 = np.where(valid, T[..., 1:], 0.0)
@@ -293,8 +330,10 @@ def polygon_threat_terms(a_m: np.ndarray, s_m: np.ndarray, ps: PolygonSet) -> tu
     ``g`` sums ``THREAT_SCALE R / max(R - depth, THREAT_MIN_DIST_FRAC R)`` over the points strictly
     inside a prism among the five samples 0, 1/4, .., 1 and the midpoint of every inside
     sub-interval (the cylinders' sixth point: for a circle, the middle of the chord is the closest
-    point to the axis); ``crossed`` counts the zones the segment crosses (the exact test).  The
-    reference of ``polygon_kernels.zone_threat`` (costs.py weights it like the cylinders)."""
+    point to the axis).  A sample is inside as the sub-interval holding it (its own even-odd test
+    when it lies on a breakpoint), at its own distance to the boundary (> 0); ``crossed`` counts
+    the zones the segment crosses (the exact test).  The reference of
+    ``polygon_kernels.zone_threat`` (costs.py weights it like the cylinders)."""
     from gcs_planner.model.costs import SAMPLE_FRACTIONS, THREAT_MIN_DIST_FRAC, THREAT_SCALE
 
     a = np.asarray(a_m, dtype=float).reshape(-1, 3)
@@ -306,14 +345,8 @@ def polygon_threat_terms(a_m: np.ndarray, s_m: np.ndarray, ps: PolygonSet) -> tu
     rmin = THREAT_MIN_DIST_FRAC * R
     for k in range(0, len(a), CHUNK):
         aa, ss = a[k:k + CHUNK], s[k:k + CHUNK]
-        near = _prefilter(aa, ss, ps)  # (c, P)
-        P5 = aa[:, None, :] + SAMPLE_FRACTIONS[None, :, None] * ss[:, None, :]  # (c, 5, 3)
-        ins, d = _inside_and_distance(P5[..., 0, None], P5[..., 1, None], ze, zm)  # (c, 5, P)
-        zin = (P5[..., 2, None] > fl) & (P5[..., 2, None] < ce)
-        hit = ins & zin & near[:, None, :]
-        g5 = np.where(hit, THREAT_SCALE * R / np.maximum(R - d, rmin), 0.0).sum(axis=(1, 2))
-        _, t0, t1, tm, inside, dm, _ = _intervals(aa, ss, ze, zm)  # (c, P, K)
-        inside &= near[:, :, None]
+        T = _breakpoints(aa[:, 0, None], aa[:, 1, None], ss[:, 0, None], ss[:, 1, None], ze, zm)  # (c, P, K)
+        _, t0, t1, tm, inside, dm, _ = _intervals(aa, ss, ze, zm, T)  # (c, P, K - 1)
         z0 = aa[:, 2, None, None] + t0 * ss[:, 2, None, None]
         z1 = aa[:, 2, None, None] + t1 * ss[:, 2, None, None]
         over = (np.minimum(z0, z1) < ce[:, None]) & (np.maximum(z0, z1) > fl[:, None])
@@ -321,6 +354,18 @@ def polygon_threat_terms(a_m: np.ndarray, s_m: np.ndarray, ps: PolygonSet) -> tu
         zmid = aa[:, 2, None, None] + tm * ss[:, 2, None, None]
         mid = inside & (zmid > fl[:, None]) & (zmid < ce[:, None])
         gm = np.where(mid, THREAT_SCALE * R[:, None] / np.maximum(R[:, None] - dm, rmin[:, None]), 0.0).sum(axis=(1, 2))
+        # the five samples: inside as their sub-interval (their own test on a breakpoint), depth their own
+        g5 = np.zeros(len(aa))
+        for f in SAMPLE_FRACTIONS:
+            px = aa[:, 0] + f * ss[:, 0]
+            py = aa[:, 1] + f * ss[:, 1]
+            pz = aa[:, 2] + f * ss[:, 2]
+            own, d = _inside_and_distance(px[:, None], py[:, None], ze, zm)  # (c, P)
+            on_bp = (T == f).sum(axis=-1) > (1 if f in (0.0, 1.0) else 0)
+            below = (T <= f).sum(axis=-1) if f < 1.0 else (T < f).sum(axis=-1)
+            held = np.take_along_axis(inside, (below - 1)[..., None], axis=-1)[..., 0] & (d > 0)
+            hit = np.where(on_bp, own, held) & (pz[:, None] > fl) & (pz[:, None] < ce)
+            g5 += np.where(hit, THREAT_SCALE * R / np.maximum(R - d, rmin), 0.0).sum(axis=1)
         g[k:k + CHUNK] = g5 + gm
     return g, crossed
 
@@ -350,13 +395,48 @@ def segment_exits_area(a_m: np.ndarray, b_m: np.ndarray, area: PolygonSet) -> np
     return out.reshape(lead)
 
 
+def track_candidates(ps: PolygonSet, starts_m: np.ndarray, along_unit: np.ndarray, lateral_unit: np.ndarray,
+                     step_m: np.ndarray, n_segments: int, slack_m: float = SLACK_M,
+                     slack_rel: float = SLACK_REL) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Which zones each segment of each UAV can touch, from the encoding alone.
+
+    In UAV m's track frame (``starts_m[m]``, ``along_unit[m]``, ``lateral_unit[m]``) node k lies
+    at along-track ``k step_m[m]`` whatever the row (only its lateral offset varies), so segment
+    s spans ``[s step, (s + 1) step]`` along the track and can only touch a zone whose outer
+    vertices reach that range.  Returns (``frame`` (M, P, 4) each zone's along / lateral range
+    ``a_min, a_max, l_min, l_max`` [m] in each UAV's frame, grown by the slack; ``start``
+    (M S + 1,) int64 and ``zone`` int64: the candidate zones of segment s of UAV m are
+    ``zone[start[m S + s]:start[m S + s + 1]]``).  The kernels test the lateral range against the
+    segment's two offsets before the exact test (a skipped pair is one the exact test rejects)."""
+    M, P, S = len(starts_m), ps.n, int(n_segments)
+    frame = np.zeros((M, P, 4))
+    for k in range(P):
+        v = ps.edges[ps.start[k]:ps.start[k + 1], :2]  # holes lie inside the outer ring: all vertices bound it
+        rel = v[None, :, :] - np.asarray(starts_m, dtype=float)[:, None, :2]
+        al = np.einsum("mvi,mi->mv", rel, along_unit)
+        la = np.einsum("mvi,mi->mv", rel, lateral_unit)
+        frame[:, k] = np.stack([al.min(axis=1), al.max(axis=1), la.min(axis=1), la.max(axis=1)], axis=1)
+    grow = slack_m + slack_rel * np.abs(frame)
+    frame += grow * np.array([-1.0, 1.0, -1.0, 1.0])
+    seg = np.arange(S)
+    lo = seg[None, :] * np.asarray(step_m, dtype=float)[:, None]  # (M, S)
+    hi = (seg + 1)[None, :] * np.asarray(step_m, dtype=float)[:, None]
+    lo = lo - (slack_m + slack_rel * np.abs(lo))
+    hi = hi + (slack_m + slack_rel * np.abs(hi))
+    ok = (hi[:, :, None] >= frame[:, None, :, 0]) & (lo[:, :, None] <= frame[:, None, :, 1])  # (M, S, P)
+    m_i, s_i, z_i = np.nonzero(ok)
+    counts = np.bincount(m_i * S + s_i, minlength=M * S)
+    start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    return np.ascontiguousarray(frame), start, np.ascontiguousarray(z_i.astype(np.int64))
+
+
 def closest_boundary_points(pts_xy: np.ndarray, ps: PolygonSet, k: int) -> np.ndarray:
     """(n, 2) points [m] -> (n, 2) the nearest point of zone k's boundary (any of its rings)."""
     p = np.asarray(pts_xy, dtype=float).reshape(-1, 2)
     e = ps.edges[ps.start[k]:ps.start[k + 1]]
     ax, ay, bx, by = (e[:, i][None, :] for i in range(4))
     ex, ey = bx - ax, by - ay
-    t = np.clip(((p[:, 0, None] - ax) * ex + (p[:, 1, None] - ay) * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+    t = np.clip(((p[:, 0, None] - ax) * ex + (p[:, 1, None] - ay) * ey) * e[:, 5][None, :], 0.0, 1.0)
     qx, qy = ax + t * ex, ay + t * ey  # (n, E)
     j = np.argmin((p[:, 0, None] - qx) ** 2 + (p[:, 1, None] - qy) ** 2, axis=1)
     r = np.arange(len(p))

@@ -289,6 +289,13 @@ def build_problem(scenario: Any, *, backend: str | None = None, t_s: float | Non
         polygons=polygon_set(_plan_polygons(scenario)),
         area=area_set(tuple(getattr(scenario, "area_m", ()))),
     )
+    if model.polygons.n:
+        from dataclasses import replace
+
+        from gcs_planner.model.polygons import track_candidates
+
+        model = replace(model, poly_track=track_candidates(model.polygons, enc.starts_m, enc.along_unit,
+                                                           enc.lateral_unit, enc.step_x_m, enc.n_nodes - 1))
     if backend is None:
         backend = "numba" if _numba_available() else "numpy"
     if backend not in ("numba", "numpy"):
