@@ -62,17 +62,12 @@ class CommandsMixin:
 
     def request_mode(self, mode: Px4Mode | ApMode, link=None) -> int:
         """Apply a mode-change request with the flavour's rules; returns a MAV_RESULT."""
-<<<<<<< HEAD
-        now = time.monotonic()
+        now = self.fleet.clock.now_s()
         # measured on the rigs (conformance probe modes.ground): on the ground, disarmed, both take
         # every mode our links set, PX4 OFFBOARD without a setpoint and AUTO / MISSION without a
         # mission included; the checks below are the armed ones (arming refuses those modes instead)
         grounded = not self.armed and self.on_ground
         if mode is Px4Mode.OFFBOARD and not grounded:
-=======
-        now = self.fleet.clock.now_s()
-        if mode is Px4Mode.OFFBOARD:
->>>>>>> main
             sp = self.last_setpoint
             if sp is None or now - sp.t_s > FRESH_SETPOINT_S:
                 self.statustext(link, 6, "Switching to Offboard is currently not available")
@@ -112,7 +107,7 @@ class CommandsMixin:
                 return FAILED
             return None
         sp = self.last_setpoint
-        no_setpoint = sp is None or time.monotonic() - sp.t_s > FRESH_SETPOINT_S
+        no_setpoint = sp is None or self.fleet.clock.now_s() - sp.t_s > FRESH_SETPOINT_S
         if (self.mode is Px4Mode.LAND or (self.mode is Px4Mode.MISSION and not self._has_mission())
                 or (self.mode is Px4Mode.OFFBOARD and no_setpoint)):
             self.statustext(link, 2, "Arming denied: Resolve system health failures first")

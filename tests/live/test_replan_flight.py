@@ -44,49 +44,8 @@ def test_zone_from_the_watched_file_is_replanned_around(tmp_path):
     t = np.linspace(0, plan.arrival_time_s, 400)
     d = np.hypot(plan.position_at(t)[..., 0] - zx, plan.position_at(t)[..., 1] - zy).min(axis=1)
     assert (d < zr).sum() == 2
-<<<<<<< HEAD
     text = f"[[nfz]]\nx_m = {zx}\ny_m = {zy}\nradius_m = {zr}\nheight_m = 100.0\n"
     report, loop, smp, folder, events, t_added = _fly(tmp_path, plan, text, 28400)
-=======
-    zones = tmp_path / "zones.toml"
-    _write_atomic(zones, "# zones appear here\n")
-    events = []
-    t_added = []
-
-    def on_event(kind, t_plan_s, sysid, **fields):
-        events.append((kind, t_plan_s, sysid, fields))
-
-    async def main():
-        with MockFleet(n_vehicles=3, flavour="px4", base_port=28400, gcs_port=28405, homes=homes_for(plan),
-                       arm_delay_s=0.5, clock=FAST) as fleet:
-            link = open_link(fleet.gcs_url(), "pymavlink", clock=FAST)
-            await link.open(timeout_s=5.0)
-            try:
-                rec = open_recorder(tmp_path / "flights", plan, meta={"test": "replan"}, clock=FAST)
-                loop = LiveLoop(plan, {s: link for s in plan.vehicle_sysids}, LiveConfig(), zones_file=zones,
-                                replan_dir=tmp_path, on_event=on_event, recorder=rec, clock=FAST)
-
-                async def drop_zone():
-                    while loop.t_plan_s < 1.5:
-                        await FAST.sleep(0.05)
-                    _write_atomic(zones, f"[[nfz]]\nx_m = {zx}\ny_m = {zy}\nradius_m = {zr}\nheight_m = 100.0\n")
-                    while not any(k == "zone_added" for k, *_ in events):
-                        await FAST.sleep(0.02)
-                    t_added.append(FAST.now_s())  # the Sampler's clock
-
-                with Sampler(fleet, plan, period_s=0.05) as smp:
-                    task = asyncio.create_task(drop_zone())
-                    try:
-                        report = await asyncio.wait_for(loop.run(), timeout=90.0)
-                    finally:
-                        task.cancel()
-                        rec.close(vehicles=[])
-                return report, loop, smp, rec.folder
-            finally:
-                await link.close()
-
-    report, loop, smp, folder = asyncio.run(main())
->>>>>>> main
     # the flight record got the zone and the replan too (the loop feeds the recorder and the callback)
     recorded = [e["kind"] for e in read_events(folder)]
     assert "zone_added" in recorded and "replan" in recorded, recorded
@@ -147,22 +106,21 @@ def _fly(tmp_path, plan, zone_text, base_port):
 
     async def main():
         with MockFleet(n_vehicles=3, flavour="px4", base_port=base_port, gcs_port=base_port + 5,
-                       homes=homes_for(plan),
-                       arm_delay_s=0.5) as fleet:
-            link = open_link(fleet.gcs_url(), "pymavlink")
+                       homes=homes_for(plan), arm_delay_s=0.5, clock=FAST) as fleet:
+            link = open_link(fleet.gcs_url(), "pymavlink", clock=FAST)
             await link.open(timeout_s=5.0)
             try:
-                rec = open_recorder(tmp_path / "flights", plan, meta={"test": "replan"})
+                rec = open_recorder(tmp_path / "flights", plan, meta={"test": "replan"}, clock=FAST)
                 loop = LiveLoop(plan, {s: link for s in plan.vehicle_sysids}, LiveConfig(), zones_file=zones,
-                                replan_dir=tmp_path, on_event=on_event, recorder=rec)
+                                replan_dir=tmp_path, on_event=on_event, recorder=rec, clock=FAST)
 
                 async def drop_zone():
                     while loop.t_plan_s < 1.5:
-                        await asyncio.sleep(0.05)
+                        await FAST.sleep(0.05)
                     _write_atomic(zones, zone_text)
                     while not any(k == "zone_added" for k, *_ in events):
-                        await asyncio.sleep(0.02)
-                    t_added.append(__import__("time").monotonic())
+                        await FAST.sleep(0.02)
+                    t_added.append(FAST.now_s())  # the Sampler's clock
 
                 with Sampler(fleet, plan, period_s=0.05) as smp:
                     task = asyncio.create_task(drop_zone())
