@@ -496,7 +496,7 @@ class MissionStart:
         self._launch(mv, self._send_speed(mv, speed, mv.leg, mv.lag_s))
 
     async def _send_speed(self, mv: MissionVehicle, speed: float, leg: int, lag_s: float) -> None:
-        mv.t_speed_s = time.monotonic()
+        mv.t_speed_s = self.clock.now_s()
         try:
             await mv.run.link.change_speed(mv.sysid, speed, self.cfg.live.command_timeout_s)
         except GcsPlannerError as exc:
@@ -538,7 +538,7 @@ class MissionStart:
     def _guard(self) -> None:
         """One look at every pair flying its mission: hold the approaching vehicle of a pair inside its
         guard distance, resume held vehicles whose pair is clear (module docstring)."""
-        cfg, now = self.cfg, time.monotonic()
+        cfg, now = self.cfg, self.clock.now_s()
         # flying their missions (these may be held), and those that arrived: still in the air
         # while the autopilot does the end action, so they count, but they are not held
         fly = [mv for mv in self.vehicles if mv.phase in ("mission", "arrived") and mv.pos_m is not None]
@@ -600,7 +600,7 @@ class MissionStart:
             mv.command_task.cancel()  # a speed change in flight: the hold goes first
         mv.command_task = None
         self._launch(mv, self._send_hold(mv))
-        mv.guard_held_since_s, mv.guard_other = time.monotonic(), other.sysid
+        mv.guard_held_since_s, mv.guard_other = self.clock.now_s(), other.sysid
         mv.guard_holds += 1
         mv.guard_others.add(other.sysid)
         mv.guard_closest_m = min(mv.guard_closest_m, d)
@@ -627,7 +627,7 @@ class MissionStart:
         except GcsPlannerError as exc:  # stays held; the next tick tries again
             log.warning("vehicle sysid %d: resuming the mission failed: %s", mv.sysid, exc)
             return
-        held = time.monotonic() - (mv.guard_held_since_s or time.monotonic())
+        held = self.clock.now_s() - (mv.guard_held_since_s or self.clock.now_s())
         mv.guard_hold_s += held
         mv.guard_held_since_s = None
         mv.speed_leg = -1  # the leg's speed again (an autopilot re-entering its mission may reset it)
@@ -644,7 +644,7 @@ class MissionStart:
         if not mv.guard_holds or any(w.startswith("separation guard:") for w in mv.warnings):
             return
         if mv.guard_held_since_s is not None:
-            mv.guard_hold_s += time.monotonic() - mv.guard_held_since_s
+            mv.guard_hold_s += self.clock.now_s() - mv.guard_held_since_s
         who = ", ".join(str(s) for s in sorted(mv.guard_others))
         times = "once" if mv.guard_holds == 1 else f"{mv.guard_holds} times"
         mv.warnings.append(f"separation guard: held {times}, {mv.guard_hold_s:.1f} s in all, to keep "

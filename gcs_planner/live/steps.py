@@ -79,7 +79,7 @@ async def arm(v: VehicleRun, cfg: LiveConfig) -> None:
             t = v.link.telemetry(v.sysid)
             if t is not None and t.armed:
                 return
-            if time.monotonic() + cfg.arm_retry_s >= deadline:
+            if v.clock.now_s() + cfg.arm_retry_s >= deadline:
                 raise
             log.info("vehicle sysid %d: %s; retrying", v.sysid, exc)
             continue

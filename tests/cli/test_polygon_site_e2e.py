@@ -4,8 +4,8 @@ sitl_mock over 127.0.0.1 (real MAVLink packets):
 ``gcs-planner scenario --zones airfield_zones.geojson ... --formation v:5 -o site.toml``, ``plan
 site.toml`` (0 crossings by the exact polygon test), ``export`` (polygon fences in the .plan and
 WPL files), then ``start --upload`` on five mock PX4 vehicles standing on the start slots (verified
-upload of the fences, the missions flown in AUTO at the mock's speedup): no vehicle breaks its fence
-and no sampled position is inside a prism.  ``fly`` (the live DWA loop) flies the embedded 3-UAV site
+upload of the fences, the missions flown in AUTO on the tests' 3x clock, ``--clock-rate``): no
+vehicle breaks its fence and no sampled position is inside a prism.  ``fly`` (the live DWA loop) flies the embedded 3-UAV site
 the same way on a short leg around the U.  Ports 29300-29349 (this file's range).
 """
 
@@ -78,13 +78,13 @@ def test_zone_files_to_a_verified_fence_and_a_flight_that_keeps_out(tmp_path):
     assert {r.split("\t")[3] for r in fence_rows} == {"5001", "5002"}
 
     pl = placement_from_file(missions)
-    with MockFleet(n_vehicles=pl.n_vehicles, flavour="px4", base_port=29300, gcs_port=29310, homes=list(pl.homes),
-                   sysid_base=pl.sysid_base, arm_delay_s=0.5, speedup=4.0) as fleet:
-        from tests.live.helpers import Sampler
+    from tests.live.helpers import FAST, Sampler
 
+    with MockFleet(n_vehicles=pl.n_vehicles, flavour="px4", base_port=29300, gcs_port=29310, homes=list(pl.homes),
+                   sysid_base=pl.sysid_base, arm_delay_s=0.5, clock=FAST) as fleet:
         with Sampler(fleet, plan, period_s=0.05) as smp:
-            r = runner.invoke(app, ["start", str(missions), "--connect", fleet.gcs_url(), "--upload", "--quiet",
-                                    "--timeout", "120"])
+            r = runner.invoke(app, ["start", str(missions), "--connect", fleet.gcs_url(), "--upload", "--keep-time",
+                                    "--quiet", "--timeout", "120", "--clock-rate", str(FAST.rate)])
         held = {v.sysid: v.mission(1) for v in fleet.vehicles}
         breaches = [v.fence_breach_count for v in fleet.vehicles]
     assert r.exit_code == 0, r.output
@@ -113,15 +113,16 @@ def test_fly_keeps_out_of_the_polygon_zones_on_the_mock(tmp_path):
     straight = Plan(scenario_name="s", origin=plan.origin, waypoints_m=plan.waypoints_m[:, [0, -1]],
                     times_s=np.array([0.0, 1.0]), polygons=plan.polygons, area_m=plan.area_m)
     assert any(plan.polygons[x.polygon].name == "hangar row" and x.how == "through" for x in polygon_crossings(straight))
-    from tests.live.helpers import Sampler, ensure_avoidance_param, homes_for
+    from tests.live.helpers import FAST, Sampler, ensure_avoidance_param, homes_for
 
-    with MockFleet(n_vehicles=3, flavour="px4", base_port=29320, homes=homes_for(plan), arm_delay_s=0.5) as fleet:
+    with MockFleet(n_vehicles=3, flavour="px4", base_port=29320, homes=homes_for(plan), arm_delay_s=0.5,
+                   clock=FAST) as fleet:
         ensure_avoidance_param(fleet, "px4", 0.0)
         with Sampler(fleet, plan, period_s=0.05) as smp:
             r = runner.invoke(app, ["fly", str(res / "result.json"), *sum((["--connect", fleet.url(s)] for s in (1, 2, 3)),
                                                                             []),
                                     "--backend", "pymavlink", "--on-arrival", "hold", "--quiet", "--connect-timeout",
-                                    "20"])
+                                    "20", "--clock-rate", str(FAST.rate)])
     assert r.exit_code == 0, r.output
     assert r.output.count("goal reached") == 3, r.output
     pts = np.concatenate(smp.s.enu)
