@@ -5,8 +5,8 @@ sitl_mock over 127.0.0.1 (real MAVLink packets):
 site.toml`` (0 crossings by the exact polygon test), ``export`` (polygon fences in the .plan and
 WPL files), then ``start --upload`` on five mock PX4 vehicles standing on the start slots (verified
 upload of the fences, the missions flown in AUTO on the tests' 3x clock, ``--clock-rate``): no
-vehicle breaks its fence and no sampled position is inside a prism.  ``fly`` (the live DWA loop) flies the embedded 3-UAV site
-the same way on a short leg around the U.  Ports 29300-29349 (this file's range).
+vehicle breaks its fence and no sampled position is inside a prism.  ``fly`` (the live DWA loop) flies a short leg of the site
+the same way (``slow``: a 30 s real-time flight; the sitl tests fly it on ArduCopter and PX4).  Ports 29300-29349 (this file's range).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 from typer.testing import CliRunner  # noqa: E402
 
 from gcs_planner.cli.app import app  # noqa: E402
@@ -98,6 +99,7 @@ def test_zone_files_to_a_verified_fence_and_a_flight_that_keeps_out(tmp_path):
     assert len(pts) > 100 and not _inside_any_prism(plan, pts)
 
 
+@pytest.mark.slow  # a 30 s real-time flight (on the 3x clock the mock PX4s left offboard at load 12)
 def test_fly_keeps_out_of_the_polygon_zones_on_the_mock(tmp_path):
     """``fly`` (the live DWA loop, offboard velocity setpoints) on a short leg of the site: into the
     U's cup and over the car park, three mock PX4 vehicles on the start slots; the tracks measured
@@ -113,16 +115,15 @@ def test_fly_keeps_out_of_the_polygon_zones_on_the_mock(tmp_path):
     straight = Plan(scenario_name="s", origin=plan.origin, waypoints_m=plan.waypoints_m[:, [0, -1]],
                     times_s=np.array([0.0, 1.0]), polygons=plan.polygons, area_m=plan.area_m)
     assert any(plan.polygons[x.polygon].name == "hangar row" and x.how == "through" for x in polygon_crossings(straight))
-    from tests.live.helpers import FAST, Sampler, ensure_avoidance_param, homes_for
+    from tests.live.helpers import Sampler, ensure_avoidance_param, homes_for
 
-    with MockFleet(n_vehicles=3, flavour="px4", base_port=29320, homes=homes_for(plan), arm_delay_s=0.5,
-                   clock=FAST) as fleet:
+    with MockFleet(n_vehicles=3, flavour="px4", base_port=29320, homes=homes_for(plan), arm_delay_s=0.5) as fleet:
         ensure_avoidance_param(fleet, "px4", 0.0)
         with Sampler(fleet, plan, period_s=0.05) as smp:
             r = runner.invoke(app, ["fly", str(res / "result.json"), *sum((["--connect", fleet.url(s)] for s in (1, 2, 3)),
                                                                             []),
                                     "--backend", "pymavlink", "--on-arrival", "hold", "--quiet", "--connect-timeout",
-                                    "20", "--clock-rate", str(FAST.rate)])
+                                    "20"])
     assert r.exit_code == 0, r.output
     assert r.output.count("goal reached") == 3, r.output
     pts = np.concatenate(smp.s.enu)
