@@ -44,7 +44,8 @@ MEASURED = [
     (MissionItem(seq=2, frame=2, command=178, param1=1.0, param2=6.1, param3=-1.0),
      MissionItem(seq=2, frame=0, command=178, param1=1.0, param2=6.1, param3=-1.0)),
     (MissionItem(seq=0, frame=0, command=5004, param1=25.0, x=LAT, y=LON, mission_type=1),
-     MissionItem(seq=0, frame=0, command=5004, param1=25.0, x=LAT, y=LON, mission_type=1)),
+     # autocontinue reads back 0 (the fence.polygons probe, tests/conformance/real_facts.json)
+     MissionItem(seq=0, frame=0, command=5004, param1=25.0, x=LAT, y=LON, autocontinue=0, mission_type=1)),
     (MissionItem(seq=0, frame=3, command=5100, x=LAT, y=LON, z=15.55, mission_type=2),
      MissionItem(seq=0, frame=3, command=5100, x=LAT, y=LON, z=15.0, mission_type=2)),
 ]
