@@ -7,9 +7,11 @@ The layout: every cylinder of the scenario is replaced by a concave polygonal pr
 radius, its top kept).  The circle layouts are made from those polygons: each polygon's
 **equal-area** cylinder (centred on the polygon's area centroid, radius sqrt(area / pi)) and its
 **circumscribed** cylinder (the smallest circle about the centroid holding every vertex).  Each seed
-plans the three layouts one after the other (NI-GWO, the scenario's default budget, staged), so
-the load hits them alike; the table prints the median wall and CPU time of each layout, the ratio
-to the equal-area circles, the feasible plans (exact tests) and the construction share.  Also the
+plans the three layouts one after the other (NI-GWO, the scenario's default budget, staged),
+``--reps`` times, keeping each plan's least CPU time (the least contended run: on the shared
+machine the load moves the CPU time of a plan by +-50 %); the table prints the median over seeds
+of those times for each layout, the ratio to the equal-area circles (of the medians, and the
+median of the per-seed ratios), the feasible plans (exact tests) and the construction time.  Also the
 fused cost kernel alone (us per row, a 245-row population) per layout.
 
 Measures and prints; never passes or fails.  Note the machine load printed beside the figures.
@@ -111,6 +113,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=7, help="seeds (each plans every layout once)")
     ap.add_argument("--scenario", default=DEFAULT_SCENARIO)
+    ap.add_argument("--reps", type=int, default=3, help="repetitions of each (seed, layout); the least CPU kept")
     ap.add_argument("--quick", action="store_true", help="3 seeds at a quarter of the budget")
     args = ap.parse_args()
     base = load_scenario(args.scenario)
@@ -129,20 +132,39 @@ def main() -> None:
     cons: dict[str, list[float]] = {n: [] for n in lay}
     feas: dict[str, int] = {n: 0 for n in lay}
     for seed in range(runs):
-        for name, sc in lay.items():
-            t0, c0 = time.perf_counter(), time.process_time()
-            plan = plan_mission(sc, seed=seed, problem=problems[name], **kw)
-            cpu[name].append(time.process_time() - c0)
-            wall[name].append(time.perf_counter() - t0)
-            cons[name].append(plan.algorithm_params["stages"]["construction_s"])
-            feas[name] += bool(plan.success)
+        best_c = {n: math.inf for n in lay}
+        best_w = {n: math.inf for n in lay}
+        best_k = {n: math.inf for n in lay}
+        ok = {n: False for n in lay}
+        for _ in range(args.reps):  # the same plan again: the least contended run of each is kept
+            for name, sc in lay.items():
+                t0, c0 = time.perf_counter(), time.process_time()
+                plan = plan_mission(sc, seed=seed, problem=problems[name], **kw)
+                best_c[name] = min(best_c[name], time.process_time() - c0)
+                best_w[name] = min(best_w[name], time.perf_counter() - t0)
+                best_k[name] = min(best_k[name], plan.algorithm_params["stages"]["construction_s"])
+                ok[name] = bool(plan.success)  # the same seed gives the same plan
+        for name in lay:
+            cpu[name].append(best_c[name])
+            wall[name].append(best_w[name])
+            cons[name].append(best_k[name])
+            feas[name] += ok[name]
         print(f"  seed {seed} done; {_load()}", flush=True)
-    ref = statistics.median(cpu["circles (equal area)"]) if "circles (equal area)" in cpu else math.nan
-    print(f"{'layout':26s} {'wall s':>8s} {'CPU s':>8s} {'CPU / equal-area':>17s} {'construction s':>15s} feasible")
+    eq, cc = "circles (equal area)", "circles (circumscribed)"
+    print(f"# per layout: median over seeds of the least CPU time of {args.reps} runs of each plan; ratios: of the "
+          f"medians, and (in brackets) the median of the per-seed ratios")
+    print(f"{'layout':26s} {'wall s':>8s} {'CPU s':>8s} {'/ equal-area':>18s} {'/ circumscribed':>18s} "
+          f"{'construction s':>15s} feasible")
+
+    def ratio(name: str, ref: str) -> str:
+        if ref not in cpu:
+            return "-"
+        per_seed = statistics.median([a / b for a, b in zip(cpu[name], cpu[ref])])
+        return f"{statistics.median(cpu[name]) / statistics.median(cpu[ref]):.2f} ({per_seed:.2f})"
+
     for name in lay:
-        c = statistics.median(cpu[name])
-        print(f"{name:26s} {statistics.median(wall[name]):8.3f} {c:8.3f} {c / ref:17.2f} "
-              f"{statistics.median(cons[name]):15.3f} {feas[name]}/{runs}")
+        print(f"{name:26s} {statistics.median(wall[name]):8.3f} {statistics.median(cpu[name]):8.3f} "
+              f"{ratio(name, eq):>18s} {ratio(name, cc):>18s} {statistics.median(cons[name]):15.3f} {feas[name]}/{runs}")
     print(f"# done; {_load()}")
 
 

@@ -83,8 +83,9 @@ def _construct(problem: Problem, order: str) -> tuple[np.ndarray, int]:
     else:
         raise ValueError(f"order must be 'index' or 'sweep', got {order!r}")
     best_row, best_hard = None, None
+    modes = polygon_modes(problem, 2.0 * problem.model.cell_size_m)
     for _ in range(PROMOTION_ROUNDS + 1):
-        row, hard = _construct_sequence(problem, sequence)
+        row, hard = _construct_sequence(problem, sequence, modes)
         if best_hard is None or hard.sum() < best_hard.sum():
             best_row, best_hard = row, hard
         if hard.sum() == 0:
@@ -95,8 +96,10 @@ def _construct(problem: Problem, order: str) -> tuple[np.ndarray, int]:
     return best_row, int(best_hard.sum())
 
 
-def _construct_sequence(problem: Problem, sequence: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """One prioritised pass in ``sequence``: (row (dim,), unavoidable violations per UAV (M,))."""
+def _construct_sequence(problem: Problem, sequence: np.ndarray,
+                        modes: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """One prioritised pass in ``sequence``: (row (dim,), unavoidable violations per UAV (M,));
+    ``modes`` the polygon zones' :func:`polygon_modes` (computed when None)."""
     from gcs_planner.model.kernels import dp_polygon_args, lateral_dp_kernel
 
     enc = problem.enc
@@ -108,7 +111,8 @@ def _construct_sequence(problem: Problem, sequence: np.ndarray) -> tuple[np.ndar
     xy_all = np.zeros((M, N, 2))
     margin = 2.0 * cell
     hard = np.zeros(M, dtype=np.int64)
-    modes = polygon_modes(problem, margin)
+    if modes is None:
+        modes = polygon_modes(problem, margin)
     poly_args = dp_polygon_args(model, np.choose(modes, [0.0, DP_PENALTY_OVER, DP_PENALTY_ZONE]) if modes.size
                                 else None)
     for m in sequence:  # prioritised: each UAV avoids the ones planned before it

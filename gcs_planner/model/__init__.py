@@ -4,6 +4,8 @@
 * :mod:`~gcs_planner.model.costs`: length, threat, flight characteristics, coordination, fitness
 * :mod:`~gcs_planner.model.kernels`: the same costs as one fused numba kernel
 * :mod:`~gcs_planner.model.metrics`: exact crossings, continuous conflicts, limit violations
+* :mod:`~gcs_planner.model.polygons`: polygonal-prism zones and the operating area as flat arrays,
+  their exact geometry (numpy); :mod:`~gcs_planner.model.polygon_kernels` the numba twins
 * :mod:`~gcs_planner.model.problem`: ``build_problem(scenario) -> Problem``
 """
 

@@ -247,6 +247,25 @@ def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, 
                         qy -= tq * sy
                         if qx * qx + qy * qy > pcirc[k, 2] * pcirc[k, 2]:
                             continue  # misses the circle about the zone
+                        # separating axes of the segment (its normal, its direction) against the
+                        # zone's vertices, with a rounding slack: the segment's line passes beside it
+                        sl1 = abs(sx) + abs(sy)
+                        tol = 1e-6 * sl1 + 1e-9 * sl1 * (pcirc[k, 2] + abs(pcirc[k, 0] - ax) + abs(pcirc[k, 1] - ay))
+                        n_lo = np.inf
+                        n_hi = -np.inf
+                        a_lo = np.inf
+                        a_hi = -np.inf
+                        for e in range(pstart[k], pstart[k + 1]):
+                            rx = pe[e, 0] - ax
+                            ry = pe[e, 1] - ay
+                            pn = sx * ry - sy * rx
+                            pa = sx * rx + sy * ry
+                            n_lo = min(n_lo, pn)
+                            n_hi = max(n_hi, pn)
+                            a_lo = min(a_lo, pa)
+                            a_hi = max(a_hi, pa)
+                        if n_lo > tol or n_hi < -tol or a_hi < -tol or a_lo > s2 + tol:
+                            continue
                         gk, ck = zone_threat(pe, pstart[k], pstart[k + 1], pfloor[k], pceil[k], pdepth[k], ax, ay,
                                              az, sx, sy, sz, buf)
                         gp += gk
@@ -321,7 +340,8 @@ def dp_polygon_args(model: CostModel, pcost: np.ndarray | None = None) -> tuple:
     ps, ar = model.polygons, model.area
     if pcost is None:
         pcost = np.zeros(ps.n)
-    return (ps.edges, ps.start, ps.box, np.ascontiguousarray(pcost, dtype=np.float64), ar.edges, scratch(ps, ar))
+    return (ps.edges, ps.start, ps.box, np.ascontiguousarray(pcost, dtype=np.float64), ar.edges, scratch(ps, ar),
+            ps.circle)
 
 
 def all_pair_segments(M: int, N: int) -> np.ndarray:
@@ -368,7 +388,7 @@ def raw_terms_numba(model: CostModel, X: np.ndarray, pairs: np.ndarray | None = 
 
 @njit(cache=True)
 def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others, delta, delta_soft, box, pen,
-                      pen_soft, pen_pair, pe, pstart, pbox, pcost, ae, buf):  # pragma: no cover
+                      pen_soft, pen_pair, pe, pstart, pbox, pcost, ae, buf, pcirc):  # pragma: no cover
     """Dynamic programme over the lateral offsets of one UAV (the detour construction).
 
     ygrid (K,) candidate lateral offsets [m]; nodes n = 0..D+1 at along-track n * step [m], node 0
@@ -379,7 +399,7 @@ def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others,
     ``pen_soft`` if only closer than ``delta_soft`` + ``pen`` if the end node leaves the box.  With
     ``pen_pair < pen`` the programme prefers a horizontal conflict (which a height difference can
     still resolve) to a zone crossing (which nothing but a detour resolves).  Polygon zones
-    ``pe, pstart, pbox`` (``polygons.PolygonSet``) cost ``pcost[k]`` per transition that comes
+    ``pe, pstart, pbox, pcirc`` (``polygons.PolygonSet``) cost ``pcost[k]`` per transition that comes
     within ``margin`` of zone k's interior (``polygon_kernels.near_zone_2d``; 0: the zone is
     ignored, passed under); leaving the operating area ``ae`` (its edges; empty: none), by the
     segment or its end node, costs ``pen``.  Returns the offsets (D,) of the cheapest path and its cost.
@@ -513,6 +533,15 @@ def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others,
                     if (min(ax, bx) - margin > pbox[i, 1] or max(ax, bx) + margin < pbox[i, 0]
                             or min(ay, by) - margin > pbox[i, 3] or max(ay, by) + margin < pbox[i, 2]):
                         continue
+                    qx = pcirc[i, 0] - ax
+                    qy = pcirc[i, 1] - ay
+                    tq = (qx * sx + qy * sy) / s2 if s2 > 0 else 0.0
+                    tq = min(max(tq, 0.0), 1.0)
+                    qx -= tq * sx
+                    qy -= tq * sy
+                    rq = pcirc[i, 2] + margin
+                    if qx * qx + qy * qy >= rq * rq:
+                        continue  # clear of the circle about the zone, by the margin
                     if near_zone_2d(pe, pstart[i], pstart[i + 1], ax, ay, bx, by, margin):
                         c += pcost[i]
                 if ane > 0:

@@ -75,24 +75,37 @@ def inside_depth(edges, e0, e1, x, y):  # pragma: no cover - compiled
     return math.sqrt(d2) if d2 > 0.0 else -1.0
 
 
-@njit(cache=True, fastmath=False, error_model="numpy")
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def breakpoints(edges, e0, e1, ax, ay, sx, sy, buf):  # pragma: no cover - compiled
     """Sorted parameters in [0, 1] of segment (ax, ay) + t (sx, sy) where it meets an edge of
-    edges[e0:e1] (a collinear edge: its two ends), with 0 and 1, into ``buf``; returns how many."""
+    edges[e0:e1] (a collinear edge: its two ends), with 0 and 1, into ``buf``.  Returns (how many,
+    proper: every meeting a strict crossing of both (no vertex, no touch, no collinear edge), the
+    values strictly increasing and none at 1/2, the even-odd test of the segment's midpoint).
+    When proper, the sub-intervals alternate inside / outside from the one holding 1/2
+    (:func:`sub_odd`).  An edge whose y range is apart from the segment's is skipped (it meets
+    neither the segment nor the midpoint's ray)."""
     buf[0] = 0.0
     buf[1] = 1.0
     n = 2
+    proper = True
+    mid_odd = False
     s2 = sx * sx + sy * sy
     ylo = min(ay, ay + sy)
     yhi = max(ay, ay + sy)
-    if s2 > 0:
-        for k in range(e0, e1):
-            qy0 = edges[k, 1]
-            if max(qy0, edges[k, 3]) < ylo or min(qy0, edges[k, 3]) > yhi:
-                continue  # the y ranges are apart: they cannot meet
-            qx0 = edges[k, 0]
+    pxm = ax + 0.5 * sx
+    pym = ay + 0.5 * sy
+    for k in range(e0, e1):
+        qy0 = edges[k, 1]
+        qy1 = edges[k, 3]
+        if max(qy0, qy1) < ylo or min(qy0, qy1) > yhi:
+            continue
+        qx0 = edges[k, 0]
+        if (qy0 <= pym) != (qy1 <= pym):
+            if pxm < qx0 + (pym - qy0) * edges[k, 4]:
+                mid_odd = not mid_odd
+        if s2 > 0:
             wx = edges[k, 2] - qx0
-            wy = edges[k, 3] - qy0
+            wy = qy1 - qy0
             qpx = qx0 - ax
             qpy = qy0 - ay
             den = sx * wy - sy * wx
@@ -102,12 +115,17 @@ def breakpoints(edges, e0, e1, ax, ay, sx, sy, buf):  # pragma: no cover - compi
                 # t = num_t / den and u = num_u / den in [0, 1], tested without dividing
                 if den > 0:
                     hit = num_t >= 0 and num_t <= den and num_u >= 0 and num_u <= den
+                    strict = num_t > 0 and num_t < den and num_u > 0 and num_u < den
                 else:
                     hit = num_t <= 0 and num_t >= den and num_u <= 0 and num_u >= den
+                    strict = num_t < 0 and num_t > den and num_u < 0 and num_u > den
                 if hit:
                     buf[n] = num_t / den
                     n += 1
+                    if not strict:
+                        proper = False
             elif num_u == 0:
+                proper = False
                 tc0 = (qpx * sx + qpy * sy) / s2
                 tc1 = ((qpx + wx) * sx + (qpy + wy) * sy) / s2
                 if tc0 >= 0 and tc0 <= 1:
@@ -116,14 +134,38 @@ def breakpoints(edges, e0, e1, ax, ay, sx, sy, buf):  # pragma: no cover - compi
                 if tc1 >= 0 and tc1 <= 1:
                     buf[n] = tc1
                     n += 1
-    for i in range(1, n):  # insertion sort: a handful of values
-        v = buf[i]
-        j = i - 1
-        while j >= 0 and buf[j] > v:
-            buf[j + 1] = buf[j]
-            j -= 1
-        buf[j + 1] = v
-    return n
+    if n > 2:
+        for i in range(1, n):  # insertion sort: a handful of values
+            v = buf[i]
+            j = i - 1
+            while j >= 0 and buf[j] > v:
+                buf[j + 1] = buf[j]
+                j -= 1
+            buf[j + 1] = v
+        for i in range(1, n):
+            if not buf[i] > buf[i - 1] or buf[i] == 0.5:
+                proper = False
+    return n, proper, mid_odd
+
+
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def half_index(buf, n):  # pragma: no cover - compiled
+    """The sub-interval holding t = 1/2 (for a proper set of breakpoints: 1/2 is none of them)."""
+    ih = -1
+    for j in range(n):
+        if buf[j] < 0.5:
+            ih += 1
+    return ih
+
+
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def sub_odd(edges, e0, e1, ax, ay, sx, sy, buf, i, proper, mid_odd, ih):  # pragma: no cover - compiled
+    """The even-odd test of sub-interval i's midpoint: by alternation from the one holding 1/2
+    when the breakpoints are proper, else its own test."""
+    if proper:
+        return mid_odd != (((i - ih) & 1) == 1)
+    tm = 0.5 * (buf[i] + buf[i + 1])
+    return odd_crossings(edges, e0, e1, ax + tm * sx, ay + tm * sy)
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")
@@ -135,6 +177,42 @@ def near(box, k, floor, ceiling, ax, ay, az, sx, sy, sz):  # pragma: no cover - 
     ez = az + sz
     return not (max(ax, ex) < box[k, 0] or min(ax, ex) > box[k, 1] or max(ay, ey) < box[k, 2]
                 or min(ay, ey) > box[k, 3] or max(az, ez) <= floor or min(az, ez) >= ceiling)
+
+
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def _five_d2(edges, e0, e1, ax, ay, sx, sy, mask):  # pragma: no cover - compiled
+    """Squared distances [m^2] to the edges edges[e0:e1] of the five samples ax + f sx, f = 0, 1/4,
+    .., 1 whose bit is set in ``mask`` (inf for the others), in one pass: ``boundary_d2``'s
+    formula for each."""
+    d0 = d1 = d2 = d3 = d4 = np.inf
+    for e in range(e0, e1):
+        qx0 = edges[e, 0]
+        qy0 = edges[e, 1]
+        ex = edges[e, 2] - qx0
+        ey = edges[e, 3] - qy0
+        inv = edges[e, 5]
+        for q in range(5):
+            if not (mask >> q) & 1:
+                continue
+            f = q * 0.25
+            x = ax + f * sx
+            y = ay + f * sy
+            t = ((x - qx0) * ex + (y - qy0) * ey) * inv
+            t = min(max(t, 0.0), 1.0)
+            dx = x - (qx0 + t * ex)
+            dy = y - (qy0 + t * ey)
+            dd = dx * dx + dy * dy
+            if q == 0:
+                d0 = min(d0, dd)
+            elif q == 1:
+                d1 = min(d1, dd)
+            elif q == 2:
+                d2 = min(d2, dd)
+            elif q == 3:
+                d3 = min(d3, dd)
+            else:
+                d4 = min(d4, dd)
+    return d0, d1, d2, d3, d4
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
@@ -152,56 +230,21 @@ def zone_threat(edges, e0, e1, floor, ceiling, R, ax, ay, az, sx, sy, sz, buf): 
     breakpoints, then the sub-intervals' depths).  The reference is
     ``polygons.polygon_threat_terms``, the same formulas in the same order."""
     rmin = THREAT_MIN_DIST_FRAC * R
-    s2 = sx * sx + sy * sy
-    buf[0] = 0.0
-    buf[1] = 1.0
-    n = 2
-    ylo = min(ay, ay + sy)
-    yhi = max(ay, ay + sy)
+    n, proper, mid_odd = breakpoints(edges, e0, e1, ax, ay, sx, sy, buf)
     pxm = ax + 0.5 * sx
     pym = ay + 0.5 * sy
-    mid_odd = False
-    for e in range(e0, e1):
-        qy0 = edges[e, 1]
-        qy1 = edges[e, 3]
-        if max(qy0, qy1) < ylo or min(qy0, qy1) > yhi:
-            continue  # neither the segment nor the ray of its midpoint meets it (as ``breakpoints``)
-        qx0 = edges[e, 0]
-        qx1 = edges[e, 2]
-        if (qy0 <= pym) != (qy1 <= pym):
-            if pxm < qx0 + (pym - qy0) * edges[e, 4]:
-                mid_odd = not mid_odd
-        if s2 > 0:
-            wx = qx1 - qx0
-            wy = qy1 - qy0
-            qpx = qx0 - ax
-            qpy = qy0 - ay
-            den = sx * wy - sy * wx
-            num_u = qpx * sy - qpy * sx
-            if den != 0:
-                num_t = qpx * wy - qpy * wx
-                if den > 0:
-                    hit = num_t >= 0 and num_t <= den and num_u >= 0 and num_u <= den
-                else:
-                    hit = num_t <= 0 and num_t >= den and num_u <= 0 and num_u >= den
-                if hit:
-                    buf[n] = num_t / den
-                    n += 1
-            elif num_u == 0:
-                tc0 = (qpx * sx + qpy * sy) / s2
-                tc1 = ((qpx + wx) * sx + (qpy + wy) * sy) / s2
-                if tc0 >= 0 and tc0 <= 1:
-                    buf[n] = tc0
-                    n += 1
-                if tc1 >= 0 and tc1 <= 1:
-                    buf[n] = tc1
-                    n += 1
     g = 0.0
     crossed = False
     if n == 2:  # the segment meets no edge: all of it inside or all outside, as its midpoint
         if not mid_odd:
             return 0.0, False
-        d2m = boundary_d2(edges, e0, e1, pxm, pym)
+        mask = 4  # the midpoint is the sample at 1/2
+        for q in range(5):
+            pz = az + q * 0.25 * sz
+            if pz > floor and pz < ceiling:
+                mask |= 1 << q
+        dd = _five_d2(edges, e0, e1, ax, ay, sx, sy, mask)
+        d2m = dd[2]
         if not d2m > 0.0:
             return 0.0, False
         if min(az, az + sz) < ceiling and max(az, az + sz) > floor:
@@ -210,28 +253,23 @@ def zone_threat(edges, e0, e1, floor, ceiling, R, ax, ay, az, sx, sy, sz, buf): 
             f = q * 0.25
             pz = az + f * sz
             if pz > floor and pz < ceiling:
-                d2 = d2m if q == 2 else boundary_d2(edges, e0, e1, ax + f * sx, ay + f * sy)
+                d2 = dd[q]
                 if d2 > 0.0:
                     g += THREAT_SCALE * R / max(R - math.sqrt(d2), rmin)
         zm = az + 0.5 * sz
         if zm > floor and zm < ceiling:
             g += THREAT_SCALE * R / max(R - math.sqrt(d2m), rmin)
         return g, crossed
-    for i in range(1, n):  # insertion sort: a handful of values
-        v = buf[i]
-        j = i - 1
-        while j >= 0 and buf[j] > v:
-            buf[j + 1] = buf[j]
-            j -= 1
-        buf[j + 1] = v
+    ih = half_index(buf, n) if proper else 0
     off = buf.shape[0] // 2
     for i in range(n - 1):
         t0 = buf[i]
         t1 = buf[i + 1]
         buf[off + i] = -1.0
-        if t1 > t0:
+        if t1 > t0 and sub_odd(edges, e0, e1, ax, ay, sx, sy, buf, i, proper, mid_odd, ih):
             tm = 0.5 * (t0 + t1)
-            d = inside_depth(edges, e0, e1, ax + tm * sx, ay + tm * sy)
+            d2 = boundary_d2(edges, e0, e1, ax + tm * sx, ay + tm * sy)
+            d = math.sqrt(d2) if d2 > 0.0 else -1.0
             buf[off + i] = d
             if d >= 0.0:
                 z0 = az + t0 * sz
@@ -241,13 +279,12 @@ def zone_threat(edges, e0, e1, floor, ceiling, R, ax, ay, az, sx, sy, sz, buf): 
                 zm = az + tm * sz
                 if zm > floor and zm < ceiling:
                     g += THREAT_SCALE * R / max(R - d, rmin)
+    mask = 0  # the samples held inside their sub-interval: their distances in one pass below
     for q in range(5):
         f = q * 0.25
         pz = az + f * sz
         if not (pz > floor and pz < ceiling):
             continue
-        px = ax + f * sx
-        py = ay + f * sy
         same = 0  # breakpoints equal to f, and the sub-interval holding f
         below = 0
         for j in range(n):
@@ -256,14 +293,16 @@ def zone_threat(edges, e0, e1, floor, ceiling, R, ax, ay, az, sx, sy, sz, buf): 
             if buf[j] <= f if q < 4 else buf[j] < f:
                 below += 1
         if same > (1 if (q == 0 or q == 4) else 0):  # on a breakpoint: its own test
-            d = inside_depth(edges, e0, e1, px, py)
+            d = inside_depth(edges, e0, e1, ax + f * sx, ay + f * sy)
+            if d >= 0.0:
+                g += THREAT_SCALE * R / max(R - d, rmin)
         elif buf[off + below - 1] >= 0.0:
-            d2 = boundary_d2(edges, e0, e1, px, py)
-            d = math.sqrt(d2) if d2 > 0.0 else -1.0
-        else:
-            d = -1.0
-        if d >= 0.0:
-            g += THREAT_SCALE * R / max(R - d, rmin)
+            mask |= 1 << q
+    if mask:
+        dd = _five_d2(edges, e0, e1, ax, ay, sx, sy, mask)
+        for q in range(5):
+            if (mask >> q) & 1 and dd[q] > 0.0:
+                g += THREAT_SCALE * R / max(R - math.sqrt(dd[q]), rmin)
     return g, crossed
 
 
@@ -274,17 +313,17 @@ def segment_hits_zone(edges, start, box, k, floor, ceiling, ax, ay, az, sx, sy, 
         return False
     e0 = start[k]
     e1 = start[k + 1]
-    n = breakpoints(edges, e0, e1, ax, ay, sx, sy, buf)
+    n, proper, mid_odd = breakpoints(edges, e0, e1, ax, ay, sx, sy, buf)
+    ih = half_index(buf, n) if proper else 0
     for i in range(n - 1):
         t0 = buf[i]
         t1 = buf[i + 1]
-        if t1 > t0:
-            tm = 0.5 * (t0 + t1)
-            inside, d = point_in(edges, e0, e1, ax + tm * sx, ay + tm * sy)
-            if inside:
-                z0 = az + t0 * sz
-                z1 = az + t1 * sz
-                if min(z0, z1) < ceiling and max(z0, z1) > floor:
+        if t1 > t0 and sub_odd(edges, e0, e1, ax, ay, sx, sy, buf, i, proper, mid_odd, ih):
+            z0 = az + t0 * sz
+            z1 = az + t1 * sz
+            if min(z0, z1) < ceiling and max(z0, z1) > floor:
+                tm = 0.5 * (t0 + t1)
+                if boundary_d2(edges, e0, e1, ax + tm * sx, ay + tm * sy) > 0.0:
                     return True
     return False
 
@@ -303,14 +342,14 @@ def area_node(edges, e1, x, y, cell):  # pragma: no cover - compiled
 def leaves_area(edges, e1, ax, ay, sx, sy, buf):  # pragma: no cover - compiled
     """Segment a + t s leaves the area edges[0:e1]: some sub-interval's midpoint strictly outside
     (running along the boundary stays in)."""
-    n = breakpoints(edges, 0, e1, ax, ay, sx, sy, buf)
+    n, proper, mid_odd = breakpoints(edges, 0, e1, ax, ay, sx, sy, buf)
+    ih = half_index(buf, n) if proper else 0
     for i in range(n - 1):
         t0 = buf[i]
         t1 = buf[i + 1]
-        if t1 > t0:
+        if t1 > t0 and not sub_odd(edges, 0, e1, ax, ay, sx, sy, buf, i, proper, mid_odd, ih):
             tm = 0.5 * (t0 + t1)
-            inside, d = point_in(edges, 0, e1, ax + tm * sx, ay + tm * sy)
-            if not inside and d > 0.0:
+            if boundary_d2(edges, 0, e1, ax + tm * sx, ay + tm * sy) > 0.0:
                 return True
     return False
 

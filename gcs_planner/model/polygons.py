@@ -61,8 +61,10 @@ class PolygonSet:
     #: (P, 3) x, y [m] of each box's centre and the radius [m] of the circle about it holding every
     #: vertex, grown by the slack: a segment farther from the centre misses the zone (set on construction)
     circle: np.ndarray = None  # type: ignore[assignment]
+    _max_edges: int = 0  # set on construction
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "_max_edges", int(np.diff(self.start).max()) if self.floor.shape[0] else 0)
         v = np.concatenate([self.box, self.floor[:, None], self.ceiling[:, None]], axis=1)
         grow = SLACK_M + SLACK_REL * np.abs(np.where(np.isfinite(v), v, 0.0))
         object.__setattr__(self, "loose_box", np.ascontiguousarray(
@@ -81,7 +83,7 @@ class PolygonSet:
     @property
     def max_edges(self) -> int:
         """The most edges of one zone (0 when empty)."""
-        return int(np.diff(self.start).max()) if self.n else 0
+        return self._max_edges
 
     def loose(self) -> np.ndarray:
         """(P, 6) x_min, x_max, y_min, y_max, floor, ceiling grown by ``SLACK_M + SLACK_REL |v|``:
@@ -237,9 +239,10 @@ def points_inside(pts_m: np.ndarray, ps: PolygonSet) -> np.ndarray:
 
 
 def _breakpoints(ax, ay, sx, sy, ze, zm):
-    """Segments (n, 1) a + t s against each zone's edges: (n, P, K) sorted parameters in [0, 1]
+    """Segments (n, 1) a + t s against each zone's edges: ((n, P, K) sorted parameters in [0, 1]
     where the horizontal projection meets an edge (a collinear edge gives its two ends), with 0
-    and 1, absent ones +inf (K: the most any (segment, zone) has).  The formulas of
+    and 1, absent ones +inf (K: the most any (segment, zone) has); (n, P) proper: every meeting a
+    strict crossing, the values strictly increasing, none at 1/2).  The formulas of
     ``polygon_kernels.breakpoints`` (an edge whose y range is apart from the segment's is skipped)."""
     qx0, qy0 = ze[..., 0], ze[..., 1]  # (P, Emax)
     wx, wy = ze[..., 2] - qx0, ze[..., 3] - qy0
@@ -261,23 +264,32 @@ def _breakpoints(ax, ay, sx, sy, ze, zm):
     # t = num_t / den and u = num_u / den in [0, 1], tested without dividing (as the kernel does)
     pos = (num_t >= 0) & (num_t <= den) & (num_u >= 0) & (num_u <= den)
     neg = (num_t <= 0) & (num_t >= den) & (num_u <= 0) & (num_u >= den)
-    proper = ok & (den != 0) & np.where(den > 0, pos, neg)
+    strict = np.where(den > 0, (num_t > 0) & (num_t < den) & (num_u > 0) & (num_u < den),
+                      (num_t < 0) & (num_t > den) & (num_u < 0) & (num_u > den))
+    hit = ok & (den != 0) & np.where(den > 0, pos, neg)
     coll = ok & (den == 0) & (num_u == 0)
-    t1 = np.where(proper, t, np.where(coll & (tc0 >= 0) & (tc0 <= 1), tc0, np.inf))
+    t1 = np.where(hit, t, np.where(coll & (tc0 >= 0) & (tc0 <= 1), tc0, np.inf))
     t2 = np.where(coll & (tc1 >= 0) & (tc1 <= 1), tc1, np.inf)
     n = t1.shape[0]
     ends = np.broadcast_to(np.array([0.0, 1.0]), (n, ze.shape[0], 2))
     T = np.sort(np.concatenate([ends, t1, t2], axis=-1), axis=-1)
-    return T[..., :max(2, int(np.isfinite(T).sum(axis=-1).max()))]  # drop the all-absent tail
+    T = T[..., :max(2, int(np.isfinite(T).sum(axis=-1).max()))]  # drop the all-absent tail
+    fin = np.isfinite(T)
+    with np.errstate(invalid="ignore"):
+        rising = np.all(~fin[..., 1:] | (T[..., 1:] > T[..., :-1]), axis=-1)
+    proper = ~np.any((hit & ~strict) | coll, axis=-1) & rising & ~np.any(T == 0.5, axis=-1)
+    return T, proper
 
 
-def _intervals(a: np.ndarray, s: np.ndarray, ze: np.ndarray, zm: np.ndarray, T: np.ndarray | None = None):
-    """Segments a (n, 3) + t s (n, 3): per zone the sub-intervals between breakpoints ``T``
-    (:func:`_breakpoints`, computed when None).  Returns (valid (n, P, K-1), t0, t1, tm
-    (n, P, K-1), inside (n, P, K-1) midpoint strictly inside, depth (n, P, K-1) midpoint distance
-    to the boundary [m], midpoint off the boundary (n, P, K-1))."""
-    if T is None:
-        T = _breakpoints(a[:, 0, None], a[:, 1, None], s[:, 0, None], s[:, 1, None], ze, zm)
+def _intervals(a: np.ndarray, s: np.ndarray, ze: np.ndarray, zm: np.ndarray, bp: tuple | None = None):
+    """Segments a (n, 3) + t s (n, 3): per zone the sub-intervals between breakpoints ``bp``
+    (``(T, proper)`` of :func:`_breakpoints`, computed when None).  Returns (valid (n, P, K-1),
+    t0, t1, tm (n, P, K-1), inside (n, P, K-1) midpoint strictly inside, depth (n, P, K-1)
+    midpoint distance to the boundary [m], midpoint off the boundary (n, P, K-1)).  A midpoint's
+    even-odd test is its own, or, where the breakpoints are proper, alternates from the test of
+    the segment's midpoint 1/2 (as ``polygon_kernels.sub_odd``)."""
+    T, proper = bp if bp is not None else _breakpoints(a[:, 0, None], a[:, 1, None], s[:, 0, None],
+                                                        s[:, 1, None], ze, zm)
     valid = np.isfinite(T[..., 1:]) & (T[..., 1:] > T[..., :-1])
     t0 = np.where(valid, T[..., :-1], 0.0)
     t1 = np.where(valid, T[..., 1:], 0.0)
@@ -287,6 +299,14 @@ def _intervals(a: np.ndarray, s: np.ndarray, ze: np.ndarray, zm: np.ndarray, T: 
     cross, d2 = _point_edge_terms(mx[..., None], my[..., None], ze[None, :, None])
     odd = np.count_nonzero(cross & zm[None, :, None], axis=-1) % 2 == 1
     d2 = np.where(zm[None, :, None], d2, np.inf).min(axis=-1)
+    hx = a[:, 0, None] + 0.5 * s[:, 0, None]  # the segment's midpoint
+    hy = a[:, 1, None] + 0.5 * s[:, 1, None]
+    hc, _ = _point_edge_terms(hx[..., None], hy[..., None], ze[None])
+    half_odd = np.count_nonzero(hc & zm[None], axis=-1) % 2 == 1  # (n, P)
+    ih = (T < 0.5).sum(axis=-1) - 1  # the sub-interval holding 1/2
+    i = np.arange(T.shape[-1] - 1)
+    alt = half_odd[..., None] != (((i - ih[..., None]) & 1) == 1)
+    odd = np.where(proper[..., None], alt, odd)
     return valid, t0, t1, tm, odd & (d2 > 0) & valid, np.sqrt(d2), d2 > 0
 
 
@@ -345,8 +365,9 @@ def polygon_threat_terms(a_m: np.ndarray, s_m: np.ndarray, ps: PolygonSet) -> tu
     rmin = THREAT_MIN_DIST_FRAC * R
     for k in range(0, len(a), CHUNK):
         aa, ss = a[k:k + CHUNK], s[k:k + CHUNK]
-        T = _breakpoints(aa[:, 0, None], aa[:, 1, None], ss[:, 0, None], ss[:, 1, None], ze, zm)  # (c, P, K)
-        _, t0, t1, tm, inside, dm, _ = _intervals(aa, ss, ze, zm, T)  # (c, P, K - 1)
+        bp = _breakpoints(aa[:, 0, None], aa[:, 1, None], ss[:, 0, None], ss[:, 1, None], ze, zm)
+        T = bp[0]  # (c, P, K)
+        _, t0, t1, tm, inside, dm, _ = _intervals(aa, ss, ze, zm, bp)  # (c, P, K - 1)
         z0 = aa[:, 2, None, None] + t0 * ss[:, 2, None, None]
         z1 = aa[:, 2, None, None] + t1 * ss[:, 2, None, None]
         over = (np.minimum(z0, z1) < ce[:, None]) & (np.maximum(z0, z1) > fl[:, None])
