@@ -62,9 +62,11 @@ class PolygonSet:
     #: vertex, grown by the slack: a segment farther from the centre misses the zone (set on construction)
     circle: np.ndarray = None  # type: ignore[assignment]
     _max_edges: int = 0  # set on construction
+    _padded: tuple = ()  # set on construction
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_max_edges", int(np.diff(self.start).max()) if self.floor.shape[0] else 0)
+        object.__setattr__(self, "_padded", self._build_padded())
         v = np.concatenate([self.box, self.floor[:, None], self.ceiling[:, None]], axis=1)
         grow = SLACK_M + SLACK_REL * np.abs(np.where(np.isfinite(v), v, 0.0))
         object.__setattr__(self, "loose_box", np.ascontiguousarray(
@@ -92,7 +94,11 @@ class PolygonSet:
         return self.loose_box
 
     def padded(self) -> tuple[np.ndarray, np.ndarray]:
-        """(P, Emax, 6) edges per zone and (P, Emax) validity mask (the padding is masked)."""
+        """(P, Emax, 6) edges per zone and (P, Emax) validity mask (the padding is masked); built
+        once (read-only)."""
+        return self._padded
+
+    def _build_padded(self) -> tuple[np.ndarray, np.ndarray]:
         P, emax = self.n, self.max_edges
         out = np.zeros((P, emax, 6))
         mask = np.zeros((P, emax), dtype=bool)
@@ -100,6 +106,8 @@ class PolygonSet:
             e = self.edges[self.start[k]:self.start[k + 1]]
             out[k, :len(e)] = e
             mask[k, :len(e)] = True
+        out.setflags(write=False)
+        mask.setflags(write=False)
         return out, mask
 
 
