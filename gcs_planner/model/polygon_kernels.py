@@ -179,42 +179,6 @@ def near(box, k, floor, ceiling, ax, ay, az, sx, sy, sz):  # pragma: no cover - 
                 or min(ay, ey) > box[k, 3] or max(az, ez) <= floor or min(az, ez) >= ceiling)
 
 
-@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
-def _five_d2(edges, e0, e1, ax, ay, sx, sy, mask):  # pragma: no cover - compiled
-    """Squared distances [m^2] to the edges edges[e0:e1] of the five samples ax + f sx, f = 0, 1/4,
-    .., 1 whose bit is set in ``mask`` (inf for the others), in one pass: ``boundary_d2``'s
-    formula for each."""
-    d0 = d1 = d2 = d3 = d4 = np.inf
-    for e in range(e0, e1):
-        qx0 = edges[e, 0]
-        qy0 = edges[e, 1]
-        ex = edges[e, 2] - qx0
-        ey = edges[e, 3] - qy0
-        inv = edges[e, 5]
-        for q in range(5):
-            if not (mask >> q) & 1:
-                continue
-            f = q * 0.25
-            x = ax + f * sx
-            y = ay + f * sy
-            t = ((x - qx0) * ex + (y - qy0) * ey) * inv
-            t = min(max(t, 0.0), 1.0)
-            dx = x - (qx0 + t * ex)
-            dy = y - (qy0 + t * ey)
-            dd = dx * dx + dy * dy
-            if q == 0:
-                d0 = min(d0, dd)
-            elif q == 1:
-                d1 = min(d1, dd)
-            elif q == 2:
-                d2 = min(d2, dd)
-            elif q == 3:
-                d3 = min(d3, dd)
-            else:
-                d4 = min(d4, dd)
-    return d0, d1, d2, d3, d4
-
-
 @njit(cache=True, fastmath=False, error_model="numpy")
 def zone_threat(edges, e0, e1, floor, ceiling, R, ax, ay, az, sx, sy, sz, buf):  # pragma: no cover
     """Threat points and crossing of one segment against the prism of edges[e0:e1]: (sum of
@@ -238,13 +202,7 @@ def zone_threat(edges, e0, e1, floor, ceiling, R, ax, ay, az, sx, sy, sz, buf): 
     if n == 2:  # the segment meets no edge: all of it inside or all outside, as its midpoint
         if not mid_odd:
             return 0.0, False
-        mask = 4  # the midpoint is the sample at 1/2
-        for q in range(5):
-            pz = az + q * 0.25 * sz
-            if pz > floor and pz < ceiling:
-                mask |= 1 << q
-        dd = _five_d2(edges, e0, e1, ax, ay, sx, sy, mask)
-        d2m = dd[2]
+        d2m = boundary_d2(edges, e0, e1, pxm, pym)  # the midpoint is the sample at 1/2
         if not d2m > 0.0:
             return 0.0, False
         if min(az, az + sz) < ceiling and max(az, az + sz) > floor:
@@ -253,7 +211,7 @@ def zone_threat(edges, e0, e1, floor, ceiling, R, ax, ay, az, sx, sy, sz, buf): 
             f = q * 0.25
             pz = az + f * sz
             if pz > floor and pz < ceiling:
-                d2 = dd[q]
+                d2 = d2m if q == 2 else boundary_d2(edges, e0, e1, ax + f * sx, ay + f * sy)
                 if d2 > 0.0:
                     g += THREAT_SCALE * R / max(R - math.sqrt(d2), rmin)
         zm = az + 0.5 * sz
@@ -279,30 +237,31 @@ def zone_threat(edges, e0, e1, floor, ceiling, R, ax, ay, az, sx, sy, sz, buf): 
                 zm = az + tm * sz
                 if zm > floor and zm < ceiling:
                     g += THREAT_SCALE * R / max(R - d, rmin)
-    mask = 0  # the samples held inside their sub-interval: their distances in one pass below
+    i = 0  # merge walk: the samples (ascending) against the sorted breakpoints
     for q in range(5):
         f = q * 0.25
+        if q < 4:
+            while i + 1 < n and buf[i + 1] <= f:
+                i += 1  # buf[i] <= f < buf[i + 1]
+        else:
+            while i + 1 < n and buf[i + 1] < f:
+                i += 1  # buf[i] < 1 <= buf[i + 1]
         pz = az + f * sz
         if not (pz > floor and pz < ceiling):
             continue
-        same = 0  # breakpoints equal to f, and the sub-interval holding f
-        below = 0
+        same = 0  # breakpoints equal to f (the artificial 0 and 1 included)
         for j in range(n):
             if buf[j] == f:
                 same += 1
-            if buf[j] <= f if q < 4 else buf[j] < f:
-                below += 1
         if same > (1 if (q == 0 or q == 4) else 0):  # on a breakpoint: its own test
             d = inside_depth(edges, e0, e1, ax + f * sx, ay + f * sy)
-            if d >= 0.0:
-                g += THREAT_SCALE * R / max(R - d, rmin)
-        elif buf[off + below - 1] >= 0.0:
-            mask |= 1 << q
-    if mask:
-        dd = _five_d2(edges, e0, e1, ax, ay, sx, sy, mask)
-        for q in range(5):
-            if (mask >> q) & 1 and dd[q] > 0.0:
-                g += THREAT_SCALE * R / max(R - math.sqrt(dd[q]), rmin)
+        elif buf[off + i] >= 0.0:
+            d2 = boundary_d2(edges, e0, e1, ax + f * sx, ay + f * sy)
+            d = math.sqrt(d2) if d2 > 0.0 else -1.0
+        else:
+            d = -1.0
+        if d >= 0.0:
+            g += THREAT_SCALE * R / max(R - d, rmin)
     return g, crossed
 
 
