@@ -18,10 +18,11 @@ import math
 import numpy as np
 from numba import njit
 
-from gcs_planner.model.polygon_kernels import point_in
+from gcs_planner.model.polygon_kernels import point_in, restore_cache_dir, salt_cache_dir
 from gcs_planner.optimize.numba_cache import configure as _configure_numba_cache
 
 _configure_numba_cache()  # before the first @njit: cache in the user's folder, not the package
+_CACHE_BASE = salt_cache_dir()  # these kernels call model.polygon_kernels: cache them by its source too
 
 
 @njit(cache=True, error_model="numpy")
@@ -146,3 +147,6 @@ def raw_terms_kernel(p0, v0, cmds, a_h, a_z, tau, dt, n, obs_p0, obs_v, r_eff2, 
             sync[s] /= t_n
             track[s] /= t_n
     return ttc, hit, clear, worst, track, sync
+
+
+restore_cache_dir(_CACHE_BASE)  # after the last @njit of this module

@@ -15,11 +15,12 @@ import numpy as np
 from numba import njit
 
 from gcs_planner.model.costs import CROSSING_PENALTY, HEIGHT_PENALTY, THREAT_MIN_DIST_FRAC, THREAT_SCALE, CostModel
-from gcs_planner.model.polygon_kernels import (area_node, area_segment, leaves_area, near_zone_2d, point_in, scratch,
-                                              zone_threat)
+from gcs_planner.model.polygon_kernels import (area_node, area_segment, leaves_area, near_zone_2d, point_in,
+                                              restore_cache_dir, salt_cache_dir, scratch, zone_threat)
 from gcs_planner.optimize.numba_cache import configure as _configure_numba_cache
 
 _configure_numba_cache()  # before the first @njit: cache in the user's folder, not the package
+_CACHE_BASE = salt_cache_dir()  # these kernels call model.polygon_kernels: cache them by its source too
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=True)
@@ -615,3 +616,6 @@ def node_violations_numba(model: CostModel, X: np.ndarray) -> np.ndarray:
         X, np.ascontiguousarray(enc.starts_m), np.ascontiguousarray(enc.along_unit),
         np.ascontiguousarray(enc.lateral_unit), np.ascontiguousarray(enc.step_x_m), float(enc.t_s),
         *_geometry_args(model), *_polygon_args(model))
+
+
+restore_cache_dir(_CACHE_BASE)  # after the last @njit of this module

@@ -14,7 +14,9 @@ Arguments are the flat arrays of a :class:`~gcs_planner.model.polygons.PolygonSe
 
 from __future__ import annotations
 
+import hashlib
 import math
+from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -23,6 +25,30 @@ from gcs_planner.model.costs import HEIGHT_PENALTY, THREAT_MIN_DIST_FRAC, THREAT
 from gcs_planner.optimize.numba_cache import configure as _configure_numba_cache
 
 _configure_numba_cache()
+
+#: a digest of this module's source: the cache folder of the kernels that call these helpers
+SOURCE_STAMP = hashlib.sha1(Path(__file__).read_bytes()).hexdigest()[:12]
+
+
+def salt_cache_dir() -> str:
+    """Point numba's cache at a sub-folder named after this module's source, for the kernels the
+    calling module decorates next; returns the folder it was (for :func:`restore_cache_dir` after
+    them).  numba keys a cached kernel on its own source file only: a kernel of another module
+    calling these helpers would keep running their old code after they changed (seen: the fused
+    cost kernel kept an earlier ``zone_threat``).  With the folder salted, a change here gives
+    those kernels a fresh cache."""
+    from numba.core import config
+
+    base = str(config.CACHE_DIR)
+    config.CACHE_DIR = str(Path(base) / f"polygons-{SOURCE_STAMP}")
+    return base
+
+
+def restore_cache_dir(base: str) -> None:
+    """Undo :func:`salt_cache_dir` (the next module's kernels cache in the usual folder)."""
+    from numba.core import config
+
+    config.CACHE_DIR = base
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")

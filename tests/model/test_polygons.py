@@ -240,3 +240,17 @@ def test_plan_carries_the_zones_and_the_area():
     # straight tracks: each of the 3 crosses both arms of the U (the one at y = 4600 runs along its inner wall)
     assert m["polygon_crossings"] == 3 * 2 and m["polygon_zones_entered"] == [[0], [0], [0]]
     assert m["area_exits"] == 0 and not plan.success and "crossing" in plan.message
+
+
+def test_kernels_calling_the_polygon_helpers_are_cached_by_their_source():
+    """numba keys a cached kernel on its own file: the kernels that call polygon_kernels cache in a
+    folder named after its source, so a change there recompiles them (not the stale old helpers)."""
+    from gcs_planner.dwa import kernel as dwa_kernel
+    from gcs_planner.model import kernels, polygon_kernels
+    from gcs_planner.optimize import hunt
+
+    salt = f"polygons-{polygon_kernels.SOURCE_STAMP}"
+    assert salt in str(kernels.raw_terms_kernel._cache._cache_path)
+    assert salt in str(kernels.lateral_dp_kernel._cache._cache_path)
+    assert salt in str(dwa_kernel.raw_terms_kernel._cache._cache_path)
+    assert salt not in str(hunt._hunt_kernel._cache._cache_path)  # the others: the usual folder
