@@ -158,10 +158,85 @@ def common_timestamp_range(track_length_m: np.ndarray, n_inner: int, speed_min_m
     return float(np.max(l) / (speed_max_mps * (n_inner + 1))), float(np.min(l) / (speed_min_mps * (n_inner + 1)))
 
 
+def linear_sum_assignment(cost: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum-cost perfect matching of a square cost matrix (n, n): (rows (n,), cols (n,)) int64,
+    ``rows = arange(n)``, the same pairs as ``scipy.optimize.linear_sum_assignment``.
+
+    The shortest augmenting path algorithm (Crouse, "On implementing 2D rectangular assignment
+    algorithms", IEEE TAES 52(4), 2016, pp. 1685-1686) in scipy's own order of operations: the
+    same reversed scan of the free columns, the same tie rule (among the columns at the lowest
+    reduced cost, the last one that is unassigned, else the first), the same dual updates, so
+    ties resolve as scipy's do (``tests/model/test_goal_assignment.py`` checks it against scipy
+    on random and tie-heavy integer matrices).  The inner scan is a numpy pass over the free
+    columns: O(n^3) for n UAVs (3 ms at n = 5, ~55 ms at n = 100 random points), without
+    importing scipy.optimize (1-1.5 s of a ``gcs-planner plan`` process).  ValueError for NaN / -inf entries or when no
+    finite matching exists."""
+    C = np.asarray(cost, dtype=np.float64)
+    if C.ndim != 2 or C.shape[0] != C.shape[1]:
+        raise ValueError(f"cost must be a square matrix, got shape {C.shape}")
+    n = C.shape[0]
+    if np.isnan(C).any() or np.isneginf(C).any():
+        raise ValueError("cost matrix contains NaN or -inf")
+    u = np.zeros(n)
+    v = np.zeros(n)
+    path = np.full(n, -1, dtype=np.int64)
+    col4row = np.full(n, -1, dtype=np.int64)
+    row4col = np.full(n, -1, dtype=np.int64)
+    spc = np.empty(n)  # shortest path costs
+    SR = np.zeros(n, dtype=bool)
+    SC = np.zeros(n, dtype=bool)
+    for cur in range(n):
+        remaining = np.arange(n - 1, -1, -1, dtype=np.int64)  # reversed: a constant matrix -> identity
+        n_rem = n
+        SR[:] = False
+        SC[:] = False
+        spc[:] = np.inf
+        min_val = 0.0
+        i = cur
+        sink = -1
+        while sink == -1:
+            SR[i] = True
+            rem = remaining[:n_rem]
+            r = min_val + C[i, rem] - u[i] - v[rem]
+            better = r < spc[rem]
+            path[rem[better]] = i
+            spc[rem[better]] = r[better]
+            s_rem = spc[rem]
+            lowest = s_rem.min()
+            if lowest == np.inf:
+                raise ValueError("cost matrix is infeasible")
+            at = np.flatnonzero(s_rem == lowest)
+            free = at[row4col[rem[at]] == -1]
+            index = int(free[-1]) if free.size else int(at[0])
+            min_val = float(lowest)
+            j = int(remaining[index])
+            if row4col[j] == -1:
+                sink = j
+            else:
+                i = int(row4col[j])
+            SC[j] = True
+            n_rem -= 1
+            remaining[index] = remaining[n_rem]
+        u[cur] += min_val
+        sr = SR.copy()
+        sr[cur] = False
+        rows_sr = np.flatnonzero(sr)
+        u[rows_sr] += min_val - spc[col4row[rows_sr]]
+        v[SC] -= min_val - spc[SC]
+        j = sink
+        while True:  # augment along the path
+            i = int(path[j])
+            row4col[j] = i
+            col4row[i], j = j, int(col4row[i])
+            if i == cur:
+                break
+    return np.arange(n, dtype=np.int64), col4row
+
+
 def assign_goal_slots(starts_m: np.ndarray, goals_m: np.ndarray) -> np.ndarray:
     """(M,) int: goal slot of each UAV, ``goals_m[slots[m]]`` for the UAV starting at
     ``starts_m[m]``, minimising the sum of squared horizontal start-goal distances
-    (``scipy.optimize.linear_sum_assignment``).
+    (:func:`linear_sum_assignment`, scipy's algorithm and tie order without scipy).
 
     For synchronised straight tracks (every UAV leaves and arrives together, as the shared
     timestamps make them) this matching keeps any two UAVs at least min(start, goal slot
@@ -169,8 +244,6 @@ def assign_goal_slots(starts_m: np.ndarray, goals_m: np.ndarray) -> np.ndarray:
     straight lines never cross.  A formation that only translates gets the identity (the unique
     optimum: the sum exceeds the identity's by the squared slot offsets).  Ties are broken by
     scipy's deterministic order."""
-    from scipy.optimize import linear_sum_assignment
-
     S = np.asarray(starts_m, dtype=float)[:, :2]
     G = np.asarray(goals_m, dtype=float)[:, :2]
     d2 = np.sum((S[:, None, :] - G[None, :, :]) ** 2, axis=2)

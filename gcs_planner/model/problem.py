@@ -23,11 +23,11 @@ from gcs_planner.plan import NoFlyZoneM, Plan
 
 
 def _numba_available() -> bool:
-    try:
-        import numba  # noqa: F401
-    except Exception:  # pragma: no cover - numba is a dependency
-        return False
-    return True
+    """numba is installed (found, not imported: importing it costs 0.3-0.6 s, paid only by the
+    kernels that need it)."""
+    import importlib.util
+
+    return importlib.util.find_spec("numba") is not None
 
 
 #: repair batches from this size use the numba node test; smaller ones (the polish repairs one row)

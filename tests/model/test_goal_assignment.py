@@ -101,3 +101,54 @@ def test_synchronised_tracks_keep_the_capt_separation(seed):
     d = np.linalg.norm(P[:, None] - P[None], axis=3)
     d[np.arange(12), np.arange(12)] = np.inf
     assert d.min() >= 300.0 / np.sqrt(2.0) - 1e-6
+
+
+# ------------------------------------------------- the matching itself, against scipy's
+
+@pytest.mark.parametrize("seed", range(40))
+def test_linear_sum_assignment_equals_scipy_on_random_matrices(seed):
+    """Same pairs as scipy.optimize.linear_sum_assignment: real-valued squared-distance matrices
+    (the planner's input) and small-integer matrices with many ties (where only the same
+    algorithm in the same order gives the same answer)."""
+    scipy_lsa = pytest.importorskip("scipy.optimize").linear_sum_assignment
+    from gcs_planner.model.encoding import linear_sum_assignment
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 30))
+    P, Q = rng.uniform(0, 1e4, (n, 2)), rng.uniform(0, 1e4, (n, 2))
+    cases = [((P[:, None] - Q[None]) ** 2).sum(axis=2),
+             rng.integers(0, 4, (n, n)).astype(float),
+             np.full((n, n), 7.0),
+             rng.integers(0, 2, (n, n)) * 1e6 + rng.integers(0, 3, (n, n))]
+    for C in cases:
+        r_ref, c_ref = scipy_lsa(C)
+        r, c = linear_sum_assignment(C)
+        assert r.tolist() == r_ref.tolist()
+        assert c.tolist() == c_ref.tolist(), C
+        assert C[r, c].sum() == C[r_ref, c_ref].sum()
+
+
+def test_linear_sum_assignment_rejects_bad_matrices():
+    from gcs_planner.model.encoding import linear_sum_assignment
+
+    with pytest.raises(ValueError):
+        linear_sum_assignment(np.zeros((2, 3)))
+    with pytest.raises(ValueError):
+        linear_sum_assignment(np.array([[0.0, np.nan], [1.0, 2.0]]))
+    with pytest.raises(ValueError):
+        linear_sum_assignment(np.array([[np.inf, np.inf], [1.0, 2.0]]))
+    assert linear_sum_assignment(np.zeros((0, 0)))[1].tolist() == []
+
+
+def test_planning_does_not_import_scipy_optimize():
+    """The goal assignment of a handful of slots does not pull scipy.optimize (1-1.5 s) into
+    ``gcs-planner plan``."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom gcs_planner.scenario import load_scenario, DEFAULT_SCENARIO\n"
+            "from gcs_planner.model import build_problem\nbuild_problem(load_scenario(DEFAULT_SCENARIO))\n"
+            "print('scipy.optimize' in sys.modules)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip().splitlines()[-1] == "False"
