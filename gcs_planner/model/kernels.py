@@ -12,12 +12,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from gcs_planner.model.costs import CROSSING_PENALTY, HEIGHT_PENALTY, THREAT_MIN_DIST_FRAC, THREAT_SCALE, CostModel
-from gcs_planner.optimize.numba_cache import configure as _configure_numba_cache
-
-_configure_numba_cache()  # before the first @njit: cache in the user's folder, not the package
+from gcs_planner.optimize.aot import njit  # numba.njit made lazy; ``aot=``: in the ahead-of-time module
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=True)
@@ -63,7 +60,9 @@ def _pair_segment_cost(wp, m, j, s, delta, delta2, Q):
     return 0.0
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@njit(cache=True, error_model="numpy", fastmath=True,
+      aot="f8[:,::1](f8[:,::1], f8[:,::1], f8[:,::1], f8[:,::1], f8[:,::1], f8[::1], f8, f8[:,::1], f8[:,::1], "
+          "f8, f8, f8, f8, f8[::1], f8, f8, f8, f8, f8, f8, f8, b1, i8[:,::1], f8[::1])")
 def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, box, zmax, clr,
                      yaw_max, pitch_max, delta, cell, Q, prune, pairs, hi):  # pragma: no cover - compiled
     """(n, 6) raw terms.  With ``prune`` the coordination term of a row inside the bounds
@@ -280,7 +279,8 @@ def raw_terms_numba(model: CostModel, X: np.ndarray, pairs: np.ndarray | None = 
 
 
 
-@njit(cache=True)
+@njit(cache=True, aot="Tuple((f8[::1], f8))(f8[::1], f8, i8, f8, f8[::1], f8[::1], f8[::1], f8[:,::1], f8, "
+                      "f8[:,:,::1], f8, f8, f8[::1], f8, f8, f8)")
 def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others, delta, delta_soft, box, pen,
                       pen_soft, pen_pair):  # pragma: no cover
     """Dynamic programme over the lateral offsets of one UAV (the detour construction).
@@ -420,7 +420,9 @@ def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others,
     return out, cost[D + 1, k0]
 
 
-@njit(cache=True, error_model="numpy", fastmath=True)
+@njit(cache=True, error_model="numpy", fastmath=True,
+      aot="b1[:,:,::1](f8[:,::1], f8[:,::1], f8[:,::1], f8[:,::1], f8[::1], f8, f8[:,::1], f8[:,::1], f8, f8, f8, "
+          "f8, f8[::1], f8, f8)")
 def node_violations_kernel(X, S, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, box, zmax,
                            clr):  # pragma: no cover - compiled
     """(n, M, D) True where an inner node is outside the height / x-y band or strictly inside a

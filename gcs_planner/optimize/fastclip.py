@@ -8,14 +8,11 @@ here, about 6 % of a plan, this ~5 us.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from gcs_planner.optimize.numba_cache import configure as _configure_numba_cache
-
-_configure_numba_cache()  # before the first @njit: cache in the user's folder, not the package
+from gcs_planner.optimize.aot import njit  # numba.njit made lazy; ``aot=``: in the ahead-of-time module
 
 
-@njit(cache=True)
+@njit(cache=True, aot="f8[:,::1](f8[:,::1], f8[::1], f8[::1])")
 def _clip_kernel(X, low, high):  # pragma: no cover - compiled
     n, dim = X.shape
     out = np.empty((n, dim))

@@ -23,11 +23,9 @@ Pure: numpy and numba only.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, uint64
+from numpy import uint64
 
-from gcs_planner.optimize.numba_cache import configure as _configure_numba_cache
-
-_configure_numba_cache()  # before the first @njit: cache in the user's folder, not the package
+from gcs_planner.optimize.aot import njit  # numba.njit made lazy; ``aot=``: in the ahead-of-time module
 
 _TO_UNIT = 1.0 / 9007199254740992.0  # 2**-53
 
@@ -46,7 +44,7 @@ def _unit(key, idx):  # pragma: no cover - compiled
     return float(z >> uint64(11)) * _TO_UNIT
 
 
-@njit(cache=True)
+@njit(cache=True, aot="f8[::1](u8, i8)")
 def _uniforms_kernel(key, size):  # pragma: no cover - compiled
     out = np.empty(size)
     for i in range(size):
@@ -54,7 +52,7 @@ def _uniforms_kernel(key, size):  # pragma: no cover - compiled
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, aot="f8[:,::1](f8[:,::1], f8[:,:,::1], f8[::1], f8, u8)")
 def _hunt_kernel(X, L, w, a, key):  # pragma: no cover - compiled
     n, dim = X.shape
     shared = L.shape[1] == 1

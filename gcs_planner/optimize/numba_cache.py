@@ -10,8 +10,11 @@ at the user's cache folder instead, by hand, the way ``platformdirs.user_cache_d
 3. else ``~/Library/Caches/gcs-planner/numba`` on macOS, ``%LOCALAPPDATA%\\gcs-planner\\numba``
    on Windows, ``~/.cache/gcs-planner/numba`` elsewhere.
 
-Every module with numba kernels calls :func:`configure` before its first ``@njit`` decorator runs
-(numba binds a function's cache locator when the decorator runs).  It sets ``numba.config.CACHE_DIR``
+:func:`configure` runs before the first real ``numba.njit``: ``optimize.aot.materialise`` calls
+it for the lazy kernels of ``model/kernels.py``, ``optimize/hunt.py`` and ``optimize/fastclip.py``,
+and ``dwa/kernel.py`` calls it before its decorators (numba binds a function's cache locator when
+the decorator runs).  The ahead-of-time kernel module (``optimize/aot.py``) is built under the
+same folder, in ``aot/``.  It sets ``numba.config.CACHE_DIR``
 (the variable numba's ``_UserProvidedCacheLocator`` reads) and nothing else: no environment
 variable of the process is changed.  The folder is created lazily by numba on the first write.
 """

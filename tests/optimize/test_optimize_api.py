@@ -193,8 +193,10 @@ def test_read_only_install_caches_in_the_user_folder(tmp_path):
     code = ("import numpy as np, gcs_planner.optimize.hunt as h; "
             "print(h.hunt(np.zeros((4, 3)), np.ones((3, 3)), np.full(3, 1/3), 1.0, "
             "np.random.default_rng(0)).shape)")
+    # GCS_KERNELS=jit: numba's JIT cache is what this is about (the ahead-of-time module, built
+    # in the same folder, is tests/optimize/test_aot.py's)
     env = _env_without_numba_dir(XDG_CACHE_HOME=str(cache), PYTHONPATH=str(pkg),
-                                 PYTHONDONTWRITEBYTECODE="1")
+                                 PYTHONDONTWRITEBYTECODE="1", GCS_KERNELS="jit")
     try:
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                              env=env, timeout=180, cwd=tmp_path)
