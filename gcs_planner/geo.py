@@ -7,7 +7,6 @@ NED helpers are for MAVLink (LOCAL_POSITION_NED, SET_POSITION_TARGET_LOCAL_NED).
 from __future__ import annotations
 
 import numpy as np
-import pymap3d
 
 from gcs_planner.plan import GeoOrigin
 
@@ -20,6 +19,8 @@ def enu_to_geodetic(enu_m: np.ndarray, origin: GeoOrigin) -> np.ndarray:
     exactly, as ground stations treat relative altitude.  (A pure tangent-plane "up" would sag
     by about 7.8 m at 10 km from the origin through the Earth's curvature.)
     """
+    import pymap3d  # here, not at import: 0.05-0.15 s that a plan without a geo origin never needs
+
     p = np.asarray(enu_m, dtype=float)
     lat, lon, _ = pymap3d.enu2geodetic(
         p[..., 0], p[..., 1], np.zeros_like(p[..., 0]), origin.lat_deg, origin.lon_deg, origin.alt_m
@@ -31,6 +32,8 @@ def enu_to_geodetic(enu_m: np.ndarray, origin: GeoOrigin) -> np.ndarray:
 def geodetic_to_enu(geo: np.ndarray, origin: GeoOrigin) -> np.ndarray:
     """(..., 3) (lat_deg, lon_deg, alt_amsl_m) -> (..., 3) local ENU [m]; inverse of
     :func:`enu_to_geodetic` (z = alt_amsl_m - origin.alt_m; east/north to well under 1 mm)."""
+    import pymap3d
+
     g = np.asarray(geo, dtype=float)
     lat, lon = g[..., 0], g[..., 1]
     # east/north of the point on the tangent plane's z = 0 surface: the ellipsoidal height of

@@ -27,6 +27,39 @@ def user_errors() -> Iterator[None]:
         raise typer.Exit(130) from None
 
 
+#: set by the ``gcs-planner`` entry point (``app.main``): the command is the whole process
+STARTED_AS_PROCESS = False
+
+
+def process_age_s() -> float | None:
+    """Seconds since this process started (interpreter start-up and imports included), from
+    ``/proc/self/stat``'s start time and ``/proc/uptime`` (10 ms resolution); None where there is
+    no /proc."""
+    import os
+
+    try:
+        with open("/proc/self/stat", "rb") as f:
+            stat = f.read()
+        with open("/proc/uptime", "rb") as f:
+            uptime = float(f.read().split()[0])
+        start_ticks = int(stat[stat.rindex(b")") + 2:].split()[19])  # field 22: starttime
+        return max(0.0, uptime - start_ticks / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def command_time_s(t0: float) -> tuple[float, str]:
+    """(seconds, what they count) of a command that began at ``perf_counter()`` ``t0``: the
+    whole process's age when run as ``gcs-planner`` (what a user waits for), else (in-process,
+    e.g. CliRunner) the time since ``t0``."""
+    import time
+
+    age = process_age_s() if STARTED_AS_PROCESS else None
+    if age is not None:
+        return age, "since the process started"
+    return time.perf_counter() - t0, "in this process"
+
+
 def progress_enabled() -> bool:
     """Progress bars go to stderr, only when it is a terminal (or GCS_PROGRESS=1)."""
     import os

@@ -12,10 +12,11 @@ from typing import Optional
 import numpy as np
 import typer
 
+from gcs_planner.cli import common
 from gcs_planner.cli.common import progress_enabled, user_errors
 
 
-def _summary(plan, files: list[Path], wall_s: float, cell: float) -> list[str]:
+def _summary(plan, files: list[Path], command: tuple[float, str], split: dict[str, float], cell: float) -> list[str]:
     m = plan.metrics
     c = plan.costs
     lines = [
@@ -31,7 +32,8 @@ def _summary(plan, files: list[Path], wall_s: float, cell: float) -> list[str]:
         f"terrain-clearance violations {m['terrain_violations']}",
         f"length     mean {m['path_length_mean_m']:.1f} m ({m['path_length_mean_m'] / cell:.1f} cells) per UAV, "
         f"total {m['path_length_total_m']:.1f} m",
-        f"runtime    planner {plan.runtime_s:.3f} s, command {wall_s:.2f} s",
+        f"runtime    planner {plan.runtime_s:.3f} s, command {command[0]:.2f} s {command[1]} ("
+        + ", ".join(f"{k} {v:.3f} s" for k, v in split.items()) + ")",
         f"result     {'OK: ' if plan.success else 'NOT FEASIBLE: '}{plan.message}",
     ]
     lines += [f"wrote      {f}" for f in files]
@@ -50,13 +52,26 @@ def plan_command(
     export: Optional[Path] = typer.Option(None, "--export", help="Also export the missions (.plan, .waypoints, fleet.json) into DIR."),
 ) -> None:
     """Plan synchronized 3-D paths for a UAV formation and write result.json + figures."""
+    from gcs_planner.cli.common import command_time_s, process_age_s
+
     t0 = time.perf_counter()
+    age0 = process_age_s() if common.STARTED_AS_PROCESS else None
+    split: dict[str, float] = {} if age0 is None else {"start-up": age0}  # the command's time, by part [s]
     with user_errors():
+        from gcs_planner.optimize import aot
         from gcs_planner.plan_file import write_plan
         from gcs_planner.planner import plan_mission
         from gcs_planner.scenario import DEFAULT_SCENARIO, load_scenario
 
         sc = load_scenario(scenario or DEFAULT_SCENARIO)
+        t1 = time.perf_counter()
+        split["imports"] = t1 - t0
+        if aot.will_build():
+            typer.echo("compiling the planner's kernels: the first run on this machine (once, about 20-60 s) ...",
+                       err=True)
+        aot.aot_table()  # load (or build, the first time) the kernels before the planner's clock starts
+        t2 = time.perf_counter()
+        split["kernels"] = t2 - t1
         show = progress_enabled()
         if show:
             from rich.console import Console
@@ -76,20 +91,26 @@ def plan_command(
                 seed = int(np.random.SeedSequence().entropy % 2**31)
             plan = plan_mission(sc, algorithm=algorithm, n_agents=pop, n_iter=iters, seed=seed,
                                 polish=not no_polish, progress=progress)
+        t3 = time.perf_counter()
+        split["plan"] = t3 - t2
         out.mkdir(parents=True, exist_ok=True)
         files = [write_plan(plan, out / "result.json")]
+        if export is not None:
+            from mission_io.export import export_fleet
+
+            export_fleet(plan, export, source_path=out / "result.json")
+        t4 = time.perf_counter()
+        split["writing"] = t4 - t3
         if not no_plots:
             from gcs_planner.figures import plan as plots
 
             files.append(plots.plot_paths_3d(plan, out / "paths3d.png", terrain=sc.terrain, bounds=sc.bounds))
             files.append(plots.plot_top_view(plan, out / "top.png", terrain=sc.terrain, bounds=sc.bounds))
             files.append(plots.plot_plan_convergence(plan, out / "convergence.png"))
+            split["figures"] = time.perf_counter() - t4
         if export is not None:
-            from mission_io.export import export_fleet
-
-            export_fleet(plan, export, source_path=out / "result.json")
             files.append(export / "fleet.json")
-        for line in _summary(plan, files, time.perf_counter() - t0, float(getattr(sc, "cell_size_m", 1.0) or 1.0)):
+        for line in _summary(plan, files, command_time_s(t0), split, float(getattr(sc, "cell_size_m", 1.0) or 1.0)):
             typer.echo(line)
 
 

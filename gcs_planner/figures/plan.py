@@ -30,6 +30,8 @@ def save_figure(fig: Any, path: str | Path, *, dpi: int = 110, **savefig_kw: Any
     from gcs_planner.plan_file import atomic_write_bytes
 
     savefig_kw.setdefault("bbox_inches", "tight")
+    # zlib level 1: a third of the encoding time of the default 6, files ~20 % larger
+    savefig_kw.setdefault("pil_kwargs", {"compress_level": 1})
     try:
         buf = io.BytesIO()
         fig.savefig(buf, dpi=dpi, format="png", **savefig_kw)
@@ -50,6 +52,25 @@ def frame_top_view(ax: Any, lo: np.ndarray, hi: np.ndarray, pad_m: float) -> Non
     ax.set_xlabel("east [m]")
     ax.set_ylabel("north [m]")
     ax.grid(alpha=0.3)
+
+
+_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+
+
+def _power_of_ten(v: float, _pos: Any = None) -> str:
+    e = int(round(np.log10(v))) if v > 0 else 0
+    return f"10{str(e).translate(_SUPERSCRIPT)}" if v > 0 and abs(v / 10.0 ** e - 1.0) < 1e-9 else f"{v:g}"
+
+
+def _plain_log_axis(ax: Any) -> None:
+    """A log-scale y axis with the default ticks labelled in plain text ("10\u00b3" in Unicode
+    superscripts, "2000") instead of mathtext: parsing mathtext was a quarter of the convergence
+    figure's time."""
+    from matplotlib.ticker import FuncFormatter, LogFormatter
+
+    ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(FuncFormatter(_power_of_ten))
+    ax.yaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False))
 
 
 def _terrain_grid(terrain: Any, extent: tuple[float, float, float, float], n: int = 80):
@@ -78,7 +99,7 @@ def plot_paths_3d(plan: Plan, path: str | Path, *, terrain: Any = None, bounds: 
     ext = _extent(plan, bounds)
     fig = plt.figure(figsize=(8, 6.5))
     ax = fig.add_subplot(111, projection="3d")
-    gx, gy, gz = _terrain_grid(terrain, ext, 60)
+    gx, gy, gz = _terrain_grid(terrain, ext, 31)  # 30 x 30 quads: what the 60-point grid drew (rcount 50)
     ax.plot_surface(gx, gy, gz, cmap="terrain", alpha=0.55, linewidth=0, antialiased=False)
     th = np.linspace(0, 2 * np.pi, 40)
     zmin = float(gz.min())
@@ -99,7 +120,8 @@ def plot_paths_3d(plan: Plan, path: str | Path, *, terrain: Any = None, bounds: 
     ax.set_ylim(ext[2], ext[3])
     ax.legend(loc="upper left", fontsize=7)
     ax.set_title(title or f"{plan.scenario_name}: {plan.algorithm} paths")
-    return _save(fig, path)
+    fig.subplots_adjust(left=0.0, right=0.97, bottom=0.03, top=0.95)
+    return _save(fig, path, bbox_inches=None)  # fixed margins: "tight" draws the figure twice
 
 
 def plot_top_view(plan: Plan, path: str | Path, *, terrain: Any = None, bounds: Any = None,
@@ -107,7 +129,7 @@ def plot_top_view(plan: Plan, path: str | Path, *, terrain: Any = None, bounds: 
     """Top view: terrain contours, no-fly zones, paths with their nodes, start and goal slots."""
     ext = _extent(plan, bounds)
     fig, ax = plt.subplots(figsize=(7.5, 7))
-    gx, gy, gz = _terrain_grid(terrain, ext, 120)
+    gx, gy, gz = _terrain_grid(terrain, ext, 80)  # 80 x 80 samples: the contours of 120 x 120 at this size
     if np.ptp(gz) > 0:
         cs = ax.contourf(gx, gy, gz, levels=14, cmap="terrain", alpha=0.6)
         ax.contour(gx, gy, gz, levels=14, colors="k", linewidths=0.3, alpha=0.4)
@@ -130,7 +152,8 @@ def plot_top_view(plan: Plan, path: str | Path, *, terrain: Any = None, bounds: 
     m = plan.metrics or {}
     ax.set_title(title or (f"{plan.scenario_name}: crossings {m.get('nfz_crossings', '?')}, "
                            f"conflicts {m.get('conflicts', '?')}"))
-    return _save(fig, path)
+    fig.subplots_adjust(left=0.11, right=0.97, bottom=0.07, top=0.95)
+    return _save(fig, path, bbox_inches=None)  # fixed margins: "tight" draws the figure twice
 
 
 def plot_convergence(histories: dict[str, np.ndarray], path: str | Path, *, title: str = "Convergence",
@@ -147,7 +170,7 @@ def plot_convergence(histories: dict[str, np.ndarray], path: str | Path, *, titl
     if log:
         vals = np.concatenate([np.asarray(h, float) for h in histories.values()] or [np.ones(1)])
         if np.all(vals[np.isfinite(vals)] > 0):
-            ax.set_yscale("log")
+            _plain_log_axis(ax)
     ax.set_xlabel("iteration")
     ax.set_ylabel("fitness (eq. 18)")
     ax.grid(alpha=0.3)
@@ -169,7 +192,7 @@ def plot_plan_convergence(plan: Plan, path: str | Path) -> Path:
         ax0.plot(it, mean, "--", color=_COLORS(0), lw=1, label=f"{label} population mean")
     vals = np.concatenate([best, mean])
     if vals.size and np.all(vals[np.isfinite(vals)] > 0):
-        ax0.set_yscale("log")
+        _plain_log_axis(ax0)
     ax1.plot(it, best, color=_COLORS(1), lw=1.8, label=f"{label} best")
     if np.isfinite(plan.fitness):
         ax1.axhline(plan.fitness, color="k", lw=0.8, ls=":", label=f"final (after stages) {plan.fitness:.2f}")
@@ -179,4 +202,5 @@ def plot_plan_convergence(plan: Plan, path: str | Path) -> Path:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle(f"{plan.scenario_name}: {label} convergence ({plan.n_agents} x {plan.n_iter}, {plan.nfev} rows)")
-    return _save(fig, path)
+    fig.subplots_adjust(left=0.07, right=0.985, bottom=0.12, top=0.88, wspace=0.2)
+    return _save(fig, path, bbox_inches=None)  # fixed margins: "tight" draws the figure twice
