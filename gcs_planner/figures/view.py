@@ -1,7 +1,7 @@
 """The interactive view of a plan, an export or a flight record: one self-contained HTML page.
 
-Built with plotly (the JavaScript library is embedded in the page: no CDN, no tile server, it works
-offline): a 3-D scene (terrain surface, no-fly cylinders, planned paths, start and goal slots), a
+Built with plotly (the JavaScript library is embedded in the page, gzip'ed, with the figure: no
+CDN, no tile server, it works offline; :func:`view_html`): a 3-D scene (terrain surface, no-fly cylinders, planned paths, start and goal slots), a
 top view and an altitude-over-time panel, and a time slider with a play button on the plan's clock
 (plotly frames) that moves every vehicle and writes the pairwise separations at that instant and
 each vehicle's nearest vehicle and zone into the box at the top left.  For an export folder the
@@ -475,13 +475,102 @@ def build_view_figure(vi: ViewInput, *, n_frames: int = 121) -> go.Figure:
     return fig
 
 
+CONFIG = {"displaylogo": False, "responsive": True, "scrollZoom": True}
+
+# The page's loader: the only JavaScript of gcs-planner.  plotly.js and the figure travel gzip'ed
+# and base64-encoded in two inert <script type="application/gzip"> elements; the browser unpacks
+# them (fetch of a data: URL decodes the base64 natively, DecompressionStream inflates, both in
+# parallel), runs plotly.js from a blob: URL, draws the figure and then adds the frames (as
+# plotly.py's own page does).  window.gcsView records when: {unpacked, drawn, framed} in ms since
+# navigation start.  Nothing is fetched from the network.
+_LOADER = """(function () {
+  var t = window.gcsView = {};
+  function unpack(id) {
+    var b64 = document.getElementById(id).textContent.trim();
+    return fetch("data:application/octet-stream;base64," + b64).then(function (r) {
+      return new Response(r.body.pipeThrough(new DecompressionStream("gzip"))).text();
+    });
+  }
+  var js = unpack("gcs-plotlyjs").then(function (code) {
+    return new Promise(function (ok, fail) {
+      var s = document.createElement("script");
+      s.onload = ok; s.onerror = fail;
+      s.src = URL.createObjectURL(new Blob([code], {type: "text/javascript"}));
+      document.head.appendChild(s);
+    });
+  });
+  var fig = unpack("gcs-figure").then(JSON.parse);
+  Promise.all([js, fig]).then(function (r) {
+    var f = r[1];
+    t.unpacked = performance.now();
+    return Plotly.newPlot("%(div)s", f.data, f.layout, f.config).then(function () {
+      t.drawn = performance.now();
+      performance.mark("gcs-view-drawn");
+      if (f.frames && f.frames.length) return Plotly.addFrames("%(div)s", f.frames);
+    });
+  }).then(function () { t.framed = performance.now(); }).catch(function (e) {
+    t.error = String(e);
+    document.getElementById("%(div)s").textContent = "gcs-planner view: this page could not be opened (" + e +
+      "); it needs a browser with DecompressionStream (Chrome 80, Firefox 113, Safari 16.4 or newer).";
+    console.error(e);
+  });
+})();"""
+
+
+def _gzip_b64(data: bytes) -> str:
+    import base64
+    import gzip
+
+    return base64.b64encode(gzip.compress(data, compresslevel=9, mtime=0)).decode("ascii")
+
+
+_PLOTLYJS_PACKED: dict[str, str] = {}  # plotly version -> plotly.min.js gzip + base64 (packed once per process)
+
+
+def _plotlyjs_packed() -> str:
+    import plotly
+    from plotly.offline import get_plotlyjs
+
+    if plotly.__version__ not in _PLOTLYJS_PACKED:
+        _PLOTLYJS_PACKED[plotly.__version__] = _gzip_b64(get_plotlyjs().encode("utf-8"))
+    return _PLOTLYJS_PACKED[plotly.__version__]
+
+
+def view_html(fig: go.Figure, *, div_id: str = "gcs-view") -> str:
+    """The page of ``fig``: one self-contained HTML document, plotly.js and the figure (data,
+    layout, config, frames) embedded gzip'ed + base64 and unpacked by the browser (see
+    ``_LOADER``): 2.1-2.3 MB for the default plan instead of 5.8 MB as plain text."""
+    import html as _html
+    import json
+
+    from plotly.io.json import to_json_plotly
+
+    fig_dict = fig.to_dict()
+    title = fig_dict.get("layout", {}).get("title", {}).get("text", "gcs-planner view")
+    title = _html.escape(title.split("<br>")[0].replace("<b>", "").replace("</b>", ""))
+    layout = fig_dict.get("layout", {})
+    width, height = layout.get("width"), layout.get("height")
+    size = (f"width:{width}px;" if width else "width:100%;") + (f"height:{height}px;" if height else "height:100%;")
+    payload = ('{"data":' + to_json_plotly(fig_dict.get("data", [])) + ',"layout":' + to_json_plotly(layout)
+               + ',"config":' + json.dumps(CONFIG) + ',"frames":' + to_json_plotly(fig_dict.get("frames", [])) + "}")
+    return (
+        "<!DOCTYPE html>\n<html>\n<head>\n<meta charset=\"utf-8\">\n"
+        f"<title>{title}</title>\n"
+        "<script>window.PlotlyConfig = {MathJaxConfig: 'local'};</script>\n"
+        "</head>\n<body style=\"margin:0\">\n"
+        f"<div id=\"{div_id}\" class=\"plotly-graph-div\" style=\"{size}\"></div>\n"
+        f"<script type=\"application/gzip\" id=\"gcs-plotlyjs\">{_plotlyjs_packed()}</script>\n"
+        f"<script type=\"application/gzip\" id=\"gcs-figure\">{_gzip_b64(payload.encode('utf-8'))}</script>\n"
+        f"<script>\n{_LOADER % {'div': div_id}}\n</script>\n"
+        "</body>\n</html>\n"
+    )
+
+
 def write_view_html(fig: go.Figure, path: str | Path) -> int:
-    """Write ``fig`` as one self-contained HTML page (plotly.js embedded, no network) atomically;
-    returns its size [bytes]."""
+    """Write ``fig`` as one self-contained HTML page (:func:`view_html`: plotly.js embedded, no
+    network) atomically; returns its size [bytes]."""
     from gcs_planner.plan_file import atomic_write_text
 
-    html = fig.to_html(include_plotlyjs=True, include_mathjax=False, full_html=True, auto_play=False,
-                       config={"displaylogo": False, "responsive": True, "scrollZoom": True},
-                       div_id="gcs-view")
+    html = view_html(fig)
     atomic_write_text(path, html)
     return len(html.encode("utf-8"))

@@ -78,6 +78,7 @@ class LoadedPage:
 
     def __init__(self, ctx, html: Path):
         self.page = ctx.new_page()
+        self.path = html
         self.errors: list[str] = []
         self.page.on("console", lambda m: self.errors.append(m.text) if m.type == "error" else None)
         self.page.on("pageerror", lambda e: self.errors.append(str(e)))
@@ -85,6 +86,18 @@ class LoadedPage:
         self.page.goto(html.resolve().as_uri(), wait_until="load")
         self.page.wait_for_function("() => { const g = document.querySelector('.js-plotly-plot');"
                                     " return g && g.data && g._fullLayout && g._transitionData; }")
+        # the page's own clock (ms since navigation start): unpacked, drawn (first draw done), framed
+        self.page.wait_for_function("() => window.gcsView && (window.gcsView.framed || window.gcsView.error)")
+        self.timing_ms = self.page.evaluate("() => window.gcsView")
+
+    def report_timing(self, capsys, what: str) -> None:
+        """Print (past pytest's capture) when the page was unpacked, first drawn and had its frames:
+        measured, never asserted (the machine is shared)."""
+        t = self.timing_ms
+        with capsys.disabled():
+            print(f"\n[view timing] {what}: {self.path.stat().st_size / 1e6:.2f} MB, plotly.js + figure unpacked "
+                  f"{t['unpacked'] / 1e3:.2f} s, first draw done {t['drawn'] / 1e3:.2f} s, frames added "
+                  f"{t['framed'] / 1e3:.2f} s after opening (load {' '.join(f'{v:.1f}' for v in os.getloadavg())})")
 
     def roles(self) -> list:
         return self.page.evaluate("() => document.querySelector('.js-plotly-plot').data"

@@ -29,7 +29,9 @@ def plan_page(default_result, browser_context, tmp_path_factory):
     return LoadedPage(browser_context, html)
 
 
-def test_default_scenario_loads_offline_with_5_paths_and_11_zones(plan_page, browser_context):
+def test_default_scenario_loads_offline_with_5_paths_and_11_zones(plan_page, browser_context, capsys):
+    plan_page.report_timing(capsys, "default plan page (121 frames)")
+    assert plan_page.timing_ms["drawn"] <= plan_page.timing_ms["framed"]
     roles = plan_page.roles()
     assert roles.count("path") == 5 and roles.count("zone") == 11
     for role in ("terrain", "start", "goal", "now", "now_top", "now_altitude"):
@@ -78,12 +80,13 @@ def test_screenshot_is_not_blank(plan_page, tmp_path):
     assert _variance_of(region)[0] > 10
 
 
-def test_record_page_moves_flown_markers(default_result, browser_context, tmp_path):
+def test_record_page_moves_flown_markers(default_result, browser_context, tmp_path, capsys):
     plan, path = default_result
     vi = load_view_input(write_record(plan, path, tmp_path / "rec"))
     html = tmp_path / "record.html"
     write_view_html(build_view_figure(vi, n_frames=9), html)
     page = LoadedPage(browser_context, html)
+    page.report_timing(capsys, "flight record page (9 frames)")
     roles = page.roles()
     assert roles.count("flown") == 5 and roles.count("traffic") == 2 and "events" in roles
     page.step_slider(4)

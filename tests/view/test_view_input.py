@@ -144,3 +144,36 @@ def test_cli_view_writes_one_offline_page(default_result, tmp_path):
     assert not re.search(r'<(script|link|img|iframe)[^>]+(src|href)="(https?:)?//', html)
     bad = CliRunner().invoke(app, ["view", str(tmp_path / "none.json")])
     assert bad.exit_code == 4 and "no such file" in bad.output and "Traceback" not in bad.output
+
+
+def test_page_carries_plotlyjs_and_the_figure_packed(default_result, tmp_path):
+    """The page embeds plotly's own bundle and the whole figure (data, layout, frames) gzip'ed +
+    base64, which the page's loader unpacks: both decode back exactly, and the page is under
+    half the size of plotly's plain self-contained page of the same figure."""
+    import base64
+    import gzip
+    import re
+
+    from plotly.offline import get_plotlyjs
+
+    from gcs_planner.figures.view import write_view_html
+
+    _, path = default_result
+    fig = build_view_figure(load_view_input(path), n_frames=121)
+    out = tmp_path / "plan.html"
+    size = write_view_html(fig, out)
+    html = out.read_text()
+    assert size == len(html.encode("utf-8"))
+
+    def unpack(name):
+        m = re.search(rf'<script type="application/gzip" id="{name}">([A-Za-z0-9+/=]+)</script>', html)
+        assert m, name
+        return gzip.decompress(base64.b64decode(m.group(1))).decode("utf-8")
+
+    assert unpack("gcs-plotlyjs") == get_plotlyjs()
+    tree = json.loads(unpack("gcs-figure"))
+    assert [d["meta"]["role"] for d in tree["data"]] == _roles(fig)
+    assert len(tree["frames"]) == 121 and tree["frames"][-1]["name"] == fig.frames[-1].name
+    assert tree["config"]["displaylogo"] is False
+    plain = fig.to_html(include_plotlyjs=True, full_html=True)
+    assert size < len(plain.encode("utf-8")) / 2
