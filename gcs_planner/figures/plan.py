@@ -30,7 +30,8 @@ def save_figure(fig: Any, path: str | Path, *, dpi: int = 110, **savefig_kw: Any
     from gcs_planner.plan_file import atomic_write_bytes
 
     savefig_kw.setdefault("bbox_inches", "tight")
-    # zlib level 1: a third of the encoding time of the default 6, files ~20 % larger
+    # zlib level 1: the default 6 was 0.28 s of a 6.5 s profile of the plan's three figures;
+    # files 4-9 % larger
     savefig_kw.setdefault("pil_kwargs", {"compress_level": 1})
     try:
         buf = io.BytesIO()
