@@ -67,7 +67,7 @@ def plan_command(
         t1 = time.perf_counter()
         split["imports"] = t1 - t0
         if aot.will_build():
-            typer.echo("compiling the planner's kernels: the first run on this machine (once, about 20-60 s) ...",
+            typer.echo("compiling the planner's kernels: the first run on this machine (once, about 20-80 s) ...",
                        err=True)
         aot.aot_table()  # load (or build, the first time) the kernels before the planner's clock starts
         t2 = time.perf_counter()

@@ -20,8 +20,9 @@ the first iteration.  Two parts:
   the dispatcher's.
 * The module is built on the first call of an ``aot`` kernel when it is missing (the first run
   after install or after a change of a kernel's source, numba, llvmlite, numpy, Python or CPU:
-  all are in the key): numba compiles the kernels (the time a cold JIT cache took) and the C
-  compiler links them, ~15-30 s in all, under a file lock (concurrent first runs wait for one
+  all are in the key): numba compiles the kernels and the C compiler links them, 17-80 s on
+  this shared 2-core machine depending on its load (a cold JIT cache of the default plan's
+  kernels: 5-40 s), under a file lock (concurrent first runs wait for one
   build).  :func:`will_build` tells a command to say so first.  When the build fails (no C
   compiler, numba without ``pycc``), one ``RuntimeWarning`` names the reason, a marker keeps
   later runs from retrying for the same key, and the JIT serves.
@@ -183,7 +184,10 @@ def build_key() -> str:
 
     h = hashlib.sha256()
     for mod in (*AOT_MODULES, __name__):
-        spec = importlib.util.find_spec(mod)
+        try:
+            spec = importlib.util.find_spec(mod)
+        except ModuleNotFoundError:  # a partial install (its parent package missing): the build will say so
+            spec = None
         h.update(Path(spec.origin).read_bytes() if spec and spec.origin else mod.encode())
     for pkg in ("numba", "llvmlite"):
         spec = importlib.util.find_spec(pkg)
