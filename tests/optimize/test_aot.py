@@ -170,16 +170,15 @@ print(json.dumps(out))
 
 
 def test_plans_are_the_same_with_either_path(tmp_path):
-    """Whole plans (default staged NI-GWO and plain MP-GWO) written by the CLI with the
-    ahead-of-time module and with ``GCS_KERNELS=jit``: the same result.json but the runtime."""
+    """The whole default plan (staged NI-GWO) written by the CLI with the ahead-of-time module and
+    with ``GCS_KERNELS=jit``: the same result.json but the runtime."""
     docs = {}
     for how in ("aot", "jit"):
         env = dict(os.environ, PYTHONPATH=str(ROOT))
         env.pop(aot.ENV, None)
         if how == "jit":
             env[aot.ENV] = "jit"
-        for args in (["--seed", "4"], ["paper-3uav-v-11nfz", "--algorithm", "mp-gwo", "--no-polish", "--seed", "2",
-                                       "--iters", "10"]):
+        for args in (["--seed", "4"],):  # the MP-GWO node test: bit for bit in the kernel test above
             out = tmp_path / f"{how}-{args[-1]}-{len(args)}"
             res = subprocess.run([sys.executable, "-m", "gcs_planner", "plan", *args, "--no-plots", "--out", str(out)],
                                  capture_output=True, text=True, env=env, timeout=600, cwd=tmp_path)
