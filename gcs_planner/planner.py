@@ -187,7 +187,7 @@ def _polygon_heights(problem: Problem, xy: np.ndarray, z: np.ndarray, modes: np.
     ``margin`` over its ceiling, near a ``MODE_UNDER`` zone with a floor at most ``margin`` under
     it; the raised profile is then the lowest one above those bounds that keeps every step within
     the encoding's ``dz_max`` (so the clip into the bounds does not undo the climb)."""
-    from gcs_planner.model.polygon_kernels import near_zone_2d
+    from gcs_planner.model.kernels import near_zone_2d
 
     enc = problem.enc
     ps = problem.model.polygons

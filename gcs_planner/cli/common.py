@@ -27,6 +27,39 @@ def user_errors() -> Iterator[None]:
         raise typer.Exit(130) from None
 
 
+#: set by the ``gcs-planner`` entry point (``app.main``): the command is the whole process
+STARTED_AS_PROCESS = False
+
+
+def process_age_s() -> float | None:
+    """Seconds since this process started (interpreter start-up and imports included), from
+    ``/proc/self/stat``'s start time and ``/proc/uptime`` (10 ms resolution); None where there is
+    no /proc."""
+    import os
+
+    try:
+        with open("/proc/self/stat", "rb") as f:
+            stat = f.read()
+        with open("/proc/uptime", "rb") as f:
+            uptime = float(f.read().split()[0])
+        start_ticks = int(stat[stat.rindex(b")") + 2:].split()[19])  # field 22: starttime
+        return max(0.0, uptime - start_ticks / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def command_time_s(t0: float) -> tuple[float, str]:
+    """(seconds, what they count) of a command that began at ``perf_counter()`` ``t0``: the
+    whole process's age when run as ``gcs-planner`` (what a user waits for), else (in-process,
+    e.g. CliRunner) the time since ``t0``."""
+    import time
+
+    age = process_age_s() if STARTED_AS_PROCESS else None
+    if age is not None:
+        return age, "since the process started"
+    return time.perf_counter() - t0, "in this process"
+
+
 def progress_enabled() -> bool:
     """Progress bars go to stderr, only when it is a terminal (or GCS_PROGRESS=1)."""
     import os
@@ -45,6 +78,21 @@ def progress_enabled() -> bool:
 #             link = open_link(url, backend, signing=signing)          # or MavConn(url, signing=...)
 #
 # print_signing_counts(...) prints the drop counters in a command's summary.
+
+def clock_rate_option():
+    """``--clock-rate R`` (hidden): the flight's clock runs R clock seconds per wall second
+    (:mod:`gcs_planner.clock`); for a mock on the same clock only (``gcs-planner mock --clock-rate R``,
+    or a test's ``MockFleet(clock=ScaledClock(R))``).  1 (real time) is the only rate for a vehicle."""
+    return typer.Option(1.0, "--clock-rate", hidden=True,
+                        help="Clock seconds per wall second, for a mock on the same clock only (1: real time).")
+
+
+def clock_of_rate(rate: float):
+    """The clock of ``--clock-rate``: real time at 1, else a ScaledClock (ConfigError if not > 0)."""
+    from gcs_planner.clock import REAL_CLOCK, ScaledClock
+
+    return REAL_CLOCK if rate == 1.0 else ScaledClock(rate)
+
 
 def signing_key_option():
     """``--signing-key FILE`` (or the file named by $GCS_SIGNING_KEY): a fresh typer option."""

@@ -13,16 +13,26 @@ integrates the mean of old and new velocity.
 
 from __future__ import annotations
 
+import hashlib
 import math
+from pathlib import Path
 
 import numpy as np
 from numba import njit
+from numba.core import config as _numba_config
 
-from gcs_planner.model.polygon_kernels import point_in, restore_cache_dir, salt_cache_dir
+from gcs_planner.model import kernels as _model_kernels
 from gcs_planner.optimize.numba_cache import configure as _configure_numba_cache
 
 _configure_numba_cache()  # before the first @njit: cache in the user's folder, not the package
-_CACHE_BASE = salt_cache_dir()  # these kernels call model.polygon_kernels: cache them by its source too
+#: the model's polygon test (``model.kernels.point_in``), as numba's dispatcher
+point_in = getattr(_model_kernels.point_in, "dispatcher", _model_kernels.point_in)
+# numba keys a cached kernel on its own file only: this module's kernels call point_in of
+# model/kernels.py, so they cache in a folder named after that file's source too (else, after a
+# change there, they would keep running its old code); restored after the last @njit below
+_CACHE_BASE = str(_numba_config.CACHE_DIR)
+_numba_config.CACHE_DIR = str(Path(_CACHE_BASE) / (
+    "model-" + hashlib.sha1(Path(_model_kernels.__file__).read_bytes()).hexdigest()[:12]))
 
 
 @njit(cache=True, error_model="numpy")
@@ -149,4 +159,4 @@ def raw_terms_kernel(p0, v0, cmds, a_h, a_z, tau, dt, n, obs_p0, obs_v, r_eff2, 
     return ttc, hit, clear, worst, track, sync
 
 
-restore_cache_dir(_CACHE_BASE)  # after the last @njit of this module
+_numba_config.CACHE_DIR = _CACHE_BASE  # after the last @njit of this module

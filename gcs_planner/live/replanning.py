@@ -29,6 +29,7 @@ from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
+from gcs_planner.clock import Clock
 from gcs_planner.errors import ConfigError, GcsPlannerError
 from gcs_planner.live.state import VehicleState
 from gcs_planner.plan import NoFlyZoneM, Plan, PolygonZoneM
@@ -48,6 +49,7 @@ class ReplanHost(Protocol):
     started: bool  # the formation has been started on the plan's clock
     runs: Sequence[Any]  # per vehicle: ``index``, ``pos_m``, ``vel_mps`` (plan frame), ``sm.state``
     t_plan_s: float  # the plan clock now [s]
+    clock: Clock  # the flight's time base (gcs_planner.clock): the blocked rule, the zones file poll
 
     def switch_plan(self, plan: Plan) -> None:
         """Fly ``plan`` from now on (every vehicle at one instant)."""
@@ -108,6 +110,7 @@ class LiveReplanner:
         self._blocked_since: dict[int, float] = {}
         self._t_last = -math.inf
         self._pool: ThreadPoolExecutor | None = None
+        self._warming: asyncio.Future | None = None
         safety = loop.plan.safety_distance_m if loop.plan.safety_distance_m > 0 else 5.0
         self._blocked_dist_m = cfg.blocked_dist_m or 2.0 * safety
         self._height_default = zone_top_default(loop.plan)
@@ -150,13 +153,22 @@ class LiveReplanner:
             setter(self.zones)
 
     # ------------------------------------------------------------------ task
+    def start_warm_up(self) -> "asyncio.Future | None":
+        """Start the warm-up (``cfg.warm_up``) in the worker now (the loop does it while the vehicles
+        get ready, before any setpoint stream has to keep its rate); :meth:`run` awaits it."""
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="live-replan")
+        if self.cfg.warm_up and self._warming is None:
+            self._warming = asyncio.get_running_loop().run_in_executor(self._pool, self._warm_up)
+        return self._warming
+
     async def run(self) -> None:
         """Watch the zones file and the blocked rule; run the replans.  Cancelled with the flight."""
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="live-replan")
+        warming = self.start_warm_up()
         try:
             self._apply_zones()  # zones added before the start
-            if self.cfg.warm_up:
-                await asyncio.get_running_loop().run_in_executor(self._pool, self._warm_up)
+            if warming is not None:
+                await warming
             while True:
                 self._poll_file()
                 self._check_blocked()
@@ -165,10 +177,15 @@ class LiveReplanner:
                     continue
                 self._wake.clear()
                 try:
-                    await asyncio.wait_for(self._wake.wait(), timeout=self.cfg.zones_poll_s)
+                    await asyncio.wait_for(self._wake.wait(), timeout=self.loop.clock.wall_s(self.cfg.zones_poll_s))
                 except asyncio.TimeoutError:
                     pass
         finally:
+            self.shutdown()
+
+    def shutdown(self) -> None:
+        """Stop the worker (a warm-up or replan still running ends on its own; nothing waits for it)."""
+        if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
 
     def _poll_file(self) -> None:
@@ -201,7 +218,7 @@ class LiveReplanner:
     def _check_blocked(self) -> None:
         if not self.cfg.blocked_s or not self.loop.started:
             return
-        now = time.monotonic()
+        now = self.loop.clock.now_s()
         plan = self.loop.plan
         for v in self.loop.runs:
             blocked = (v.sm.state is VehicleState.FOLLOWING and v.pos_m is not None
@@ -279,7 +296,7 @@ class LiveReplanner:
             return
         finally:
             self._running = False
-            self._t_last = time.monotonic()
+            self._t_last = self.loop.clock.now_s()
         # the switch: one instant for every vehicle
         self.loop.switch_plan(rp.plan)
         self._apply_zones()  # zones added while it ran stay in the DWA's set (a new replan is pending)

@@ -1,5 +1,5 @@
 """Polygonal-prism no-fly zones and the operating area in the model: flat arrays and the numpy
-reference geometry (the numba twins are in :mod:`gcs_planner.model.polygon_kernels`).
+reference geometry (the numba twins are in :mod:`gcs_planner.model.kernels`).
 
 A zone (:class:`gcs_planner.plan.PolygonZoneM`) is forbidden horizontally inside its outer ring and
 outside its holes (the even-odd rule over all its rings' edges), for floor < z < ceiling.  The
@@ -192,7 +192,7 @@ EMPTY = PolygonSet(edges=np.zeros((0, 6)), edge_zone=np.zeros(0, dtype=np.int64)
 
 def _point_edge_terms(x: np.ndarray, y: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Points (...,) against edges e (..., 6) broadcast: (crossing flag of the even-odd ray test,
-    squared distance to the edge [m^2]).  The formulas of ``polygon_kernels.odd_crossings`` and
+    squared distance to the edge [m^2]).  The formulas of ``kernels.odd_crossings`` and
     ``boundary_d2``."""
     ax, ay, bx, by = e[..., 0], e[..., 1], e[..., 2], e[..., 3]
     cross = ((ay <= y) != (by <= y)) & (x < ax + (y - ay) * e[..., 4])
@@ -251,7 +251,7 @@ def _breakpoints(ax, ay, sx, sy, ze, zm):
     where the horizontal projection meets an edge (a collinear edge gives its two ends), with 0
     and 1, absent ones +inf (K: the most any (segment, zone) has); (n, P) proper: every meeting a
     strict crossing, the values strictly increasing, none at 1/2).  The formulas of
-    ``polygon_kernels.breakpoints`` (an edge whose y range is apart from the segment's is skipped)."""
+    ``kernels.breakpoints`` (an edge whose y range is apart from the segment's is skipped)."""
     qx0, qy0 = ze[..., 0], ze[..., 1]  # (P, Emax)
     wx, wy = ze[..., 2] - qx0, ze[..., 3] - qy0
     s2 = (sx * sx + sy * sy)[..., None]  # (n, 1, 1)
@@ -295,7 +295,7 @@ def _intervals(a: np.ndarray, s: np.ndarray, ze: np.ndarray, zm: np.ndarray, bp:
     t0, t1, tm (n, P, K-1), inside (n, P, K-1) midpoint strictly inside, depth (n, P, K-1)
     midpoint distance to the boundary [m], midpoint off the boundary (n, P, K-1)).  A midpoint's
     even-odd test is its own, or, where the breakpoints are proper, alternates from the test of
-    the segment's midpoint 1/2 (as ``polygon_kernels.sub_odd``)."""
+    the segment's midpoint 1/2 (as ``kernels.sub_odd``)."""
     T, proper = bp if bp is not None else _breakpoints(a[:, 0, None], a[:, 1, None], s[:, 0, None],
                                                         s[:, 1, None], ze, zm)
     valid = np.isfinite(T[..., 1:]) & (T[..., 1:] > T[..., :-1])
@@ -342,7 +342,7 @@ def segment_polygon_hits(a_m: np.ndarray, b_m: np.ndarray, ps: PolygonSet) -> np
 def _prefilter(a: np.ndarray, s: np.ndarray, ps: PolygonSet) -> np.ndarray:
     """(k, P) True where segment a + t s (k, 3) may touch zone k's prism: its box meets the zone's
     box and its height range meets (floor, ceiling).  Where False nothing of the segment is
-    inside (the same test as ``polygon_kernels.zone_threat``, so both skip the same pairs)."""
+    inside (the same test as ``kernels.zone_threat``, so both skip the same pairs)."""
     ex, ey, ez = a[:, 0] + s[:, 0], a[:, 1] + s[:, 1], a[:, 2] + s[:, 2]
     x_lo, x_hi = np.minimum(a[:, 0], ex)[:, None], np.maximum(a[:, 0], ex)[:, None]
     y_lo, y_hi = np.minimum(a[:, 1], ey)[:, None], np.maximum(a[:, 1], ey)[:, None]
@@ -361,7 +361,7 @@ def polygon_threat_terms(a_m: np.ndarray, s_m: np.ndarray, ps: PolygonSet) -> tu
     point to the axis).  A sample is inside as the sub-interval holding it (its own even-odd test
     when it lies on a breakpoint), at its own distance to the boundary (> 0); ``crossed`` counts
     the zones the segment crosses (the exact test).  The reference of
-    ``polygon_kernels.zone_threat`` (costs.py weights it like the cylinders)."""
+    ``kernels.zone_threat`` (costs.py weights it like the cylinders)."""
     from gcs_planner.model.costs import SAMPLE_FRACTIONS, THREAT_MIN_DIST_FRAC, THREAT_SCALE
 
     a = np.asarray(a_m, dtype=float).reshape(-1, 3)

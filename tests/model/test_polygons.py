@@ -14,7 +14,7 @@ from _model_scenarios import make_scenario
 from gcs_planner.model import build_problem
 from gcs_planner.model.costs import CROSSING_PENALTY, node_violations, raw_terms_numpy
 from gcs_planner.model.kernels import node_violations_numba, raw_terms_numba
-from gcs_planner.model.polygon_kernels import scratch, segment_hits_kernel, signed_distance_kernel
+from gcs_planner.model.kernels import scratch, segment_hits_kernel, signed_distance_kernel
 from gcs_planner.model.polygons import (area_set, points_inside, polygon_set, polygon_signed_distance_m,
                                         segment_crosses, segment_exits_area, segment_polygon_hits,
                                         signed_distance_m)
@@ -242,15 +242,17 @@ def test_plan_carries_the_zones_and_the_area():
     assert m["area_exits"] == 0 and not plan.success and "crossing" in plan.message
 
 
-def test_kernels_calling_the_polygon_helpers_are_cached_by_their_source():
-    """numba keys a cached kernel on its own file: the kernels that call polygon_kernels cache in a
-    folder named after its source, so a change there recompiles them (not the stale old helpers)."""
+def test_the_dwa_kernel_is_cached_by_the_model_kernels_source_too():
+    """numba keys a cached kernel on its own file: the DWA kernel calls model.kernels.point_in, so it
+    caches in a folder named after model/kernels.py's source (a change there recompiles it, not
+    the stale old helper)."""
+    import hashlib
+    from pathlib import Path
+
     from gcs_planner.dwa import kernel as dwa_kernel
-    from gcs_planner.model import kernels, polygon_kernels
+    from gcs_planner.model import kernels
     from gcs_planner.optimize import hunt
 
-    salt = f"polygons-{polygon_kernels.SOURCE_STAMP}"
-    assert salt in str(kernels.raw_terms_kernel._cache._cache_path)
-    assert salt in str(kernels.lateral_dp_kernel._cache._cache_path)
+    salt = "model-" + hashlib.sha1(Path(kernels.__file__).read_bytes()).hexdigest()[:12]
     assert salt in str(dwa_kernel.raw_terms_kernel._cache._cache_path)
     assert salt not in str(hunt._hunt_kernel._cache._cache_path)  # the others: the usual folder
