@@ -185,7 +185,9 @@ def raw_terms_numpy(model: CostModel, X: np.ndarray) -> np.ndarray:
         gc = np.where(hit, THREAT_SCALE * r / np.maximum(dc, THREAT_MIN_DIST_FRAC * r), 0.0).sum(axis=3)
         out[:, 1] = (ls / cell / 5.0 * (g + gc)).sum(axis=(1, 2)) + CROSSING_PENALTY * hit.sum(axis=(1, 2, 3))
     if model.polygons.n:  # prisms: the same reading with depth against R_k (docs/model.md)
-        gp, crossed = polygon_threat_terms(A.reshape(-1, 3), seg.reshape(-1, 3), model.polygons)
+        gp, crossed = polygon_threat_terms(A.reshape(-1, 3), seg.reshape(-1, 3), model.polygons,
+                                           fractions=SAMPLE_FRACTIONS, scale=THREAT_SCALE,
+                                           min_frac=THREAT_MIN_DIST_FRAC)
         out[:, 1] += ((ls.reshape(-1) / cell / 5.0 * gp).reshape(n, -1).sum(axis=1)
                       + CROSSING_PENALTY * crossed.reshape(n, -1).sum(axis=1))
     if model.area.n:  # outside the operating area: the band penalty at the same points, a crossing per exit

@@ -352,9 +352,12 @@ def _prefilter(a: np.ndarray, s: np.ndarray, ps: PolygonSet) -> np.ndarray:
              | (z_hi <= ps.floor) | (z_lo >= ps.ceiling))
 
 
-def polygon_threat_terms(a_m: np.ndarray, s_m: np.ndarray, ps: PolygonSet) -> tuple[np.ndarray, np.ndarray]:
+def polygon_threat_terms(a_m: np.ndarray, s_m: np.ndarray, ps: PolygonSet, *, fractions: np.ndarray,
+                         scale: float, min_frac: float) -> tuple[np.ndarray, np.ndarray]:
     """Threat of segments a + t s (k, 3) [m] against the prisms: (g (k,), crossed (k,) int).
 
+    ``fractions`` (5,) the samples along the segment, ``scale`` and ``min_frac`` the threat's
+    ``THREAT_SCALE`` and ``THREAT_MIN_DIST_FRAC`` (``model.costs`` passes its constants).
     ``g`` sums ``THREAT_SCALE R / max(R - depth, THREAT_MIN_DIST_FRAC R)`` over the points strictly
     inside a prism among the five samples 0, 1/4, .., 1 and the midpoint of every inside
     sub-interval (the cylinders' sixth point: for a circle, the middle of the chord is the closest
@@ -362,8 +365,7 @@ def polygon_threat_terms(a_m: np.ndarray, s_m: np.ndarray, ps: PolygonSet) -> tu
     when it lies on a breakpoint), at its own distance to the boundary (> 0); ``crossed`` counts
     the zones the segment crosses (the exact test).  The reference of
     ``kernels.zone_threat`` (costs.py weights it like the cylinders)."""
-    from gcs_planner.model.costs import SAMPLE_FRACTIONS, THREAT_MIN_DIST_FRAC, THREAT_SCALE
-
+    SAMPLE_FRACTIONS, THREAT_SCALE, THREAT_MIN_DIST_FRAC = np.asarray(fractions, dtype=float), scale, min_frac
     a = np.asarray(a_m, dtype=float).reshape(-1, 3)
     s = np.asarray(s_m, dtype=float).reshape(-1, 3)
     g = np.zeros(len(a))

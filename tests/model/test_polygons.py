@@ -201,6 +201,7 @@ def test_raw_terms_numba_equal_numpy_with_polygons_and_area(seed):
 
 def test_polygon_crossings_cost_the_penalty_the_metrics_count():
     """The cost's crossing count per segment is the metrics' exact test, segment by segment."""
+    from gcs_planner.model.costs import SAMPLE_FRACTIONS, THREAT_MIN_DIST_FRAC, THREAT_SCALE
     from gcs_planner.model.polygons import polygon_threat_terms
 
     p = build_problem(_polygon_scenario(n_waypoints=6, nfz=()), backend="numpy")
@@ -208,7 +209,8 @@ def test_polygon_crossings_cost_the_penalty_the_metrics_count():
     X = rng.uniform(p.bounds[:, 0], p.bounds[:, 1], (60, p.dim)) * rng.choice([0.1, 0.5, 1.0], (60, 1))
     wp = p.decode(X)
     A, B = wp[:, :, :-1].reshape(-1, 3), wp[:, :, 1:].reshape(-1, 3)
-    _, crossed = polygon_threat_terms(A, B - A, p.model.polygons)
+    _, crossed = polygon_threat_terms(A, B - A, p.model.polygons, fractions=SAMPLE_FRACTIONS, scale=THREAT_SCALE,
+                                      min_frac=THREAT_MIN_DIST_FRAC)
     hits = segment_polygon_hits(A, B, p.model.polygons)
     np.testing.assert_array_equal(crossed, hits.sum(axis=1))
     assert crossed.max() > 0 and crossed.min() == 0
