@@ -319,20 +319,10 @@ class _Remaining:
                            for a, b, r, h in self._zones]
             tree.pop("nfz_polygon", None)
             if self._polygons:
-                tree["nfz_polygon"] = [_polygon_table(z) for z in self._polygons]
+                from gcs_planner.scenario.schema import polygon_table
+
+                tree["nfz_polygon"] = [polygon_table(z) for z in self._polygons]
         return tree
-
-
-def _polygon_table(z: PolygonZoneM) -> dict[str, Any]:
-    """The scenario's ``[[nfz_polygon]]`` table of a zone (ENU form)."""
-    out: dict[str, Any] = {"name": z.name} if z.name else {}
-    out["points_m"] = [list(p) for p in z.outer_m]
-    if z.holes_m:
-        out["holes_m"] = [[list(p) for p in h] for h in z.holes_m]
-    if z.floor_m is not None:
-        out["floor_m"] = z.floor_m
-    out["ceiling_m"] = z.ceiling_m
-    return out
 
 
 def _timing(lengths: np.ndarray, n_inner: int, t_left_s: float, limits: Any) -> tuple[float, float]:

@@ -75,6 +75,19 @@ def _pair_segment_cost(wp, m, j, s, delta, delta2, Q):
 # would keep their old code after they change.
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _closest_d2(cx, cy, ax, ay, sx, sy, s2):  # pragma: no cover - compiled
+    """Squared horizontal distance [m^2] from (cx, cy) to the segment a + t s, t in [0, 1]
+    (``s2 = |s|^2``); inlined with the caller's flags (the kernels' conservative filters)."""
+    qx = cx - ax
+    qy = cy - ay
+    t = (qx * sx + qy * sy) / s2 if s2 > 0 else 0.0
+    t = min(max(t, 0.0), 1.0)
+    qx -= t * sx
+    qy -= t * sy
+    return qx * qx + qy * qy
+
+
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def odd_crossings(edges, e0, e1, x, y):  # pragma: no cover - compiled
     """The even-odd ray test alone: an odd number of the edges edges[e0:e1] cross the ray east of
@@ -629,13 +642,7 @@ def raw_terms_kernel(X, S, G, au, lu, step, t_s, nfz, grid, gx0, gy0, gdx, gdy, 
                                 or min(ay, ey_) > ploose[k, 3] or max(az, ez_) <= ploose[k, 4]
                                 or min(az, ez_) >= ploose[k, 5]):
                             continue
-                        qx = pcirc[k, 0] - ax
-                        qy = pcirc[k, 1] - ay
-                        tq = (qx * sx + qy * sy) / s2 if s2 > 0 else 0.0
-                        tq = min(max(tq, 0.0), 1.0)
-                        qx -= tq * sx
-                        qy -= tq * sy
-                        if qx * qx + qy * qy > pcirc[k, 2] * pcirc[k, 2]:
+                        if _closest_d2(pcirc[k, 0], pcirc[k, 1], ax, ay, sx, sy, s2) > pcirc[k, 2] * pcirc[k, 2]:
                             continue  # misses the circle about the zone
                         # separating axes of the segment (its normal, its direction) against the
                         # zone's vertices, with a rounding slack: the segment's line passes beside it
@@ -925,14 +932,8 @@ def lateral_dp_kernel(ygrid, step, D, dy_max, s_xy, au, lu, nfz, margin, others,
                     if (min(ax, bx) - margin > pbox[i, 1] or max(ax, bx) + margin < pbox[i, 0]
                             or min(ay, by) - margin > pbox[i, 3] or max(ay, by) + margin < pbox[i, 2]):
                         continue
-                    qx = pcirc[i, 0] - ax
-                    qy = pcirc[i, 1] - ay
-                    tq = (qx * sx + qy * sy) / s2 if s2 > 0 else 0.0
-                    tq = min(max(tq, 0.0), 1.0)
-                    qx -= tq * sx
-                    qy -= tq * sy
                     rq = pcirc[i, 2] + margin
-                    if qx * qx + qy * qy >= rq * rq:
+                    if _closest_d2(pcirc[i, 0], pcirc[i, 1], ax, ay, sx, sy, s2) >= rq * rq:
                         continue  # clear of the circle about the zone, by the margin
                     if near_zone_2d(pe, pstart[i], pstart[i + 1], ax, ay, bx, by, margin):
                         c += pcost[i]

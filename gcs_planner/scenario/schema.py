@@ -193,17 +193,21 @@ class PolygonZone:
                             ceiling_m=self.ceiling_m, name=self.name)
 
     def to_dict(self) -> dict[str, Any]:
-        """The ``[[nfz_polygon]]`` table (ENU form; ``holes_m`` and ``floor_m`` only when set)."""
-        out: dict[str, Any] = {}
-        if self.name:
-            out["name"] = self.name
-        out["points_m"] = [list(p) for p in self.outer_m]
-        if self.holes_m:
-            out["holes_m"] = [[list(p) for p in h] for h in self.holes_m]
-        if self.floor_m is not None:
-            out["floor_m"] = self.floor_m
-        out["ceiling_m"] = self.ceiling_m
-        return out
+        """The ``[[nfz_polygon]]`` table (:func:`polygon_table`)."""
+        return polygon_table(self)
+
+
+def polygon_table(zone: "PolygonZone | PolygonZoneM") -> dict[str, Any]:
+    """A polygon zone (of a scenario or a plan) as its ``[[nfz_polygon]]`` table, ENU form:
+    ``name`` (when set), ``points_m``, ``holes_m`` and ``floor_m`` (when set), ``ceiling_m``."""
+    out: dict[str, Any] = {"name": zone.name} if zone.name else {}
+    out["points_m"] = [list(p) for p in zone.outer_m]
+    if zone.holes_m:
+        out["holes_m"] = [[list(p) for p in h] for h in zone.holes_m]
+    if zone.floor_m is not None:
+        out["floor_m"] = zone.floor_m
+    out["ceiling_m"] = zone.ceiling_m
+    return out
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

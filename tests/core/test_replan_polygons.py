@@ -8,23 +8,10 @@ import pytest
 
 from gcs_planner.model.polygons import polygon_set, points_inside, segment_crosses
 from gcs_planner.plan import PolygonZoneM
-from gcs_planner.replan import ReplanError, ReplanState, plan_world, replan, vehicles_in_zones
+from gcs_planner.replan import ReplanError, replan, vehicles_in_zones
 
 
-@pytest.fixture(scope="module")
-def copter():
-    from gcs_planner.planner import plan_mission
-    from gcs_planner.scenario import load_scenario
-
-    plan = plan_mission(load_scenario("copter-3uav-v"), seed=1)
-    assert plan.success
-    return plan, plan_world(plan)
-
-
-def _state(plan, frac=0.3):
-    t = frac * plan.arrival_time_s
-    vel = (plan.position_at(t + 0.05) - plan.position_at(t - 0.05)) / 0.1
-    return ReplanState(pos_m=plan.position_at(t), vel_mps=vel, t_plan_s=t)
+from test_replan import _state, copter  # noqa: F401 - the same planned flight (a fixture) and states
 
 
 def _l_zone(c, size=14.0, name="new"):
