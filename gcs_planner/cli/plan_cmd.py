@@ -27,7 +27,10 @@ def _summary(plan, files: list[Path], command: tuple[float, str], split: dict[st
         f"fitness    {plan.fitness:.3f}  (length {c['length']:.1f}, threat {c['threat']:.2f}, "
         f"chara {c['chara']:.2f} [yaw {c['yaw']:.2f}, pitch {c['pitch']:.2f}, height {c['height']:.1f}], "
         f"coord {c['coord']:.1f})",
-        f"safety     no-fly-zone crossings {m['nfz_crossings']}, conflicts {m['conflicts']} "
+        f"safety     no-fly-zone crossings {m['nfz_crossings']}"
+        + (f" ({m.get('polygon_crossings', 0)} of polygons)" if plan.polygons else "")
+        + (f", operating-area exits {m.get('area_exits', 0)}" if plan.area_m else "")
+        + f", conflicts {m['conflicts']} "
         f"(min separation {m['min_separation_m']:.1f} m / {plan.safety_distance_m:g} m), "
         f"terrain-clearance violations {m['terrain_violations']}",
         f"length     mean {m['path_length_mean_m']:.1f} m ({m['path_length_mean_m'] / cell:.1f} cells) per UAV, "

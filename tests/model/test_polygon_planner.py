@@ -108,3 +108,26 @@ def polygon_modes_of(sc: Scenario) -> list[int]:
     from gcs_planner.model import build_problem
 
     return polygon_modes(build_problem(sc), 2.0 * sc.cell_size_m).tolist()
+
+
+def test_plan_command_on_a_polygon_scenario_file(tmp_path):
+    """`gcs-planner plan site.toml`: the ENU polygon tables in, a feasible plan around them out,
+    the zones and the area in result.json, the summary counting polygon crossings."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from gcs_planner.cli.app import app
+    from gcs_planner.scenario import to_toml
+
+    tree = copy.deepcopy(BASE)
+    tree["nfz_polygon"] = [{"name": "u", "points_m": U, "ceiling_m": 60.0}]
+    tree["area"] = {"points_m": [[-40, -140], [440, -140], [440, 140], [-40, 140]]}
+    path = tmp_path / "site.toml"
+    path.write_text(to_toml(tree))
+    r = CliRunner().invoke(app, ["plan", str(path), "--pop", "30", "--iters", "8", "--seed", "0", "--no-plots",
+                                 "--out", str(tmp_path / "out")])
+    assert r.exit_code == 0, r.output
+    assert "no-fly-zone crossings 0 (0 of polygons), operating-area exits 0" in r.output
+    doc = json.loads((tmp_path / "out" / "result.json").read_text())["plan"]
+    assert doc["polygons"][0]["name"] == "u" and len(doc["area_m"]) == 4 and doc["success"]
