@@ -73,6 +73,11 @@ class PSOSolver(Solver):
         self.pbest = np.empty((0, self.dim))
         self.pbest_f = np.empty(0)
 
+    def convergence_fun(self) -> np.ndarray:
+        """The personal bests ``(n_agents,)``: the ``tol`` / ``atol`` rule reads them (scipy DE's
+        population is its members' best points, too)."""
+        return self.pbest_f
+
     def _configure(self) -> None:
         o = self.options
         if not float(o["v_clamp"]) > 0.0:

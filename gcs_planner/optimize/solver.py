@@ -16,7 +16,13 @@ the last evaluation would never be evaluated and is not made.
 rows in all; rows asked for beyond it are not passed to ``fun`` and get fitness inf (so they never
 become the best), and the run ends after that iteration.  ``nfev == maxfev`` whenever it binds.
 
-Pure module: numpy only, no I/O, no global RNG.
+``tol`` / ``atol`` (off by default, so the paper's budgets are unchanged) end a run early by
+scipy's ``differential_evolution`` rule, checked after every iteration on the fitness values
+:meth:`Solver.convergence_fun` names for the method (the population; PSO: the personal bests)::
+
+    all finite  and  std(f) <= atol + tol * |mean(f)|
+
+Pure module: numpy (and the numba row clipping of ``fastclip.py``), no I/O, no global RNG.
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ from typing import Any, Callable, ClassVar
 import numpy as np
 
 from gcs_planner.errors import ConfigError
-from gcs_planner.optimize.result import OptimizeResult
+from gcs_planner.optimize.result import OptimizeResult, make_result
 
 ALGORITHMS: tuple[str, ...] = ("ni-gwo", "gwo", "mp-gwo", "pso", "abc")
 
@@ -43,6 +49,8 @@ DEFAULT_BUDGETS: dict[str, tuple[int, int]] = {
 
 Objective = Callable[[np.ndarray], np.ndarray]
 
+_MACHEPS = float(np.finfo(np.float64).eps)  # scipy's guard in the DE convergence value
+
 
 class Evaluator:
     """Wraps the user objective: clips rows into the bounds, maps NaN to inf, counts rows, and
@@ -51,15 +59,18 @@ class Evaluator:
     ``__call__(X)`` with X ``(n, dim)`` returns ``(Xc, f)``: the clipped rows ``(n, dim)`` and
     their fitness ``(n,)`` float64.  ``components(X)`` (MP-GWO only) is called on the same clipped
     rows and returns ``(n, k)``.  ``fun`` and ``components`` are called as ``fun(X, *args)``.
-    With ``maxfev`` set, only the first ``maxfev - nfev`` rows of a call are evaluated; the rest
-    get fitness inf (components inf) and are never passed to ``fun``; ``exhausted`` turns True.
+    With ``vectorized=False``, ``fun(x, *args) -> float`` is called once per row ``x`` ``(dim,)``
+    (``components`` stays vectorized).  With ``maxfev`` set, only the first ``maxfev - nfev`` rows
+    of a call are evaluated; the rest get fitness inf (components inf) and are never passed to
+    ``fun``; ``exhausted`` turns True.
     """
 
     def __init__(self, fun: Objective, low: np.ndarray, high: np.ndarray,
                  components: Objective | None = None,
                  fitness_of: Callable[[np.ndarray], np.ndarray] | None = None,
-                 args: tuple = (), maxfev: int | None = None) -> None:
+                 args: tuple = (), maxfev: int | None = None, vectorized: bool = True) -> None:
         self.fun = fun
+        self.vectorized = bool(vectorized)
         self.args = tuple(args)
         self.low = low  # (dim,)
         self.high = high  # (dim,)
@@ -99,17 +110,46 @@ class Evaluator:
         if n == 0:
             return Xc, out
         Xe = Xc if n == n_all else Xc[:n]
-        f = np.asarray(self.fun(Xe.copy(), *self.args), dtype=np.float64)
+        f = self._vectorized(Xe) if self.vectorized else self._row_by_row(Xe)
+        self.nfev += n
+        out[:n] = np.where(np.isnan(f), np.inf, f)
+        return Xc, out
+
+    def _vectorized(self, Xe: np.ndarray) -> np.ndarray:
+        """One call ``fun(X (n, dim)) -> (n,)`` (a 1-row call may return a scalar)."""
+        n = Xe.shape[0]
+        try:
+            f = np.asarray(self.fun(Xe.copy(), *self.args), dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"objective failed on rows of shape {Xe.shape} ({exc}); a "
+                              "vectorized objective takes (n, dim) and returns (n,); pass "
+                              "vectorized=False for a scalar objective f(x) -> float",
+                              field="fun") from exc
+        self.ncalls += 1
         if f.shape != (n,):
             f = f.reshape(-1) if f.size == n else f
             if f.shape != (n,):
+                hint = ("pass vectorized=False for a scalar objective f(x) -> float"
+                        if f.ndim == 0 else "rows are solutions (scipy's differential_evolution"
+                        "(vectorized=True) passes columns: wrap it as lambda X: f(X.T))")
                 raise ConfigError(
                     f"objective returned shape {np.shape(f)} for a population of shape "
-                    f"{Xe.shape}; it must return ({n},)", field="fun")
-        self.nfev += n
-        self.ncalls += 1
-        out[:n] = np.where(np.isnan(f), np.inf, f)
-        return Xc, out
+                    f"{Xe.shape}; it must return ({n},): {hint}", field="fun")
+        return f
+
+    def _row_by_row(self, Xe: np.ndarray) -> np.ndarray:
+        """``vectorized=False``: one call ``fun(x (dim,)) -> float`` per row (a copy of the row)."""
+        rows = Xe.copy()
+        f = np.empty(rows.shape[0])
+        for i in range(rows.shape[0]):
+            v = np.asarray(self.fun(rows[i], *self.args), dtype=np.float64)
+            if v.size != 1:
+                raise ConfigError(f"objective returned shape {v.shape} for one row of shape "
+                                  f"{rows[i].shape}; with vectorized=False it must return a "
+                                  "scalar", field="fun")
+            f[i] = v.reshape(())
+            self.ncalls += 1
+        return f
 
     def with_components(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Clip and evaluate rows with their per-term costs: ``(Xc, f (n,), C (n, k))``.
@@ -210,10 +250,15 @@ class Solver:
                  repair: Callable[[np.ndarray], np.ndarray] | None = None,
                  options: dict[str, Any] | None = None,
                  fitness_of: Callable[[np.ndarray], np.ndarray] | None = None,
-                 args: Any = (), maxfev: int | None = None) -> None:
+                 args: Any = (), maxfev: int | None = None, x0: Any = None,
+                 tol: float | None = None, atol: float | None = None,
+                 vectorized: bool = True) -> None:
         self._t0 = time.perf_counter()
-        self.low, self.high = _check_bounds(bounds)
+        x0 = None if x0 is None else np.asarray(x0, dtype=np.float64)
+        self.low, self.high = _check_bounds(bounds, None if x0 is None else x0.size)
         self.dim = self.low.shape[0]
+        self.tol = _tolerance(tol, "tol")
+        self.atol = _tolerance(atol, "atol")
         default_n, default_it = DEFAULT_BUDGETS[self.method]
         self.n_agents = _positive_int(default_n if n_agents is None else n_agents, "n_agents",
                                       minimum=self._min_agents())
@@ -227,12 +272,15 @@ class Solver:
         if not isinstance(args, tuple):
             args = (args,)
         self.evaluator = Evaluator(fun, self.low, self.high, components, fitness_of,
-                                   args=args, maxfev=self.maxfev)
+                                   args=args, maxfev=self.maxfev, vectorized=vectorized)
         self.repair = repair
         self._init = None if init is None else np.asarray(init, dtype=np.float64)
         if self._init is not None and (self._init.ndim != 2 or self._init.shape[1] != self.dim):
-            raise ConfigError(f"init must have shape (m, {self.dim}), got {self._init.shape}",
+            hint = "; a single start point (dim,) is x0" if self._init.ndim == 1 else ""
+            raise ConfigError(f"init must have shape (m, {self.dim}), got {self._init.shape}{hint}",
                               field="init")
+        if x0 is not None:
+            self._init = _with_x0(x0, self._init, self.low, self.high)
         self.nit = 0
         self.best_x = np.full(self.dim, np.nan)
         self.best_f = np.inf
@@ -264,10 +312,16 @@ class Solver:
         """Rows one iteration evaluates (``n_agents``; ABC ``2 * food_number``)."""
         return self.n_agents
 
+    def convergence_fun(self) -> np.ndarray:
+        """The fitness values ``(P,)`` the ``tol`` / ``atol`` rule reads: the current population
+        (the wolf packs; ABC's food sources, kept greedily); PSO overrides it with the personal
+        bests (the swarm's own positions oscillate around them)."""
+        return self.population_fun
+
     def params(self) -> dict[str, Any]:
-        """Every parameter used, including the budgets."""
+        """Every parameter used, including the budgets and the tolerances."""
         return {"n_agents": self.n_agents, "maxiter": self.maxiter, "maxfev": self.maxfev,
-                **self._options}
+                "tol": self.tol, "atol": self.atol, **self._options}
 
     def _check_option_keys(self, options: Mapping[str, Any]) -> None:
         unknown = set(options) - set(self.DEFAULT_OPTIONS)
@@ -330,8 +384,37 @@ class Solver:
 
     @property
     def done(self) -> bool:
-        """True when ``maxiter`` iterations are done or the ``maxfev`` rows are spent."""
-        return self.nit >= self.maxiter or self.evaluator.exhausted
+        """True when ``maxiter`` iterations are done, the ``maxfev`` rows are spent or the
+        population has converged (``tol`` / ``atol``)."""
+        return self.nit >= self.maxiter or self.evaluator.exhausted or self.converged()
+
+    def _spread(self) -> tuple[float, float] | None:
+        """(std, |mean|) of :meth:`convergence_fun`, None if empty or not all finite."""
+        f = self.convergence_fun()
+        if self.nit == 0 or f.size == 0 or not np.all(np.isfinite(f)):
+            return None
+        return float(np.std(f)), float(abs(np.mean(f)))
+
+    def converged(self) -> bool:
+        """scipy DE's rule: every value finite and ``std <= atol + tol * |mean|`` (False while
+        ``tol`` and ``atol`` are both None, the default)."""
+        if self.tol is None and self.atol is None:
+            return False
+        s = self._spread()
+        return s is not None and s[0] <= (self.atol or 0.0) + (self.tol or 0.0) * s[1]
+
+    def convergence_value(self) -> float:
+        """The ``convergence`` of a ``callback(xk, convergence)`` (scipy DE's value
+        ``tol / (std / |mean| + eps)``, generalised to ``(atol + tol |mean|) / std``): above 1
+        the population has converged.  0 when ``tol`` and ``atol`` are off or a value is inf."""
+        s = self._spread()
+        if s is None or (self.tol is None and self.atol is None):
+            return 0.0
+        std, mean = s
+        tol, atol = self.tol or 0.0, self.atol or 0.0
+        if atol == 0.0:
+            return tol / (std / (mean + _MACHEPS) + _MACHEPS)
+        return (atol + tol * mean) / (std + _MACHEPS)
 
     def step(self) -> None:
         """Do one iteration (``self.nit`` is its 0-based index) and record the histories.
@@ -347,22 +430,35 @@ class Solver:
         finite = self.population_fun[np.isfinite(self.population_fun)]
         self._mean_hist.append(float(finite.mean()) if finite.size else np.inf)
 
-    def result(self, message: str = "") -> OptimizeResult:
-        """Snapshot of the current state as an :class:`OptimizeResult` (arrays are copies)."""
+    def status(self) -> tuple[int, str]:
+        """(``status`` code, message) of the current state (``result.STATUS``): converged 0,
+        ``maxfev`` spent 1, ``maxiter`` done 2, else -1 (in progress)."""
+        if self.converged():
+            std, mean = self._spread() or (0.0, 0.0)
+            return 0, (f"converged: fitness std {std:.6g} <= atol + tol * |mean| = "
+                       f"{(self.atol or 0.0) + (self.tol or 0.0) * mean:.6g}")
+        if self.evaluator.exhausted:
+            return 1, "maximum number of function evaluations reached"
+        if self.nit >= self.maxiter:
+            return 2, "maximum number of iterations reached"
+        return -1, f"in progress: iteration {self.nit} of {self.maxiter}"
+
+    def result(self, message: str = "", status: int | None = None) -> OptimizeResult:
+        """Snapshot of the current state as an :class:`OptimizeResult` (arrays are copies).
+
+        ``message`` and ``status`` default to :meth:`status`; ``success`` is True iff a finite
+        fitness value was found (whatever stopped the run)."""
         success = bool(np.isfinite(self.best_f))
-        if not message:
-            if self.evaluator.exhausted:
-                message = "maximum number of function evaluations reached"
-            elif self.nit >= self.maxiter:
-                message = "maximum number of iterations reached"
-            else:
-                message = f"in progress: iteration {self.nit} of {self.maxiter}"
+        if not message or status is None:
+            own_status, own_message = self.status()
+            message = message or own_message
+            status = own_status if status is None else status
         if not success:
             message += "; no finite fitness value was found"
         x = self.best_x if not np.isnan(self.best_x[0]) else self.low.copy()
-        return OptimizeResult(
+        return make_result(
             x=np.array(x, dtype=np.float64), fun=float(self.best_f), nit=self.nit,
-            nfev=self.nfev, success=success, message=message,
+            nfev=self.nfev, success=success, status=int(status), message=message,
             population=self.population.copy(), population_fun=self.population_fun.copy(),
             best_history=np.array(self._best_hist, dtype=np.float64),
             mean_history=np.array(self._mean_hist, dtype=np.float64),
@@ -370,20 +466,68 @@ class Solver:
             params=self.params())
 
 
-def _check_bounds(bounds: Any) -> tuple[np.ndarray, np.ndarray]:
-    try:
-        b = np.asarray(bounds, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"bounds must be a (dim, 2) array of [low, high]: {exc}",
-                          field="bounds") from None
+def _check_bounds(bounds: Any, dim: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(low (dim,), high (dim,)) from a ``(dim, 2)`` array / a sequence of (low, high) pairs, or
+    a ``scipy.optimize.Bounds`` (anything with ``lb`` and ``ub``; broadcast to ``dim``, the length
+    of ``x0``, when it is given).  Every bound must be finite: a population needs a box."""
+    if hasattr(bounds, "lb") and hasattr(bounds, "ub"):
+        try:
+            lb = np.asarray(bounds.lb, dtype=np.float64)
+            ub = np.asarray(bounds.ub, dtype=np.float64)
+            shape = np.broadcast_shapes(lb.shape, ub.shape)
+            if dim is not None:  # scalar (or 1-element) bounds take x0's length, as in scipy
+                shape = np.broadcast_shapes(shape, (dim,))
+            shape = shape or (1,)
+            b = np.stack([np.broadcast_to(lb, shape), np.broadcast_to(ub, shape)], axis=-1)
+        except ValueError as exc:
+            raise ConfigError(f"Bounds lb and ub do not match: {exc}", field="bounds") from None
+    else:
+        try:
+            b = np.asarray(bounds, dtype=np.float64)  # a None bound becomes NaN
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"bounds must be a (dim, 2) array of [low, high], a sequence of "
+                              f"(low, high) pairs or a scipy.optimize.Bounds: {exc}",
+                              field="bounds") from None
     if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
         raise ConfigError(f"bounds must have shape (dim, 2), got {b.shape}", field="bounds")
     if not np.all(np.isfinite(b)):
-        raise ConfigError("bounds must be finite", field="bounds")
+        rows = np.flatnonzero(~np.all(np.isfinite(b), axis=1))[:5].tolist()
+        raise ConfigError(f"bounds must be finite (a population needs a box); row(s) {rows} "
+                          "are not (None, inf or NaN)", field="bounds")
     if np.any(b[:, 0] > b[:, 1]):
         rows = np.flatnonzero(b[:, 0] > b[:, 1])[:5].tolist()
         raise ConfigError(f"bounds have low > high in row(s) {rows}", field="bounds")
     return b[:, 0].copy(), b[:, 1].copy()
+
+
+def _with_x0(x0: np.ndarray, init: np.ndarray | None, low: np.ndarray,
+             high: np.ndarray) -> np.ndarray:
+    """The initial rows with ``x0`` (dim,) first, then ``init`` (scipy DE: x0 is a member of
+    the initial population).  x0 outside the bounds is refused, as scipy's DE does."""
+    dim = low.shape[0]
+    if x0.shape != (dim,):
+        hint = "; several start rows (m, dim) are init" if x0.ndim == 2 else ""
+        raise ConfigError(f"x0 must have shape ({dim},), got {x0.shape}{hint}", field="x0")
+    if not np.all(np.isfinite(x0)):
+        raise ConfigError("x0 must be finite", field="x0")
+    out = np.flatnonzero((x0 < low) | (x0 > high))
+    if out.size:
+        raise ConfigError(f"x0 lies outside the bounds in coordinate(s) {out[:5].tolist()}",
+                          field="x0")
+    return x0[None, :].copy() if init is None else np.vstack([x0[None, :], init])
+
+
+def _tolerance(value: Any, name: str) -> float | None:
+    if value is None:
+        return None
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = float("nan")
+    if isinstance(value, bool) or not v >= 0.0 or not np.isfinite(v):
+        raise ConfigError(f"{name} must be a finite number >= 0 (or None: off), got {value!r}",
+                          field=name)
+    return v
 
 
 def _positive_int(value: Any, name: str, minimum: int = 1) -> int:

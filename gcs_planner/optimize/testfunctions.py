@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from gcs_planner.optimize.result import OptimizeResult
+from gcs_planner.optimize.result import OptimizeResult, make_result
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -105,9 +105,9 @@ def random_search(fun: Any, bounds: Any, *, nfev: int, rng: Any = None,
         done += m
         hist.append(best_f)
     h = np.array(hist)
-    return OptimizeResult(x=best_x, fun=best_f, nit=h.size, nfev=done,
-                          success=bool(np.isfinite(best_f)), message="budget used",
-                          population=best_x[None, :], population_fun=np.array([best_f]),
-                          best_history=h, mean_history=h.copy(),
-                          wall_time_s=time.perf_counter() - t0, method="random",
-                          params={"nfev": nfev, "batch": batch})
+    return make_result(x=best_x, fun=best_f, nit=h.size, nfev=done,
+                       success=bool(np.isfinite(best_f)), status=1, message="budget used",
+                       population=best_x[None, :], population_fun=np.array([best_f]),
+                       best_history=h, mean_history=h.copy(),
+                       wall_time_s=time.perf_counter() - t0, method="random",
+                       params={"nfev": nfev, "batch": batch})

@@ -84,13 +84,13 @@ def test_args_reach_fun(method):
 def test_result_reads_like_scipy():
     r = minimize(sphere, BOUNDS, method="gwo", n_agents=10, maxiter=3, rng=0)
     assert r["x"] is r.x and r["fun"] == r.fun and r["nfev"] == r.nfev == 30
-    assert list(r.keys())[:6] == ["x", "fun", "nit", "nfev", "success", "message"]
+    assert list(r.keys())[:7] == ["x", "fun", "nit", "nfev", "success", "status", "message"]
     assert "population" in r and "jac" not in r
     assert dict(r)["nit"] == r.nit == 3 and r.get("jac") is None
     with pytest.raises(KeyError):
         r["jac"]
-    with pytest.raises(AttributeError):  # still frozen
-        r.fun = 0.0  # type: ignore[misc]
+    with pytest.raises(AttributeError):
+        r.jac  # noqa: B018
 
 
 def test_inertia_schedules():

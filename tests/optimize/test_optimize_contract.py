@@ -77,8 +77,7 @@ def test_result_shapes_and_consistency(method):
     np.testing.assert_allclose(r.population_fun, sphere_out(r.population))
     assert r.params["n_agents"] == N and r.params["maxiter"] == IT
     assert r.wall_time_s > 0
-    with pytest.raises(AttributeError):
-        r.fun = 0.0  # frozen
+    assert r.status == 2 and isinstance(r, dict)
 
 
 @pytest.mark.parametrize("method", ALGORITHMS)

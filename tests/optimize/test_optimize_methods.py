@@ -125,7 +125,8 @@ def test_pso_velocity_clamp_and_parameters():
     vmax = 0.01 * (fn.bounds[:, 1] - fn.bounds[:, 0])
     for a, b in zip(snaps, snaps[1:]):
         assert np.all(np.abs(b - a) <= vmax + 1e-12)
-    assert r.params | {} == {"n_agents": 20, "maxiter": 10, "maxfev": None, "w": 0.8, "c1": 1.45,
+    assert r.params | {} == {"n_agents": 20, "maxiter": 10, "maxfev": None, "tol": None, "atol": None,
+                             "w": 0.8, "c1": 1.45,
                              "c2": 1.5, "v_clamp": 0.01, "inertia": "constant", "w_end": 0.4,
                              "w_damp": 0.99, "boundary": "absorb"}
     with pytest.raises(ConfigError, match="v_clamp"):
