@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from typing import Any, Callable
 
 import numpy as np
@@ -51,6 +52,9 @@ POLISH_ITERS = 10
 POLISH_BATCH = 49
 POLISH_SIGMA = (0.01, 0.0005)  # first and last step scale, fraction of each variable's range
 POLISH_DENSITY = 0.05  # probability that a polish step moves a coordinate
+REPAIR_SEARCH_ROWS = 4000  # rows of one aimed search of the repair stage (model/repair.py)
+REPAIR_RESTARTS = 1  # restarts of construction + optimizer + polish when the aimed search is not enough
+REPAIR_ITER_FRACTION = 0.5  # a restart's iterations, as a fraction of the plan's
 
 ProgressFn = Callable[[int, int, float], None]  # (iteration done, total iterations, best fitness)
 
@@ -64,7 +68,7 @@ def construct_detour(problem: Problem, order: str = "index") -> np.ndarray:
     return _construct(problem, order)[0]
 
 
-def _construct(problem: Problem, order: str) -> tuple[np.ndarray, int]:
+def _construct(problem: Problem, order: str, first: tuple[int, ...] = ()) -> tuple[np.ndarray, int]:
     """(row (dim,), number of zone crossings / conflicts / box exits the programme could not
     avoid).
 
@@ -72,7 +76,8 @@ def _construct(problem: Problem, order: str) -> tuple[np.ndarray, int]:
     programme could not avoid a violation (boxed in by the UAVs planned before them, e.g. near a
     zone at the start or the goal) move to the front, in their order, and the pass is repeated,
     at most ``PROMOTION_ROUNDS`` times; the pass with the fewest violations is kept (the first on
-    ties, so a clean first pass costs nothing extra)."""
+    ties, so a clean first pass costs nothing extra).  ``first``: UAVs planned before all others
+    (the repair's restart puts a plan's violators there), in that order."""
     enc = problem.enc
     M = enc.n_uav
     if order == "index":
@@ -81,6 +86,9 @@ def _construct(problem: Problem, order: str) -> tuple[np.ndarray, int]:
         sequence = np.argsort(enc.starts_m[:, :2] @ enc.lateral_unit.mean(axis=0), kind="stable")
     else:
         raise ValueError(f"order must be 'index' or 'sweep', got {order!r}")
+    if first:
+        head = np.array(list(dict.fromkeys(int(u) for u in first)), dtype=np.int64)
+        sequence = np.concatenate([head, sequence[~np.isin(sequence, head)]])
     best_row, best_hard = None, None
     for _ in range(PROMOTION_ROUNDS + 1):
         row, hard = _construct_sequence(problem, sequence)
@@ -144,15 +152,15 @@ def _construct_sequence(problem: Problem, sequence: np.ndarray) -> tuple[np.ndar
     return enc.clip(enc.encode_local(lat[None], z[None]))[0], hard
 
 
-def seeded_rows(problem: Problem, n_agents: int,
-                rng: np.random.Generator) -> tuple[np.ndarray, dict[str, Any]]:
+def seeded_rows(problem: Problem, n_agents: int, rng: np.random.Generator,
+                first: tuple[int, ...] = ()) -> tuple[np.ndarray, dict[str, Any]]:
     """Stage 1 as data: the seeded rows ``(k, dim)`` of the initial population (the optimizer
     draws the other ``n_agents - k`` uniformly) and what the construction found.
 
     ``k = max(#constructions kept, round(SEED_FRACTION * n_agents))``: the constructions with
     the fewest unavoidable violations, then noisy copies of them (std ``SEED_NOISE`` of each
-    variable's range), clipped into the bounds."""
-    built = [_construct(problem, order) for order in CONSTRUCTION_ORDERS]
+    variable's range), clipped into the bounds.  ``first``: see :func:`_construct`."""
+    built = [_construct(problem, order, first) for order in CONSTRUCTION_ORDERS]
     fewest = min(h for _, h in built)  # keep the constructions with the fewest violations
     seeds = np.stack([x for x, h in built if h == fewest])
     b = problem.bounds
@@ -255,8 +263,45 @@ def plan_mission(
     params["stages"] = stages
     plan = problem.to_plan(x, res, algorithm=algorithm, seed=int_seed, n_agents=n_agents, n_iter=int(res.nit),
                            nfev=nfev, runtime_s=runtime, params=params)
+    if polish and res.status != 99:  # stage 3, only for a plan left with a crossing or a conflict
+        plan = _repair_stage(plan, problem, x, fx, rng.spawn(1)[0], t0, res, algorithm, n_agents, n_iter)
     if res.message and "callback" in res.message:
-        from dataclasses import replace
-
         plan = replace(plan, message=f"{plan.message}; {res.message}")
     return plan
+
+
+def repair_budget_rows(n_agents: int, n_iter: int) -> int:
+    """The most rows the repair stage may evaluate (two aimed searches and REPAIR_RESTARTS
+    restarts of REPAIR_ITER_FRACTION of the iterations, each with its polish and aimed search)."""
+    restart = n_agents * max(2, math.ceil(REPAIR_ITER_FRACTION * n_iter)) + 1 + POLISH_ITERS * POLISH_BATCH
+    return REPAIR_SEARCH_ROWS + REPAIR_RESTARTS * (restart + REPAIR_SEARCH_ROWS)
+
+
+def _repair_stage(plan: Plan, problem: Problem, x: np.ndarray, fx: float, rng: np.random.Generator,
+                  t0: float, res: Any, algorithm: str, n_agents: int, n_iter: int) -> Plan:
+    """Stage 3 (``model/repair.py``): a plan that is feasible gets ``metrics["repair"]`` saying so
+    and is otherwise the same; an infeasible one is repaired within :func:`repair_budget_rows`."""
+    from gcs_planner.model.repair import repair_row
+
+    budget = repair_budget_rows(n_agents, n_iter)
+    if plan.metrics["feasible"]:
+        rec = {"needed": False, "rows": 0, "restarts": 0, "wall_s": 0.0, "budget_rows": budget}
+        return replace(plan, metrics={**plan.metrics, "repair": rec})
+    from gcs_planner.optimize import minimize
+
+    iters = max(2, math.ceil(REPAIR_ITER_FRACTION * n_iter))
+
+    def restart(first: tuple[int, ...], g: np.random.Generator) -> tuple[np.ndarray, float, int]:
+        g_init, g_opt, g_pol = g.spawn(3)
+        init, _ = seeded_rows(problem, n_agents, g_init, first=first)
+        r = minimize(problem.fun, problem.bounds, method=algorithm, n_agents=n_agents, maxiter=iters, rng=g_opt,
+                     init=init, components=problem.components, fitness_of=problem.fitness_of, repair=problem.repair)
+        xr, fr, extra = _polish(problem, np.asarray(r.x, dtype=float), float(r.fun), g_pol)
+        return xr, fr, int(r.nfev) + extra
+
+    out = repair_row(problem, x, fx, rng, restart=restart, restarts=REPAIR_RESTARTS, max_rows=REPAIR_SEARCH_ROWS)
+    rec = {**out.record(problem.enc.n_nodes - 1), "budget_rows": budget}
+    params = {**plan.algorithm_params, "stages": {**plan.algorithm_params.get("stages", {}), "repair": rec}}
+    return problem.to_plan(out.x, res, algorithm=plan.algorithm, seed=plan.seed, n_agents=plan.n_agents,
+                           n_iter=plan.n_iter, nfev=plan.nfev + out.rows, runtime_s=time.perf_counter() - t0,
+                           params=params, extra_metrics={"repair": rec})

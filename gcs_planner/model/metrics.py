@@ -4,7 +4,8 @@ Input: waypoints (M, N, 3) ENU [m] with shared node times (N,) [s].  Unlike the 
 per segment), these are proofs:
 
 * no-fly-zone crossings: exact segment-versus-vertical-cylinder test (2-D segment-circle
-  intersection interval, then the segment's height over that interval against the top);
+  intersection interval, then the segment's height over that interval against the top), each
+  listed with how deep it reaches into the circle (``nfz_crossing_list``);
 * conflicts: minimum distance between two UAVs along the continuous timed segments (within one
   common time interval the relative motion is linear: the closed-form minimum of a quadratic);
 * terrain clearance: sampled densely along every segment (every ``sample_step_m``);
@@ -52,6 +53,22 @@ def segment_cylinder_hits(a_m: np.ndarray, b_m: np.ndarray, nfz: np.ndarray) -> 
     z_lo = a[..., 2] + lo * s[..., 2]
     z_hi = a[..., 2] + hi * s[..., 2]
     return horiz & (np.minimum(z_lo, z_hi) < nfz[:, 3])
+
+
+def segment_zone_depth_m(a_m: np.ndarray, b_m: np.ndarray, nfz: np.ndarray) -> np.ndarray:
+    """How far segments reach into vertical cylinders, horizontally: radius minus the 2-D distance
+    from the zone's axis to the segment [m] (positive inside the circle).
+
+    a_m, b_m (..., 3) (or (..., 2)) segment ends [m]; nfz (Z, 4).  Returns (..., Z)."""
+    a = np.asarray(a_m, dtype=float)[..., None, :2]
+    b = np.asarray(b_m, dtype=float)[..., None, :2]
+    nfz = np.asarray(nfz, dtype=float).reshape(-1, 4)
+    s = b - a
+    e = nfz[:, :2] - a
+    ss = np.sum(s * s, axis=-1)
+    t = np.clip(np.sum(e * s, axis=-1) / np.where(ss > 0, ss, 1.0), 0.0, 1.0)
+    d = e - t[..., None] * s
+    return nfz[:, 2] - np.sqrt(np.sum(d * d, axis=-1))
 
 
 def pairwise_min_distance(waypoints_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -106,6 +123,12 @@ def evaluate_metrics(
     hits = segment_cylinder_hits(A, B, nfz) if nfz.shape[0] else np.zeros((M, N - 1, 0), dtype=bool)
     crossings_per_uav = hits.sum(axis=(1, 2))
     zones_entered = [sorted(set(np.nonzero(hits[m])[1].tolist())) for m in range(M)]
+    crossing_list = []
+    if hits.any():
+        h_m, h_s, h_z = np.nonzero(hits)
+        depth = segment_zone_depth_m(A[h_m, h_s], B[h_m, h_s], nfz)[np.arange(h_m.size), h_z]
+        crossing_list = [{"uav": int(m), "segment": int(s), "zone": int(z), "depth_m": float(d),
+                          "radius_m": float(nfz[z, 2])} for m, s, z, d in zip(h_m, h_s, h_z, depth)]
 
     # conflicts along the continuous segments
     if M > 1:
@@ -160,6 +183,7 @@ def evaluate_metrics(
         "nfz_crossings": n_cross,
         "nfz_crossings_per_uav": crossings_per_uav.astype(int).tolist(),
         "nfz_zones_entered": zones_entered,
+        "nfz_crossing_list": crossing_list[:50],
         "conflicts": n_conflicts,
         "conflict_pairs": n_conflict_pairs,
         "conflicts_per_uav": conflicts_per_uav.astype(int).tolist(),
