@@ -42,6 +42,9 @@ SEED_FRACTION = 0.2  # share of the initial population seeded from the detour co
 SEED_NOISE = 0.02  # std of the seed copies' noise, as a fraction of each variable's range
 CONSTRUCTION_ORDERS = ("index", "sweep")  # one constructed seed per planning order
 DP_OFFSETS = 81  # lateral offsets in the construction grid
+DP_MARGIN_CELLS = 2.0  # the construction keeps this far from every zone's wall [cells]
+DP_OFFSETS_FINE = 241  # the repair's restart: a finer grid (31 m instead of 94 m at paper scale) ...
+DP_MARGIN_FINE_CELLS = 1.0  # ... and a thinner margin, for gaps the default grid steps over
 DP_REACH = 0.35  # grid spans +- this fraction of the track length (capped by the yaw reach)
 DP_SEPARATION = 1.2  # construction prefers this multiple of the safety distance (horizontally)
 DP_PENALTY = 1.0e6  # construction cost of a horizontal conflict [m]; the unit of "violations"
@@ -68,7 +71,8 @@ def construct_detour(problem: Problem, order: str = "index") -> np.ndarray:
     return _construct(problem, order)[0]
 
 
-def _construct(problem: Problem, order: str, first: tuple[int, ...] = ()) -> tuple[np.ndarray, int]:
+def _construct(problem: Problem, order: str, first: tuple[int, ...] = (),
+               fine: bool = False) -> tuple[np.ndarray, int]:
     """(row (dim,), number of zone crossings / conflicts / box exits the programme could not
     avoid).
 
@@ -77,7 +81,8 @@ def _construct(problem: Problem, order: str, first: tuple[int, ...] = ()) -> tup
     zone at the start or the goal) move to the front, in their order, and the pass is repeated,
     at most ``PROMOTION_ROUNDS`` times; the pass with the fewest violations is kept (the first on
     ties, so a clean first pass costs nothing extra).  ``first``: UAVs planned before all others
-    (the repair's restart puts a plan's violators there), in that order."""
+    (the repair's restart puts a plan's violators there), in that order; ``fine``: the grid of
+    ``DP_OFFSETS_FINE`` offsets and the ``DP_MARGIN_FINE_CELLS`` margin (the restart's)."""
     enc = problem.enc
     M = enc.n_uav
     if order == "index":
@@ -91,7 +96,7 @@ def _construct(problem: Problem, order: str, first: tuple[int, ...] = ()) -> tup
         sequence = np.concatenate([head, sequence[~np.isin(sequence, head)]])
     best_row, best_hard = None, None
     for _ in range(PROMOTION_ROUNDS + 1):
-        row, hard = _construct_sequence(problem, sequence)
+        row, hard = _construct_sequence(problem, sequence, fine)
         if best_hard is None or hard.sum() < best_hard.sum():
             best_row, best_hard = row, hard
         if hard.sum() == 0:
@@ -102,7 +107,8 @@ def _construct(problem: Problem, order: str, first: tuple[int, ...] = ()) -> tup
     return best_row, int(best_hard.sum())
 
 
-def _construct_sequence(problem: Problem, sequence: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _construct_sequence(problem: Problem, sequence: np.ndarray,
+                        fine: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """One prioritised pass in ``sequence``: (row (dim,), unavoidable violations per UAV (M,))."""
     from gcs_planner.model.kernels import lateral_dp_kernel
 
@@ -113,17 +119,18 @@ def _construct_sequence(problem: Problem, sequence: np.ndarray) -> tuple[np.ndar
     lat = np.zeros((M, N))
     others = np.zeros((0, N, 2))
     xy_all = np.zeros((M, N, 2))
-    margin = 2.0 * cell
+    margin = DP_MARGIN_CELLS * cell  # from the zones' walls, and above the terrain floor
+    zone_margin = (DP_MARGIN_FINE_CELLS if fine else DP_MARGIN_CELLS) * cell
     hard = np.zeros(M, dtype=np.int64)
     for m in sequence:  # prioritised: each UAV avoids the ones planned before it
         step = float(enc.step_x_m[m])
         dy_max = step * math.tan(math.radians(model.yaw_max_deg))
         reach = min(DP_REACH * float(enc.track_length_m[m]), (D + 1) // 2 * dy_max)
-        ygrid = np.linspace(-reach, reach, DP_OFFSETS)
+        ygrid = np.linspace(-reach, reach, DP_OFFSETS_FINE if fine else DP_OFFSETS)
         y, cost = lateral_dp_kernel(
             ygrid, step, D, dy_max, np.ascontiguousarray(enc.starts_m[m, :2]),
             np.ascontiguousarray(enc.along_unit[m]), np.ascontiguousarray(enc.lateral_unit[m]),
-            model.nfz, margin, others, model.safety_distance_m, DP_SEPARATION * model.safety_distance_m,
+            model.nfz, zone_margin, others, model.safety_distance_m, DP_SEPARATION * model.safety_distance_m,
             np.asarray(model.box_m, dtype=float), DP_PENALTY_ZONE, DP_PENALTY_SOFT, DP_PENALTY)
         lat[m, 1:-1] = y
         hard[m] = int(cost // DP_PENALTY)
@@ -153,14 +160,14 @@ def _construct_sequence(problem: Problem, sequence: np.ndarray) -> tuple[np.ndar
 
 
 def seeded_rows(problem: Problem, n_agents: int, rng: np.random.Generator,
-                first: tuple[int, ...] = ()) -> tuple[np.ndarray, dict[str, Any]]:
+                first: tuple[int, ...] = (), fine: bool = False) -> tuple[np.ndarray, dict[str, Any]]:
     """Stage 1 as data: the seeded rows ``(k, dim)`` of the initial population (the optimizer
     draws the other ``n_agents - k`` uniformly) and what the construction found.
 
     ``k = max(#constructions kept, round(SEED_FRACTION * n_agents))``: the constructions with
     the fewest unavoidable violations, then noisy copies of them (std ``SEED_NOISE`` of each
-    variable's range), clipped into the bounds.  ``first``: see :func:`_construct`."""
-    built = [_construct(problem, order, first) for order in CONSTRUCTION_ORDERS]
+    variable's range), clipped into the bounds.  ``first``, ``fine``: see :func:`_construct`."""
+    built = [_construct(problem, order, first, fine) for order in CONSTRUCTION_ORDERS]
     fewest = min(h for _, h in built)  # keep the constructions with the fewest violations
     seeds = np.stack([x for x, h in built if h == fewest])
     b = problem.bounds
@@ -293,7 +300,7 @@ def _repair_stage(plan: Plan, problem: Problem, x: np.ndarray, fx: float, rng: n
 
     def restart(first: tuple[int, ...], g: np.random.Generator) -> tuple[np.ndarray, float, int]:
         g_init, g_opt, g_pol = g.spawn(3)
-        init, _ = seeded_rows(problem, n_agents, g_init, first=first)
+        init, _ = seeded_rows(problem, n_agents, g_init, first=first, fine=True)
         r = minimize(problem.fun, problem.bounds, method=algorithm, n_agents=n_agents, maxiter=iters, rng=g_opt,
                      init=init, components=problem.components, fitness_of=problem.fitness_of, repair=problem.repair)
         xr, fr, extra = _polish(problem, np.asarray(r.x, dtype=float), float(r.fun), g_pol)

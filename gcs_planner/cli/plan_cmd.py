@@ -30,6 +30,7 @@ def _summary(plan, files: list[Path], command: tuple[float, str], split: dict[st
         f"safety     no-fly-zone crossings {m['nfz_crossings']}, conflicts {m['conflicts']} "
         f"(min separation {m['min_separation_m']:.1f} m / {plan.safety_distance_m:g} m), "
         f"terrain-clearance violations {m['terrain_violations']}",
+        _repair_line(m.get("repair")),
         f"length     mean {m['path_length_mean_m']:.1f} m ({m['path_length_mean_m'] / cell:.1f} cells) per UAV, "
         f"total {m['path_length_total_m']:.1f} m",
         f"runtime    planner {plan.runtime_s:.3f} s, command {command[0]:.2f} s {command[1]} ("
@@ -37,7 +38,18 @@ def _summary(plan, files: list[Path], command: tuple[float, str], split: dict[st
         f"result     {'OK: ' if plan.success else 'NOT FEASIBLE: '}{plan.message}",
     ]
     lines += [f"wrote      {f}" for f in files]
-    return lines
+    return [ln for ln in lines if ln]
+
+
+def _repair_line(rec: dict | None) -> str:
+    """The repair stage's line (docs/model.md): not needed, or what it cost and what it left."""
+    if not rec:
+        return ""  # plain mode, or a result.json from before the repair stage
+    if not rec.get("needed"):
+        return f"repair     not needed (budget {rec.get('budget_rows', 0)} evaluations)"
+    end = "feasible" if rec.get("feasible_after") else f"still: {rec.get('after')}"
+    return (f"repair     +{rec['rows']} evaluations of at most {rec.get('budget_rows', 0)}, "
+            f"{rec['restarts']} restart(s), {rec['wall_s']:.2f} s: {rec['before']} -> {end}")
 
 
 def plan_command(

@@ -114,15 +114,19 @@ def candidates(problem: Any, x: np.ndarray, targets: list[Violation]) -> np.ndar
     dy_all = enc.vy_max_mps * enc.t_s * (1.0 - 1e-9)  # (M,) lateral step the yaw limit allows [m]
     lats: list[np.ndarray] = []
     zs: list[np.ndarray] = []
+    moved: list[np.ndarray] = []  # (M, N) nodes moved sideways (their height follows the terrain)
 
     def push(u: int, nodes: list[int], lat_new: np.ndarray | None, dz: float = 0.0) -> None:
         L, Z = lat0.copy(), z0.copy()
+        mv = np.zeros(L.shape, dtype=bool)
         if lat_new is not None:
             L[u, nodes] = lat_new
+            mv[u, nodes] = True
         if dz:
             Z[u, nodes] += dz
         lats.append(L)
         zs.append(Z)
+        moved.append(mv)
 
     seen: set[tuple[int, int, str]] = set()
     for v in targets:
@@ -161,11 +165,34 @@ def candidates(problem: Any, x: np.ndarray, targets: list[Violation]) -> np.ndar
                         push(u, inner, None, sign * h)
     if not lats:
         return np.empty((0, enc.dim))
-    X = enc.encode_local(np.stack(lats), np.stack(zs))
+    L, Z = np.stack(lats), np.stack(zs)
+    Z = _lift_over_terrain(problem, L, Z, np.stack(moved))
+    X = enc.encode_local(L, Z)
     b = enc.bounds()
     slack = 1e-9 * np.maximum(b[:, 1] - b[:, 0], 1.0)
     inside = np.all((X >= b[:, 0] - slack) & (X <= b[:, 1] + slack), axis=1)
     return enc.clip(X[inside])  # a height step past the box would shift every later node: dropped
+
+
+def _lift_over_terrain(problem: Any, lat: np.ndarray, z: np.ndarray, moved: np.ndarray) -> np.ndarray:
+    """Heights (k, M, N) with every ``moved`` node raised (never lowered) to the highest
+    clearance floor under its two segments plus 2 cells, as the construction sets them, capped
+    at the ceiling: a node moved sideways onto a hill would otherwise cost the height penalty."""
+    if not moved.any():
+        return z
+    enc, model = problem.enc, problem.model
+    along = np.arange(enc.n_nodes, dtype=float)[None, :] * enc.step_x_m[:, None]  # (M, N)
+    xy = (enc.starts_m[None, :, None, :2] + along[None, :, :, None] * enc.along_unit[None, :, None, :]
+          + lat[..., None] * enc.lateral_unit[None, :, None, :])  # (k, M, N, 2)
+    f = np.linspace(0.0, 1.0, 9)
+    P = xy[:, :, :-1, None, :] + f[None, None, None, :, None] * np.diff(xy, axis=2)[:, :, :, None, :]
+    floor = model.grid.height_m(P[..., 0], P[..., 1]).max(axis=3) + model.clearance_m  # (k, M, S)
+    need = np.maximum(floor[:, :, :-1], floor[:, :, 1:]) + 2.0 * model.cell_size_m  # inner nodes
+    out = z.copy()
+    inner = out[:, :, 1:-1]
+    lift = moved[:, :, 1:-1] & (inner < need)
+    inner[lift] = np.minimum(need[lift], model.alt_max_m)
+    return out
 
 
 def separation_polish(problem: Any, x: np.ndarray, fx: float, *, rounds: int = ROUNDS,
