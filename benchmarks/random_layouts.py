@@ -3,7 +3,8 @@ and time over them; optionally an older source tree side by side in the same run
 
     python benchmarks/random_layouts.py [--family classic|mixed] [--layouts 100] [--first 0]
                                         [--seed 0] [--zones 7-15] [--radius 250-800]
-                                        [--old TREE] [--json out.json]
+                                        [--gates 1-2] [--scatter 9-12]
+                                        [--old TREE] [--new TREE] [--json out.json]
 
 Two families of layouts; layout ``k`` of a family is a pure function of ``k``:
 
@@ -101,7 +102,7 @@ for line in sys.stdin:
                       "nfev": plan.nfev, "crossings": m["nfz_crossings"],
                       "conflicts": m["conflicts"], "min_sep_m": m["min_separation_m"],
                       "message": plan.message,
-                      "repair": plan.algorithm_params.get("stages", {}).get("repair")}),
+                      "repair": m.get("repair")}),
           flush=True)
 """
 
@@ -177,7 +178,9 @@ def random_layout(k: int, base: Scenario, zones: tuple[int, int] = (7, 15),
         rejected += 1
 
 
-def mixed_layout(k: int, base: Scenario, radius: tuple[float, float] = (300.0, 800.0)) -> tuple[Scenario, int]:
+def mixed_layout(k: int, base: Scenario, radius: tuple[float, float] = (300.0, 800.0),
+                 gates: tuple[int, int] = GATES_PER_LAYOUT,
+                 scatter: tuple[int, int] = SCATTER_ZONES) -> tuple[Scenario, int]:
     """Mixed layout ``k``: formation ``FORMATIONS[k % 3]`` of 3-9 UAVs, gates narrower than the
     formation is wide, scattered zones (module docstring); and the draws rejected before it."""
     rng = np.random.default_rng([22, k])
@@ -209,7 +212,7 @@ def mixed_layout(k: int, base: Scenario, radius: tuple[float, float] = (300.0, 8
     rejected = 0
     while True:
         zones: list[dict] = []
-        n_gates = int(rng.integers(GATES_PER_LAYOUT[0], GATES_PER_LAYOUT[1] + 1))
+        n_gates = int(rng.integers(gates[0], gates[1] + 1))
         while len(zones) < 2 * n_gates:
             u = rng.uniform(0.3, 0.7)
             centre = c0 + u * (c1 - c0) + rng.uniform(-0.5, 0.5) * width * lu
@@ -219,7 +222,7 @@ def mixed_layout(k: int, base: Scenario, radius: tuple[float, float] = (300.0, 8
             if all(_clear_of_slots(slots, p[0], p[1], r) for p, r in pair):
                 zones += [{"x_m": float(p[0]), "y_m": float(p[1]), "radius_m": float(r),
                            "height_m": ZONE_HEIGHT_M} for p, r in pair]
-        zones += _scatter(rng, int(rng.integers(SCATTER_ZONES[0], SCATTER_ZONES[1] + 1)), radius, slots)
+        zones += _scatter(rng, int(rng.integers(scatter[0], scatter[1] + 1)), radius, slots)
         tree["nfz"] = zones
         tree["name"] = f"mixed-{k}"
         tree["description"] = (f"mixed layout {k}: {f['n_uav']} UAVs {f['kind']}, {n_gates} gate(s) "
@@ -255,7 +258,7 @@ def _line(name: str, rows: list[dict]) -> str:
     n = len(rows)
     return (f"{name:4s} feasible {sum(r['feasible'] for r in rows)}/{n}  all limits "
             f"{sum(r['limits'] for r in rows)}/{n}  median plan {statistics.median(r['time_s'] for r in rows):.3f} s"
-            f"  repaired {sum(1 for r in rows if r.get('repair'))}")
+            f"  repair needed {sum(1 for r in rows if (r.get('repair') or {}).get('needed'))}")
 
 
 def main() -> None:
@@ -265,18 +268,24 @@ def main() -> None:
     ap.add_argument("--first", type=int, default=0)
     ap.add_argument("--zones", default="7-15", help="classic family: zones per layout")
     ap.add_argument("--radius", default=None, help="zone radius range [m] (classic 250-800, mixed 300-800)")
+    ap.add_argument("--gates", default="%d-%d" % GATES_PER_LAYOUT, help="mixed family: gates per layout")
+    ap.add_argument("--scatter", default="%d-%d" % SCATTER_ZONES, help="mixed family: other zones per layout")
     ap.add_argument("--seed", type=int, default=0, help="planner seed")
     ap.add_argument("--old", default=None, help="an older source tree to plan side by side")
+    ap.add_argument("--new", default=None, help="the tree to measure (default: this one)")
     ap.add_argument("--json", default=None, help="write every row here")
     ap.add_argument("--show-failures", action="store_true", help="(always on; kept for old commands)")
     args = ap.parse_args()
     zr = tuple(int(v) for v in args.zones.split("-"))
+    gr = tuple(int(v) for v in args.gates.split("-"))
+    sr = tuple(int(v) for v in args.scatter.split("-"))
     rr = tuple(float(v) for v in (args.radius or ("250-800" if args.family == "classic" else "300-800")).split("-"))
     base = load_scenario(DEFAULT_SCENARIO)
-    here = str(Path(__file__).resolve().parents[1])
+    here = args.new or str(Path(__file__).resolve().parents[1])
     trees = {"new": here} if args.old is None else {"old": args.old, "new": here}
     print(f"# {args.family} layouts {args.first}..{args.first + args.layouts - 1}: radius {rr} m"
-          f"{', zones %s' % (zr,) if args.family == 'classic' else ''}; default planner (NI-GWO 245 x 60, "
+          f"{', zones %s' % (zr,) if args.family == 'classic' else ', gates %s, other zones %s' % (gr, sr)}; "
+          f"default planner (NI-GWO 245 x 60, "
           f"staged), seed {args.seed}; trees {trees}; load {os.getloadavg()[0]:.2f}", flush=True)
     children = {name: Child(tree, args.seed) for name, tree in trees.items()}
     rows: dict[str, list[dict]] = {name: [] for name in trees}
@@ -284,7 +293,8 @@ def main() -> None:
     kinds: dict[str, int] = {}
     try:
         for i, k in enumerate(range(args.first, args.first + args.layouts)):
-            sc, rej = (random_layout(k, base, zr, rr) if args.family == "classic" else mixed_layout(k, base, rr))
+            sc, rej = (random_layout(k, base, zr, rr) if args.family == "classic"
+                       else mixed_layout(k, base, rr, gr, sr))
             rejected += rej
             kind = f"{sc.formation.kind.value}-{sc.n_uav}"
             kinds[kind] = kinds.get(kind, 0) + 1
@@ -302,6 +312,14 @@ def main() -> None:
           + " ".join(f"{k}:{v}" for k, v in sorted(kinds.items())))
     for name in trees:
         print(_line(name, rows[name]))
+        fixed = [r["repair"] for r in rows[name] if (r.get("repair") or {}).get("needed")]
+        if fixed:
+            print(f"     repairs: {sum(f['feasible_after'] for f in fixed)}/{len(fixed)} made feasible, rows "
+                  f"{min(f['rows'] for f in fixed)}-{max(f['rows'] for f in fixed)}, restarts "
+                  f"{sum(f['restarts'] for f in fixed)}, wall {min(f['wall_s'] for f in fixed):.2f}-"
+                  f"{max(f['wall_s'] for f in fixed):.2f} s; " + "; ".join(
+                      f"layout {r['k']}: {r['repair']['before']}" for r in rows[name]
+                      if (r.get("repair") or {}).get("needed")))
     if "old" in rows:
         to = statistics.median(r["time_s"] for r in rows["old"])
         tn = statistics.median(r["time_s"] for r in rows["new"])
@@ -313,8 +331,7 @@ def main() -> None:
     for name in trees:
         for r in rows[name]:
             if not r["feasible"]:
-                print(f"  {name} layout {r['k']} ({r['formation']}, {r['zones']} zones): {r['message']}"
-                      f"{'; repair ' + json.dumps(r['repair']) if r.get('repair') else ''}")
+                print(f"  {name} layout {r['k']} ({r['formation']}, {r['zones']} zones): {r['message']}")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
 
