@@ -21,6 +21,11 @@ no-fly-zone crossings (``benchmarks/feasibility.py`` prints both):
 2. **Polish**: a local search around the optimizer's best row (the MP-GWO repair of the best,
    then sparse Gaussian steps with a shrinking scale, best-so-far kept), ``POLISH_ITERS`` batches
    of ``POLISH_BATCH`` rows.  Every row it evaluates is counted in the plan's ``nfev``.
+3. **Repair**, only if the plan still has a crossing or a conflict (``model/repair.py``): an aimed
+   lateral / height search on the violating segments, then at most ``REPAIR_RESTARTS`` restarts
+   (the construction with the violators first on a finer grid, a shorter optimizer run, the
+   polish, the aimed search), within :func:`repair_budget_rows`; ``metrics["repair"]`` says what
+   it did.  A feasible plan is returned unchanged.
 
 Pure module: no I/O, one seeded Generator per call (sub-stages get ``rng.spawn``).
 """

@@ -217,4 +217,4 @@ def test_docs_example_runs():
     assert m, "docs/algorithms.md lost its runnable example"
     namespace: dict = {}
     exec(compile(m.group(1), "docs/algorithms.md", "exec"), namespace)  # noqa: S102
-    assert namespace["res"].nfev == 5_000
+    assert namespace["vec"].nfev == 5_000 and namespace["res"].note.startswith("mutable")
