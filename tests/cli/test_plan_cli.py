@@ -75,3 +75,29 @@ def test_without_seed_a_fresh_seed_is_recorded_and_reproduces(tmp_path):
     assert res.exit_code == 0, res.output
     again = read_plan(b / "result.json")
     np.testing.assert_array_equal(again.waypoints_m, first.waypoints_m)
+
+
+def test_an_infeasible_plan_says_where_and_what_the_repair_spent(tmp_path):
+    """A zone 2.5 km wide 450 m ahead of the formation: no path misses it.  The one-line result
+    names the zone and the depth; the repair line says what the stage spent (docs/model.md)."""
+    import copy
+
+    from gcs_planner.scenario import load_scenario, to_toml
+
+    tree = copy.deepcopy(load_scenario("paper-3uav-v-7nfz").to_dict())
+    s, g = np.array(tree["start_m"][:2]), np.array(tree["goal_m"][:2])
+    c = s + (g - s) / np.linalg.norm(g - s) * 2950.0
+    tree["nfz"] = [{"x_m": float(c[0]), "y_m": float(c[1]), "radius_m": 2500.0, "height_m": 2000.0}]
+    path = tmp_path / "blocked.toml"
+    path.write_text(to_toml(tree))
+    out = tmp_path / "o"
+    res = CliRunner().invoke(app, ["plan", str(path), "--iters", "4", "--pop", "20", "--seed", "0",
+                                   "--no-plots", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    result = [ln for ln in res.output.splitlines() if ln.startswith("result ")]
+    assert len(result) == 1 and "NOT FEASIBLE" in result[0] and "enters nfz[0] by " in result[0]
+    repair = [ln for ln in res.output.splitlines() if ln.startswith("repair ")]
+    assert len(repair) == 1 and "1 restart(s)" in repair[0] and "-> still: sysid" in repair[0]
+    rec = read_plan(out / "result.json").metrics["repair"]
+    assert rec["needed"] and not rec["feasible_after"] and 0 < rec["rows"] <= rec["budget_rows"]
+    assert f"+{rec['rows']} evaluations of at most {rec['budget_rows']}" in repair[0]
