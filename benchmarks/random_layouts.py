@@ -3,7 +3,7 @@ and time over them; optionally an older source tree side by side in the same run
 
     python benchmarks/random_layouts.py [--family classic|mixed] [--layouts 100] [--first 0]
                                         [--seed 0] [--zones 7-15] [--radius 250-800]
-                                        [--gates 1-2] [--scatter 9-12]
+                                        [--gates 2-3] [--scatter 11-13]
                                         [--old TREE] [--new TREE] [--json out.json]
 
 Two families of layouts; layout ``k`` of a family is a pure function of ``k``:
@@ -72,9 +72,9 @@ ZONE_HEIGHT_M = 2000.0
 FORMATIONS = ("v", "echelon", "diamond")  # mixed family: kind = FORMATIONS[k % 3]
 UAV_RANGE = (3, 9)  # mixed family: number of UAVs, uniform
 SPACING_M = 350.0  # mixed family: slot spacing (the paper's)
-GATES_PER_LAYOUT = (1, 2)  # mixed family: gates per layout, uniform
+GATES_PER_LAYOUT = (2, 3)  # mixed family: gates per layout, uniform
 GATE_GAP_MIN_M = 100.0  # narrowest gate: a lane 2 x 20 m clear margin + 60 m
-SCATTER_ZONES = (9, 12)  # mixed family: other zones, uniform
+SCATTER_ZONES = (11, 13)  # mixed family: other zones, uniform (the 11-13)
 BOX_MARGIN_M = 300.0  # mixed family: every slot this far inside the box (long echelons move the
 # start and goal centroids in along the diagonal)
 
