@@ -19,7 +19,6 @@ from gcs_planner.model.costs import (BAND_MARGIN_CELLS, RAW_TERMS, TERMS, CostMo
                                      raw_terms_numpy, sample_terrain, weighted)
 from gcs_planner.model.encoding import Encoding, assign_goal_slots, build_encoding, common_timestamp_range
 from gcs_planner.model.metrics import evaluate_metrics
-from gcs_planner.model.repair import describe, violations_of_metrics
 from gcs_planner.plan import NoFlyZoneM, Plan
 
 
@@ -184,9 +183,13 @@ class Problem:
         best = np.asarray(get("best_history", np.zeros(0)), dtype=float)
         mean = np.asarray(get("mean_history", np.zeros(0)), dtype=float)
         ok = bool(met["feasible"])
-        msg = "feasible: no no-fly-zone crossing, no conflict" if ok else (
-            f"infeasible: {met['nfz_crossings']} no-fly-zone crossing(s), {met['conflicts']} conflict(s): "
-            + describe(violations_of_metrics(met, float(self.model.safety_distance_m)), wp.shape[1] - 1))
+        if ok:
+            msg = "feasible: no no-fly-zone crossing, no conflict"
+        else:  # which UAVs, zone and segment, by how much (imported here: a feasible plan never needs it)
+            from gcs_planner.model.repair import describe, violations_of_metrics
+
+            msg = (f"infeasible: {met['nfz_crossings']} no-fly-zone crossing(s), {met['conflicts']} conflict(s): "
+                   + describe(violations_of_metrics(met, float(self.model.safety_distance_m)), wp.shape[1] - 1))
         lim = sc.limits
         return Plan(
             scenario_name=sc.name,
