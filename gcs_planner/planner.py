@@ -293,12 +293,11 @@ def _repair_stage(plan: Plan, problem: Problem, x: np.ndarray, fx: float, rng: n
                   t0: float, res: Any, algorithm: str, n_agents: int, n_iter: int) -> Plan:
     """Stage 3 (``model/repair.py``): a plan that is feasible gets ``metrics["repair"]`` saying so
     and is otherwise the same; an infeasible one is repaired within :func:`repair_budget_rows`."""
-    from gcs_planner.model.repair import repair_row
-
     budget = repair_budget_rows(n_agents, n_iter)
     if plan.metrics["feasible"]:
         rec = {"needed": False, "rows": 0, "restarts": 0, "wall_s": 0.0, "budget_rows": budget}
         return replace(plan, metrics={**plan.metrics, "repair": rec})
+    from gcs_planner.model.repair import repair_row
     from gcs_planner.optimize import minimize
 
     iters = max(2, math.ceil(REPAIR_ITER_FRACTION * n_iter))
