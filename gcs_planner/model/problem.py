@@ -184,9 +184,14 @@ class Problem:
         best = np.asarray(get("best_history", np.zeros(0)), dtype=float)
         mean = np.asarray(get("mean_history", np.zeros(0)), dtype=float)
         ok = bool(met["feasible"])
-        msg = "feasible: no no-fly-zone crossing, no conflict" if ok else (
-            f"infeasible: {met['nfz_crossings']} no-fly-zone crossing(s), {met['conflicts']} conflict(s)"
-            + (f", {met['area_exits']} exit(s) from the operating area" if met["area_exits"] else ""))
+        if ok:
+            msg = "feasible: no no-fly-zone crossing, no conflict"
+        else:  # which UAVs, zone and segment, by how much (imported here: a feasible plan never needs it)
+            from gcs_planner.model.repair import describe, violations_of_metrics
+
+            msg = (f"infeasible: {met['nfz_crossings']} no-fly-zone crossing(s), {met['conflicts']} conflict(s)"
+                   + (f", {met['area_exits']} exit(s) from the operating area" if met["area_exits"] else "")
+                   + ": " + describe(violations_of_metrics(met, float(self.model.safety_distance_m)), wp.shape[1] - 1))
         lim = sc.limits
         return Plan(
             scenario_name=sc.name,
