@@ -131,3 +131,26 @@ def test_plan_command_on_a_polygon_scenario_file(tmp_path):
     assert "no-fly-zone crossings 0 (0 of polygons), operating-area exits 0" in r.output
     doc = json.loads((tmp_path / "out" / "result.json").read_text())["plan"]
     assert doc["polygons"][0]["name"] == "u" and len(doc["area_m"]) == 4 and doc["success"]
+
+
+def test_a_polygon_crossing_is_listed_with_its_depth_and_named_by_the_repair():
+    """The exact metrics list a prism crossing (UAV, segment, zone, how deep), so the repair stage
+    aims at it and an infeasible plan names ``nfz_polygon[k]`` and the metres."""
+    import numpy as np
+
+    from gcs_planner.model.metrics import evaluate_metrics
+    from gcs_planner.model.polygons import polygon_set
+    from gcs_planner.model.repair import describe, violations_of_metrics
+    from gcs_planner.plan import PolygonZoneM
+
+    square = PolygonZoneM(outer_m=((0.0, -50.0), (100.0, -50.0), (100.0, 50.0), (0.0, 50.0)), ceiling_m=100.0)
+    wp = np.array([[[-50.0, 20.0, 10.0], [150.0, 20.0, 10.0]],      # through it, 30 m from its nearest wall
+                   [[-50.0, 200.0, 10.0], [150.0, 200.0, 10.0]]])   # well clear
+    met = evaluate_metrics(wp, np.array([0.0, 20.0]), nfz=np.zeros((0, 4)), polygons=polygon_set([square]))
+    assert met["nfz_crossings"] == 1 and not met["feasible"]
+    (c,) = met["nfz_crossing_list"]
+    assert (c["uav"], c["segment"], c["zone"], c["polygon"]) == (0, 0, 0, True)
+    assert abs(c["depth_m"] - 30.0) < 0.5  # sampled every 200/32 m: the centre point is 30 m from the wall
+    v = violations_of_metrics(met, 5.0)
+    assert len(v) == 1 and v[0].polygon
+    assert describe(v, 1) == "sysid 1 enters nfz_polygon[0] by 30.0 m (segment 1 of 1)"
