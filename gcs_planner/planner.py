@@ -21,6 +21,11 @@ no-fly-zone crossings (``benchmarks/feasibility.py`` prints both):
 2. **Polish**: a local search around the optimizer's best row (the MP-GWO repair of the best,
    then sparse Gaussian steps with a shrinking scale, best-so-far kept), ``POLISH_ITERS`` batches
    of ``POLISH_BATCH`` rows.  Every row it evaluates is counted in the plan's ``nfev``.
+3. **Repair**, only if the plan still has a crossing or a conflict (``model/repair.py``): an aimed
+   lateral / height search on the violating segments, then at most ``REPAIR_RESTARTS`` restarts
+   (the construction with the violators first on a finer grid, a shorter optimizer run, the
+   polish, the aimed search), within :func:`repair_budget_rows`; ``metrics["repair"]`` says what
+   it did.  A feasible plan is returned unchanged.
 
 Pure module: no I/O, one seeded Generator per call (sub-stages get ``rng.spawn``).
 """
@@ -29,6 +34,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from typing import Any, Callable
 
 import numpy as np
@@ -41,6 +47,9 @@ SEED_FRACTION = 0.2  # share of the initial population seeded from the detour co
 SEED_NOISE = 0.02  # std of the seed copies' noise, as a fraction of each variable's range
 CONSTRUCTION_ORDERS = ("index", "sweep")  # one constructed seed per planning order
 DP_OFFSETS = 81  # lateral offsets in the construction grid
+DP_MARGIN_CELLS = 2.0  # the construction keeps this far from every zone's wall [cells]
+DP_OFFSETS_FINE = 241  # the repair's restart: a finer grid (31 m instead of 94 m at paper scale) ...
+DP_MARGIN_FINE_CELLS = 1.0  # ... and a thinner margin, for gaps the default grid steps over
 DP_REACH = 0.35  # grid spans +- this fraction of the track length (capped by the yaw reach)
 DP_SEPARATION = 1.2  # construction prefers this multiple of the safety distance (horizontally)
 DP_PENALTY = 1.0e6  # construction cost of a horizontal conflict [m]; the unit of "violations"
@@ -52,6 +61,9 @@ POLISH_ITERS = 10
 POLISH_BATCH = 49
 POLISH_SIGMA = (0.01, 0.0005)  # first and last step scale, fraction of each variable's range
 POLISH_DENSITY = 0.05  # probability that a polish step moves a coordinate
+REPAIR_SEARCH_ROWS = 4000  # rows of one aimed search of the repair stage (model/repair.py)
+REPAIR_RESTARTS = 1  # restarts of construction + optimizer + polish when the aimed search is not enough
+REPAIR_ITER_FRACTION = 0.5  # a restart's iterations, as a fraction of the plan's
 
 ProgressFn = Callable[[int, int, float], None]  # (iteration done, total iterations, best fitness)
 
@@ -65,7 +77,8 @@ def construct_detour(problem: Problem, order: str = "index") -> np.ndarray:
     return _construct(problem, order)[0]
 
 
-def _construct(problem: Problem, order: str) -> tuple[np.ndarray, int]:
+def _construct(problem: Problem, order: str, first: tuple[int, ...] = (),
+               fine: bool = False) -> tuple[np.ndarray, int]:
     """(row (dim,), number of zone crossings / conflicts / box exits the programme could not
     avoid).
 
@@ -73,7 +86,9 @@ def _construct(problem: Problem, order: str) -> tuple[np.ndarray, int]:
     programme could not avoid a violation (boxed in by the UAVs planned before them, e.g. near a
     zone at the start or the goal) move to the front, in their order, and the pass is repeated,
     at most ``PROMOTION_ROUNDS`` times; the pass with the fewest violations is kept (the first on
-    ties, so a clean first pass costs nothing extra)."""
+    ties, so a clean first pass costs nothing extra).  ``first``: UAVs planned before all others
+    (the repair's restart puts a plan's violators there), in that order; ``fine``: the grid of
+    ``DP_OFFSETS_FINE`` offsets and the ``DP_MARGIN_FINE_CELLS`` margin (the restart's)."""
     enc = problem.enc
     M = enc.n_uav
     if order == "index":
@@ -82,9 +97,13 @@ def _construct(problem: Problem, order: str) -> tuple[np.ndarray, int]:
         sequence = np.argsort(enc.starts_m[:, :2] @ enc.lateral_unit.mean(axis=0), kind="stable")
     else:
         raise ValueError(f"order must be 'index' or 'sweep', got {order!r}")
+    if first:
+        head = np.array(list(dict.fromkeys(int(u) for u in first)), dtype=np.int64)
+        sequence = np.concatenate([head, sequence[~np.isin(sequence, head)]])
     best_row, best_hard = None, None
+    modes = polygon_modes(problem, 2.0 * problem.model.cell_size_m)
     for _ in range(PROMOTION_ROUNDS + 1):
-        row, hard = _construct_sequence(problem, sequence)
+        row, hard = _construct_sequence(problem, sequence, modes, fine)
         if best_hard is None or hard.sum() < best_hard.sum():
             best_row, best_hard = row, hard
         if hard.sum() == 0:
@@ -95,8 +114,11 @@ def _construct(problem: Problem, order: str) -> tuple[np.ndarray, int]:
     return best_row, int(best_hard.sum())
 
 
-def _construct_sequence(problem: Problem, sequence: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """One prioritised pass in ``sequence``: (row (dim,), unavoidable violations per UAV (M,))."""
+def _construct_sequence(problem: Problem, sequence: np.ndarray,
+                        modes: np.ndarray | None = None, fine: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """One prioritised pass in ``sequence``: (row (dim,), unavoidable violations per UAV (M,));
+    ``modes`` the polygon zones' :func:`polygon_modes` (computed when None); ``fine``: see
+    :func:`_construct`."""
     from gcs_planner.model.kernels import dp_polygon_args, lateral_dp_kernel
 
     enc = problem.enc
@@ -106,20 +128,22 @@ def _construct_sequence(problem: Problem, sequence: np.ndarray) -> tuple[np.ndar
     lat = np.zeros((M, N))
     others = np.zeros((0, N, 2))
     xy_all = np.zeros((M, N, 2))
-    margin = 2.0 * cell
+    margin = DP_MARGIN_CELLS * cell  # from the zones' walls, and above the terrain floor
+    zone_margin = (DP_MARGIN_FINE_CELLS if fine else DP_MARGIN_CELLS) * cell
     hard = np.zeros(M, dtype=np.int64)
-    modes = polygon_modes(problem, margin)
+    if modes is None:
+        modes = polygon_modes(problem, margin)
     poly_args = dp_polygon_args(model, np.choose(modes, [0.0, DP_PENALTY_OVER, DP_PENALTY_ZONE]) if modes.size
                                 else None)
     for m in sequence:  # prioritised: each UAV avoids the ones planned before it
         step = float(enc.step_x_m[m])
         dy_max = step * math.tan(math.radians(model.yaw_max_deg))
         reach = min(DP_REACH * float(enc.track_length_m[m]), (D + 1) // 2 * dy_max)
-        ygrid = np.linspace(-reach, reach, DP_OFFSETS)
+        ygrid = np.linspace(-reach, reach, DP_OFFSETS_FINE if fine else DP_OFFSETS)
         y, cost = lateral_dp_kernel(
             ygrid, step, D, dy_max, np.ascontiguousarray(enc.starts_m[m, :2]),
             np.ascontiguousarray(enc.along_unit[m]), np.ascontiguousarray(enc.lateral_unit[m]),
-            model.nfz, margin, others, model.safety_distance_m, DP_SEPARATION * model.safety_distance_m,
+            model.nfz, zone_margin, others, model.safety_distance_m, DP_SEPARATION * model.safety_distance_m,
             np.asarray(model.box_m, dtype=float), DP_PENALTY_ZONE, DP_PENALTY_SOFT, DP_PENALTY, *poly_args)
         lat[m, 1:-1] = y
         hard[m] = int(cost // DP_PENALTY)
@@ -183,7 +207,7 @@ def _polygon_heights(problem: Problem, xy: np.ndarray, z: np.ndarray, modes: np.
     ``margin`` over its ceiling, near a ``MODE_UNDER`` zone with a floor at most ``margin`` under
     it; the raised profile is then the lowest one above those bounds that keeps every step within
     the encoding's ``dz_max`` (so the clip into the bounds does not undo the climb)."""
-    from gcs_planner.model.polygon_kernels import near_zone_2d
+    from gcs_planner.model.kernels import near_zone_2d
 
     enc = problem.enc
     ps = problem.model.polygons
@@ -209,15 +233,15 @@ def _polygon_heights(problem: Problem, xy: np.ndarray, z: np.ndarray, modes: np.
     return out
 
 
-def seeded_rows(problem: Problem, n_agents: int,
-                rng: np.random.Generator) -> tuple[np.ndarray, dict[str, Any]]:
+def seeded_rows(problem: Problem, n_agents: int, rng: np.random.Generator,
+                first: tuple[int, ...] = (), fine: bool = False) -> tuple[np.ndarray, dict[str, Any]]:
     """Stage 1 as data: the seeded rows ``(k, dim)`` of the initial population (the optimizer
     draws the other ``n_agents - k`` uniformly) and what the construction found.
 
     ``k = max(#constructions kept, round(SEED_FRACTION * n_agents))``: the constructions with
     the fewest unavoidable violations, then noisy copies of them (std ``SEED_NOISE`` of each
-    variable's range), clipped into the bounds."""
-    built = [_construct(problem, order) for order in CONSTRUCTION_ORDERS]
+    variable's range), clipped into the bounds.  ``first``, ``fine``: see :func:`_construct`."""
+    built = [_construct(problem, order, first, fine) for order in CONSTRUCTION_ORDERS]
     fewest = min(h for _, h in built)  # keep the constructions with the fewest violations
     seeds = np.stack([x for x, h in built if h == fewest])
     b = problem.bounds
@@ -320,8 +344,44 @@ def plan_mission(
     params["stages"] = stages
     plan = problem.to_plan(x, res, algorithm=algorithm, seed=int_seed, n_agents=n_agents, n_iter=int(res.nit),
                            nfev=nfev, runtime_s=runtime, params=params)
+    if polish and res.status != 99:  # stage 3, only for a plan left with a crossing or a conflict
+        plan = _repair_stage(plan, problem, x, fx, rng.spawn(1)[0], t0, res, algorithm, n_agents, n_iter)
     if res.message and "callback" in res.message:
-        from dataclasses import replace
-
         plan = replace(plan, message=f"{plan.message}; {res.message}")
     return plan
+
+
+def repair_budget_rows(n_agents: int, n_iter: int) -> int:
+    """The most rows the repair stage may evaluate (two aimed searches and REPAIR_RESTARTS
+    restarts of REPAIR_ITER_FRACTION of the iterations, each with its polish and aimed search)."""
+    restart = n_agents * max(2, math.ceil(REPAIR_ITER_FRACTION * n_iter)) + 1 + POLISH_ITERS * POLISH_BATCH
+    return REPAIR_SEARCH_ROWS + REPAIR_RESTARTS * (restart + REPAIR_SEARCH_ROWS)
+
+
+def _repair_stage(plan: Plan, problem: Problem, x: np.ndarray, fx: float, rng: np.random.Generator,
+                  t0: float, res: Any, algorithm: str, n_agents: int, n_iter: int) -> Plan:
+    """Stage 3 (``model/repair.py``): a plan that is feasible gets ``metrics["repair"]`` saying so
+    and is otherwise the same; an infeasible one is repaired within :func:`repair_budget_rows`."""
+    budget = repair_budget_rows(n_agents, n_iter)
+    if plan.metrics["feasible"]:
+        rec = {"needed": False, "rows": 0, "restarts": 0, "wall_s": 0.0, "budget_rows": budget}
+        return replace(plan, metrics={**plan.metrics, "repair": rec})
+    from gcs_planner.model.repair import repair_row
+    from gcs_planner.optimize import minimize
+
+    iters = max(2, math.ceil(REPAIR_ITER_FRACTION * n_iter))
+
+    def restart(first: tuple[int, ...], g: np.random.Generator) -> tuple[np.ndarray, float, int]:
+        g_init, g_opt, g_pol = g.spawn(3)
+        init, _ = seeded_rows(problem, n_agents, g_init, first=first, fine=True)
+        r = minimize(problem.fun, problem.bounds, method=algorithm, n_agents=n_agents, maxiter=iters, rng=g_opt,
+                     init=init, components=problem.components, fitness_of=problem.fitness_of, repair=problem.repair)
+        xr, fr, extra = _polish(problem, np.asarray(r.x, dtype=float), float(r.fun), g_pol)
+        return xr, fr, int(r.nfev) + extra
+
+    out = repair_row(problem, x, fx, rng, restart=restart, restarts=REPAIR_RESTARTS, max_rows=REPAIR_SEARCH_ROWS)
+    rec = {**out.record(problem.enc.n_nodes - 1), "budget_rows": budget}
+    params = {**plan.algorithm_params, "stages": {**plan.algorithm_params.get("stages", {}), "repair": rec}}
+    return problem.to_plan(out.x, res, algorithm=plan.algorithm, seed=plan.seed, n_agents=plan.n_agents,
+                           n_iter=plan.n_iter, nfev=plan.nfev + out.rows, runtime_s=time.perf_counter() - t0,
+                           params=params, extra_metrics={"repair": rec})

@@ -4,7 +4,8 @@ Input: waypoints (M, N, 3) ENU [m] with shared node times (N,) [s].  Unlike the 
 per segment), these are proofs:
 
 * no-fly-zone crossings: exact segment-versus-vertical-cylinder test (2-D segment-circle
-  intersection interval, then the segment's height over that interval against the top), and the
+  intersection interval, then the segment's height over that interval against the top), each
+  listed with how deep it reaches into the circle (``nfz_crossing_list``), and the
   exact segment-versus-polygonal-prism test (``model.polygons.segment_polygon_hits``: the
   sub-intervals between the edge crossings, each inside or outside, heights against the floor
   and the ceiling); leaving the operating area (``area_exits``) likewise;
@@ -23,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from gcs_planner.model.polygons import EMPTY, PolygonSet, segment_exits_area, segment_polygon_hits
+from gcs_planner.model.polygons import EMPTY, PolygonSet, segment_exits_area, segment_polygon_hits, signed_distance_m
 
 EPS = 1e-9  # tolerance on limits [m, deg, m/s]
 MAX_SAMPLES_PER_SEGMENT = 4096
@@ -57,6 +58,22 @@ def segment_cylinder_hits(a_m: np.ndarray, b_m: np.ndarray, nfz: np.ndarray) -> 
     z_lo = a[..., 2] + lo * s[..., 2]
     z_hi = a[..., 2] + hi * s[..., 2]
     return horiz & (np.minimum(z_lo, z_hi) < nfz[:, 3])
+
+
+def segment_zone_depth_m(a_m: np.ndarray, b_m: np.ndarray, nfz: np.ndarray) -> np.ndarray:
+    """How far segments reach into vertical cylinders, horizontally: radius minus the 2-D distance
+    from the zone's axis to the segment [m] (positive inside the circle).
+
+    a_m, b_m (..., 3) (or (..., 2)) segment ends [m]; nfz (Z, 4).  Returns (..., Z)."""
+    a = np.asarray(a_m, dtype=float)[..., None, :2]
+    b = np.asarray(b_m, dtype=float)[..., None, :2]
+    nfz = np.asarray(nfz, dtype=float).reshape(-1, 4)
+    s = b - a
+    e = nfz[:, :2] - a
+    ss = np.sum(s * s, axis=-1)
+    t = np.clip(np.sum(e * s, axis=-1) / np.where(ss > 0, ss, 1.0), 0.0, 1.0)
+    d = e - t[..., None] * s
+    return nfz[:, 2] - np.sqrt(np.sum(d * d, axis=-1))
 
 
 def pairwise_min_distance(waypoints_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -120,6 +137,20 @@ def evaluate_metrics(
     zones_entered = [sorted(set(np.nonzero(hits[m])[1].tolist())) for m in range(M)]
     polygons_entered = [sorted(set(np.nonzero(phits[m])[1].tolist())) for m in range(M)]
     exits = segment_exits_area(A, B, area)  # (M, S)
+    crossing_list = []
+    if hits.any():
+        h_m, h_s, h_z = np.nonzero(hits)
+        depth = segment_zone_depth_m(A[h_m, h_s], B[h_m, h_s], nfz)[np.arange(h_m.size), h_z]
+        crossing_list = [{"uav": int(m), "segment": int(s), "zone": int(z), "depth_m": float(d),
+                          "radius_m": float(nfz[z, 2])} for m, s, z, d in zip(h_m, h_s, h_z, depth)]
+    if phits.any():  # polygon prisms: depth = deepest of 33 samples along the segment, inside the polygon
+        p_m, p_s, p_z = np.nonzero(phits)
+        f = np.linspace(0.0, 1.0, 33)
+        pts = A[p_m, p_s, None, :2] + f[None, :, None] * (B[p_m, p_s, None, :2] - A[p_m, p_s, None, :2])
+        sd = signed_distance_m(pts.reshape(-1, 2), polygons).reshape(p_m.size, f.size, -1)
+        depth = np.maximum(-sd[np.arange(p_m.size), :, p_z].min(axis=1), 0.0)
+        crossing_list += [{"uav": int(m), "segment": int(s), "zone": int(z), "polygon": True, "depth_m": float(d),
+                           "radius_m": float("nan")} for m, s, z, d in zip(p_m, p_s, p_z, depth)]
 
     # conflicts along the continuous segments
     if M > 1:
@@ -178,6 +209,7 @@ def evaluate_metrics(
         "polygon_zones_entered": polygons_entered,
         "area_exits": int(exits.sum()),
         "area_exits_per_uav": exits.sum(axis=1).astype(int).tolist(),
+        "nfz_crossing_list": crossing_list[:50],
         "conflicts": n_conflicts,
         "conflict_pairs": n_conflict_pairs,
         "conflicts_per_uav": conflicts_per_uav.astype(int).tolist(),

@@ -1,5 +1,5 @@
 """Polygonal-prism no-fly zones and the operating area in the model: flat arrays and the numpy
-reference geometry (the numba twins are in :mod:`gcs_planner.model.polygon_kernels`).
+reference geometry (the numba twins are in :mod:`gcs_planner.model.kernels`).
 
 A zone (:class:`gcs_planner.plan.PolygonZoneM`) is forbidden horizontally inside its outer ring and
 outside its holes (the even-odd rule over all its rings' edges), for floor < z < ceiling.  The
@@ -61,8 +61,12 @@ class PolygonSet:
     #: (P, 3) x, y [m] of each box's centre and the radius [m] of the circle about it holding every
     #: vertex, grown by the slack: a segment farther from the centre misses the zone (set on construction)
     circle: np.ndarray = None  # type: ignore[assignment]
+    _max_edges: int = 0  # set on construction
+    _padded: tuple = ()  # set on construction
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "_max_edges", int(np.diff(self.start).max()) if self.floor.shape[0] else 0)
+        object.__setattr__(self, "_padded", self._build_padded())
         v = np.concatenate([self.box, self.floor[:, None], self.ceiling[:, None]], axis=1)
         grow = SLACK_M + SLACK_REL * np.abs(np.where(np.isfinite(v), v, 0.0))
         object.__setattr__(self, "loose_box", np.ascontiguousarray(
@@ -81,7 +85,7 @@ class PolygonSet:
     @property
     def max_edges(self) -> int:
         """The most edges of one zone (0 when empty)."""
-        return int(np.diff(self.start).max()) if self.n else 0
+        return self._max_edges
 
     def loose(self) -> np.ndarray:
         """(P, 6) x_min, x_max, y_min, y_max, floor, ceiling grown by ``SLACK_M + SLACK_REL |v|``:
@@ -90,7 +94,11 @@ class PolygonSet:
         return self.loose_box
 
     def padded(self) -> tuple[np.ndarray, np.ndarray]:
-        """(P, Emax, 6) edges per zone and (P, Emax) validity mask (the padding is masked)."""
+        """(P, Emax, 6) edges per zone and (P, Emax) validity mask (the padding is masked); built
+        once (read-only)."""
+        return self._padded
+
+    def _build_padded(self) -> tuple[np.ndarray, np.ndarray]:
         P, emax = self.n, self.max_edges
         out = np.zeros((P, emax, 6))
         mask = np.zeros((P, emax), dtype=bool)
@@ -98,6 +106,8 @@ class PolygonSet:
             e = self.edges[self.start[k]:self.start[k + 1]]
             out[k, :len(e)] = e
             mask[k, :len(e)] = True
+        out.setflags(write=False)
+        mask.setflags(write=False)
         return out, mask
 
 
@@ -182,7 +192,7 @@ EMPTY = PolygonSet(edges=np.zeros((0, 6)), edge_zone=np.zeros(0, dtype=np.int64)
 
 def _point_edge_terms(x: np.ndarray, y: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Points (...,) against edges e (..., 6) broadcast: (crossing flag of the even-odd ray test,
-    squared distance to the edge [m^2]).  The formulas of ``polygon_kernels.odd_crossings`` and
+    squared distance to the edge [m^2]).  The formulas of ``kernels.odd_crossings`` and
     ``boundary_d2``."""
     ax, ay, bx, by = e[..., 0], e[..., 1], e[..., 2], e[..., 3]
     cross = ((ay <= y) != (by <= y)) & (x < ax + (y - ay) * e[..., 4])
@@ -237,10 +247,11 @@ def points_inside(pts_m: np.ndarray, ps: PolygonSet) -> np.ndarray:
 
 
 def _breakpoints(ax, ay, sx, sy, ze, zm):
-    """Segments (n, 1) a + t s against each zone's edges: (n, P, K) sorted parameters in [0, 1]
+    """Segments (n, 1) a + t s against each zone's edges: ((n, P, K) sorted parameters in [0, 1]
     where the horizontal projection meets an edge (a collinear edge gives its two ends), with 0
-    and 1, absent ones +inf (K: the most any (segment, zone) has).  The formulas of
-    ``polygon_kernels.breakpoints`` (an edge whose y range is apart from the segment's is skipped)."""
+    and 1, absent ones +inf (K: the most any (segment, zone) has); (n, P) proper: every meeting a
+    strict crossing, the values strictly increasing, none at 1/2).  The formulas of
+    ``kernels.breakpoints`` (an edge whose y range is apart from the segment's is skipped)."""
     qx0, qy0 = ze[..., 0], ze[..., 1]  # (P, Emax)
     wx, wy = ze[..., 2] - qx0, ze[..., 3] - qy0
     s2 = (sx * sx + sy * sy)[..., None]  # (n, 1, 1)
@@ -261,23 +272,32 @@ def _breakpoints(ax, ay, sx, sy, ze, zm):
     # t = num_t / den and u = num_u / den in [0, 1], tested without dividing (as the kernel does)
     pos = (num_t >= 0) & (num_t <= den) & (num_u >= 0) & (num_u <= den)
     neg = (num_t <= 0) & (num_t >= den) & (num_u <= 0) & (num_u >= den)
-    proper = ok & (den != 0) & np.where(den > 0, pos, neg)
+    strict = np.where(den > 0, (num_t > 0) & (num_t < den) & (num_u > 0) & (num_u < den),
+                      (num_t < 0) & (num_t > den) & (num_u < 0) & (num_u > den))
+    hit = ok & (den != 0) & np.where(den > 0, pos, neg)
     coll = ok & (den == 0) & (num_u == 0)
-    t1 = np.where(proper, t, np.where(coll & (tc0 >= 0) & (tc0 <= 1), tc0, np.inf))
+    t1 = np.where(hit, t, np.where(coll & (tc0 >= 0) & (tc0 <= 1), tc0, np.inf))
     t2 = np.where(coll & (tc1 >= 0) & (tc1 <= 1), tc1, np.inf)
     n = t1.shape[0]
     ends = np.broadcast_to(np.array([0.0, 1.0]), (n, ze.shape[0], 2))
     T = np.sort(np.concatenate([ends, t1, t2], axis=-1), axis=-1)
-    return T[..., :max(2, int(np.isfinite(T).sum(axis=-1).max()))]  # drop the all-absent tail
+    T = T[..., :max(2, int(np.isfinite(T).sum(axis=-1).max()))]  # drop the all-absent tail
+    fin = np.isfinite(T)
+    with np.errstate(invalid="ignore"):
+        rising = np.all(~fin[..., 1:] | (T[..., 1:] > T[..., :-1]), axis=-1)
+    proper = ~np.any((hit & ~strict) | coll, axis=-1) & rising & ~np.any(T == 0.5, axis=-1)
+    return T, proper
 
 
-def _intervals(a: np.ndarray, s: np.ndarray, ze: np.ndarray, zm: np.ndarray, T: np.ndarray | None = None):
-    """Segments a (n, 3) + t s (n, 3): per zone the sub-intervals between breakpoints ``T``
-    (:func:`_breakpoints`, computed when None).  Returns (valid (n, P, K-1), t0, t1, tm
-    (n, P, K-1), inside (n, P, K-1) midpoint strictly inside, depth (n, P, K-1) midpoint distance
-    to the boundary [m], midpoint off the boundary (n, P, K-1))."""
-    if T is None:
-        T = _breakpoints(a[:, 0, None], a[:, 1, None], s[:, 0, None], s[:, 1, None], ze, zm)
+def _intervals(a: np.ndarray, s: np.ndarray, ze: np.ndarray, zm: np.ndarray, bp: tuple | None = None):
+    """Segments a (n, 3) + t s (n, 3): per zone the sub-intervals between breakpoints ``bp``
+    (``(T, proper)`` of :func:`_breakpoints`, computed when None).  Returns (valid (n, P, K-1),
+    t0, t1, tm (n, P, K-1), inside (n, P, K-1) midpoint strictly inside, depth (n, P, K-1)
+    midpoint distance to the boundary [m], midpoint off the boundary (n, P, K-1)).  A midpoint's
+    even-odd test is its own, or, where the breakpoints are proper, alternates from the test of
+    the segment's midpoint 1/2 (as ``kernels.sub_odd``)."""
+    T, proper = bp if bp is not None else _breakpoints(a[:, 0, None], a[:, 1, None], s[:, 0, None],
+                                                        s[:, 1, None], ze, zm)
     valid = np.isfinite(T[..., 1:]) & (T[..., 1:] > T[..., :-1])
     t0 = np.where(valid, T[..., :-1], 0.0)
     t1 = np.where(valid, T[..., 1:], 0.0)
@@ -287,6 +307,14 @@ def _intervals(a: np.ndarray, s: np.ndarray, ze: np.ndarray, zm: np.ndarray, T: 
     cross, d2 = _point_edge_terms(mx[..., None], my[..., None], ze[None, :, None])
     odd = np.count_nonzero(cross & zm[None, :, None], axis=-1) % 2 == 1
     d2 = np.where(zm[None, :, None], d2, np.inf).min(axis=-1)
+    hx = a[:, 0, None] + 0.5 * s[:, 0, None]  # the segment's midpoint
+    hy = a[:, 1, None] + 0.5 * s[:, 1, None]
+    hc, _ = _point_edge_terms(hx[..., None], hy[..., None], ze[None])
+    half_odd = np.count_nonzero(hc & zm[None], axis=-1) % 2 == 1  # (n, P)
+    ih = (T < 0.5).sum(axis=-1) - 1  # the sub-interval holding 1/2
+    i = np.arange(T.shape[-1] - 1)
+    alt = half_odd[..., None] != (((i - ih[..., None]) & 1) == 1)
+    odd = np.where(proper[..., None], alt, odd)
     return valid, t0, t1, tm, odd & (d2 > 0) & valid, np.sqrt(d2), d2 > 0
 
 
@@ -314,7 +342,7 @@ def segment_polygon_hits(a_m: np.ndarray, b_m: np.ndarray, ps: PolygonSet) -> np
 def _prefilter(a: np.ndarray, s: np.ndarray, ps: PolygonSet) -> np.ndarray:
     """(k, P) True where segment a + t s (k, 3) may touch zone k's prism: its box meets the zone's
     box and its height range meets (floor, ceiling).  Where False nothing of the segment is
-    inside (the same test as ``polygon_kernels.zone_threat``, so both skip the same pairs)."""
+    inside (the same test as ``kernels.zone_threat``, so both skip the same pairs)."""
     ex, ey, ez = a[:, 0] + s[:, 0], a[:, 1] + s[:, 1], a[:, 2] + s[:, 2]
     x_lo, x_hi = np.minimum(a[:, 0], ex)[:, None], np.maximum(a[:, 0], ex)[:, None]
     y_lo, y_hi = np.minimum(a[:, 1], ey)[:, None], np.maximum(a[:, 1], ey)[:, None]
@@ -324,18 +352,20 @@ def _prefilter(a: np.ndarray, s: np.ndarray, ps: PolygonSet) -> np.ndarray:
              | (z_hi <= ps.floor) | (z_lo >= ps.ceiling))
 
 
-def polygon_threat_terms(a_m: np.ndarray, s_m: np.ndarray, ps: PolygonSet) -> tuple[np.ndarray, np.ndarray]:
+def polygon_threat_terms(a_m: np.ndarray, s_m: np.ndarray, ps: PolygonSet, *, fractions: np.ndarray,
+                         scale: float, min_frac: float) -> tuple[np.ndarray, np.ndarray]:
     """Threat of segments a + t s (k, 3) [m] against the prisms: (g (k,), crossed (k,) int).
 
+    ``fractions`` (5,) the samples along the segment, ``scale`` and ``min_frac`` the threat's
+    ``THREAT_SCALE`` and ``THREAT_MIN_DIST_FRAC`` (``model.costs`` passes its constants).
     ``g`` sums ``THREAT_SCALE R / max(R - depth, THREAT_MIN_DIST_FRAC R)`` over the points strictly
     inside a prism among the five samples 0, 1/4, .., 1 and the midpoint of every inside
     sub-interval (the cylinders' sixth point: for a circle, the middle of the chord is the closest
     point to the axis).  A sample is inside as the sub-interval holding it (its own even-odd test
     when it lies on a breakpoint), at its own distance to the boundary (> 0); ``crossed`` counts
     the zones the segment crosses (the exact test).  The reference of
-    ``polygon_kernels.zone_threat`` (costs.py weights it like the cylinders)."""
-    from gcs_planner.model.costs import SAMPLE_FRACTIONS, THREAT_MIN_DIST_FRAC, THREAT_SCALE
-
+    ``kernels.zone_threat`` (costs.py weights it like the cylinders)."""
+    SAMPLE_FRACTIONS, THREAT_SCALE, THREAT_MIN_DIST_FRAC = np.asarray(fractions, dtype=float), scale, min_frac
     a = np.asarray(a_m, dtype=float).reshape(-1, 3)
     s = np.asarray(s_m, dtype=float).reshape(-1, 3)
     g = np.zeros(len(a))
@@ -345,8 +375,9 @@ def polygon_threat_terms(a_m: np.ndarray, s_m: np.ndarray, ps: PolygonSet) -> tu
     rmin = THREAT_MIN_DIST_FRAC * R
     for k in range(0, len(a), CHUNK):
         aa, ss = a[k:k + CHUNK], s[k:k + CHUNK]
-        T = _breakpoints(aa[:, 0, None], aa[:, 1, None], ss[:, 0, None], ss[:, 1, None], ze, zm)  # (c, P, K)
-        _, t0, t1, tm, inside, dm, _ = _intervals(aa, ss, ze, zm, T)  # (c, P, K - 1)
+        bp = _breakpoints(aa[:, 0, None], aa[:, 1, None], ss[:, 0, None], ss[:, 1, None], ze, zm)
+        T = bp[0]  # (c, P, K)
+        _, t0, t1, tm, inside, dm, _ = _intervals(aa, ss, ze, zm, bp)  # (c, P, K - 1)
         z0 = aa[:, 2, None, None] + t0 * ss[:, 2, None, None]
         z1 = aa[:, 2, None, None] + t1 * ss[:, 2, None, None]
         over = (np.minimum(z0, z1) < ce[:, None]) & (np.maximum(z0, z1) > fl[:, None])

@@ -24,11 +24,11 @@ from gcs_planner.plan import NoFlyZoneM, Plan
 
 
 def _numba_available() -> bool:
-    try:
-        import numba  # noqa: F401
-    except Exception:  # pragma: no cover - numba is a dependency
-        return False
-    return True
+    """numba is installed (found, not imported: importing it costs 0.3-0.6 s, paid only by the
+    kernels that need it)."""
+    import importlib.util
+
+    return importlib.util.find_spec("numba") is not None
 
 
 #: repair batches from this size use the numba node test; smaller ones (the polish repairs one row)
@@ -184,9 +184,14 @@ class Problem:
         best = np.asarray(get("best_history", np.zeros(0)), dtype=float)
         mean = np.asarray(get("mean_history", np.zeros(0)), dtype=float)
         ok = bool(met["feasible"])
-        msg = "feasible: no no-fly-zone crossing, no conflict" if ok else (
-            f"infeasible: {met['nfz_crossings']} no-fly-zone crossing(s), {met['conflicts']} conflict(s)"
-            + (f", {met['area_exits']} exit(s) from the operating area" if met["area_exits"] else ""))
+        if ok:
+            msg = "feasible: no no-fly-zone crossing, no conflict"
+        else:  # which UAVs, zone and segment, by how much (imported here: a feasible plan never needs it)
+            from gcs_planner.model.repair import describe, violations_of_metrics
+
+            msg = (f"infeasible: {met['nfz_crossings']} no-fly-zone crossing(s), {met['conflicts']} conflict(s)"
+                   + (f", {met['area_exits']} exit(s) from the operating area" if met["area_exits"] else "")
+                   + ": " + describe(violations_of_metrics(met, float(self.model.safety_distance_m)), wp.shape[1] - 1))
         lim = sc.limits
         return Plan(
             scenario_name=sc.name,

@@ -14,7 +14,7 @@ from _model_scenarios import make_scenario
 from gcs_planner.model import build_problem
 from gcs_planner.model.costs import CROSSING_PENALTY, node_violations, raw_terms_numpy
 from gcs_planner.model.kernels import node_violations_numba, raw_terms_numba
-from gcs_planner.model.polygon_kernels import scratch, segment_hits_kernel, signed_distance_kernel
+from gcs_planner.model.kernels import scratch, segment_hits_kernel, signed_distance_kernel
 from gcs_planner.model.polygons import (area_set, points_inside, polygon_set, polygon_signed_distance_m,
                                         segment_crosses, segment_exits_area, segment_polygon_hits,
                                         signed_distance_m)
@@ -201,6 +201,7 @@ def test_raw_terms_numba_equal_numpy_with_polygons_and_area(seed):
 
 def test_polygon_crossings_cost_the_penalty_the_metrics_count():
     """The cost's crossing count per segment is the metrics' exact test, segment by segment."""
+    from gcs_planner.model.costs import SAMPLE_FRACTIONS, THREAT_MIN_DIST_FRAC, THREAT_SCALE
     from gcs_planner.model.polygons import polygon_threat_terms
 
     p = build_problem(_polygon_scenario(n_waypoints=6, nfz=()), backend="numpy")
@@ -208,7 +209,8 @@ def test_polygon_crossings_cost_the_penalty_the_metrics_count():
     X = rng.uniform(p.bounds[:, 0], p.bounds[:, 1], (60, p.dim)) * rng.choice([0.1, 0.5, 1.0], (60, 1))
     wp = p.decode(X)
     A, B = wp[:, :, :-1].reshape(-1, 3), wp[:, :, 1:].reshape(-1, 3)
-    _, crossed = polygon_threat_terms(A, B - A, p.model.polygons)
+    _, crossed = polygon_threat_terms(A, B - A, p.model.polygons, fractions=SAMPLE_FRACTIONS, scale=THREAT_SCALE,
+                                      min_frac=THREAT_MIN_DIST_FRAC)
     hits = segment_polygon_hits(A, B, p.model.polygons)
     np.testing.assert_array_equal(crossed, hits.sum(axis=1))
     assert crossed.max() > 0 and crossed.min() == 0
@@ -240,3 +242,19 @@ def test_plan_carries_the_zones_and_the_area():
     # straight tracks: each of the 3 crosses both arms of the U (the one at y = 4600 runs along its inner wall)
     assert m["polygon_crossings"] == 3 * 2 and m["polygon_zones_entered"] == [[0], [0], [0]]
     assert m["area_exits"] == 0 and not plan.success and "crossing" in plan.message
+
+
+def test_the_dwa_kernel_is_cached_by_the_model_kernels_source_too():
+    """numba keys a cached kernel on its own file: the DWA kernel calls model.kernels.point_in, so it
+    caches in a folder named after model/kernels.py's source (a change there recompiles it, not
+    the stale old helper)."""
+    import hashlib
+    from pathlib import Path
+
+    from gcs_planner.dwa import kernel as dwa_kernel
+    from gcs_planner.model import kernels
+    from gcs_planner.optimize import hunt
+
+    salt = "model-" + hashlib.sha1(Path(kernels.__file__).read_bytes()).hexdigest()[:12]
+    assert salt in str(dwa_kernel.raw_terms_kernel._cache._cache_path)
+    assert salt not in str(hunt._hunt_kernel._cache._cache_path)  # the others: the usual folder
