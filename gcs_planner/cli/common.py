@@ -115,6 +115,8 @@ def end_of_flight(report, warnings_of, on_stop: str, what: str) -> None:
     for v in report.vehicles:
         for w in warnings_of(v):
             typer.echo(f"sysid {v.sysid}: warning: {w}", err=True)
+    for w in getattr(report, "warnings", ()):  # the fleet's (fly: a silent traffic link, telemetry lost)
+        typer.echo(f"warning: {w}", err=True)
     if report.interrupted:
         typer.echo("interrupted: vehicles told to " + on_stop, err=True)
         raise typer.Exit(130)

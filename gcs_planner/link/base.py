@@ -222,6 +222,19 @@ class Link(abc.ABC):
         thread, or on the backend's); what it receives depends on the backend (docs/live.md)."""
         self._raw_tap = tap
 
+    def stats(self) -> dict[str, int]:
+        """Counters that show whether this link kept up (backend-specific names, docs/live.md):
+        pymavlink ``received`` and ``lost`` (sequence gaps: packets the socket or the path dropped);
+        mavsdk ``dropped_callbacks`` (MAVSDK's, process-wide)."""
+        return {}
+
+    def heard(self) -> tuple[int, ...]:
+        """Every sysid heard on this link so far, of any kind (autopilots, receivers, relayed, a
+        source that sends no HEARTBEAT)."""
+        return tuple(sorted(self._heard))
+
+    _heard: set[int] = frozenset()  # type: ignore[assignment]  # backends keep their own set
+
     def vehicles(self) -> tuple[int, ...]:
         """Sysids of the autopilots heard on this link so far."""
         return tuple(sorted(self._records))

@@ -32,6 +32,7 @@ import json
 import threading
 import logging
 import math
+import re
 import time
 import weakref
 from concurrent.futures import ThreadPoolExecutor
@@ -39,6 +40,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from gcs_planner.errors import FlightError, LinkError, LinkTimeout
+from gcs_planner.link import streams
 from gcs_planner.link.base import (
     Flavour,
     FlightMode,
@@ -47,6 +49,7 @@ from gcs_planner.link.base import (
     TrafficTrack,
     VehicleRecord,
     VehicleTelemetry,
+    adsb_velocity_ned,
     bounded,
 )
 from gcs_planner.link.url import ConnectionUrl
@@ -90,8 +93,20 @@ class _CountingExecutor(ThreadPoolExecutor):
 _EXECUTORS: "weakref.WeakKeyDictionary[asyncio.AbstractEventLoop, Any]" = weakref.WeakKeyDictionary()
 
 
+_DROPPED_RE = re.compile(r"Dropping subscription callbacks \((\d+) so far\)")
+_dropped: dict[int, int] = {}  # MAVSDK callback thread id -> callbacks it dropped so far
+
+
+def dropped_callbacks() -> int:
+    """Subscription callbacks MAVSDK dropped in this process so far, over every ``Mavsdk`` instance
+    (its "Dropping subscription callbacks (N so far): a subscriber is not keeping up"; each instance
+    has its own callback thread and count).  Telemetry lost on our side: 0 is the only good value."""
+    return sum(_dropped.values())
+
+
 def _route_mavsdk_logging() -> None:
-    """Send MAVSDK's own log lines into Python logging (instead of its coloured stdout lines)."""
+    """Send MAVSDK's own log lines into Python logging (instead of its coloured stdout lines), and
+    count the callbacks it says it dropped (:func:`dropped_callbacks`)."""
     global _routed
     if _routed:
         return
@@ -101,6 +116,13 @@ def _route_mavsdk_logging() -> None:
               LogLevel.ERROR: logging.WARNING}
 
     def handler(level, message, file, line) -> bool:
+        m = _DROPPED_RE.search(message)
+        if m:  # the count is per instance (thread) and grows: keep the largest
+            tid = threading.get_ident()
+            _dropped[tid] = max(_dropped.get(tid, 0), int(m.group(1)))
+            _mavsdk_log.warning("MAVSDK dropped subscription callbacks (%s so far on one link): telemetry lost",
+                                m.group(1))
+            return True
         _mavsdk_log.log(levels.get(level, logging.INFO), "%s (%s:%s)", message, file, line)
         return True
 
@@ -135,12 +157,12 @@ class _Sys(VehicleRecord):
     act: Any
     off: Any
     par: Any
-    tra: Any
     direct: Any
     mode: FlightMode = FlightMode.UNKNOWN
     pos_ok: bool = False
     home_ok: bool = False
     autopilot_hb: bool = False  # an autopilot HEARTBEAT (component 1, autopilot type) was heard on this link
+    streams_asked: bool = False  # the stream requests of link/streams.py were sent (restored on close)
     tasks: list = field(default_factory=list)
 
 
@@ -158,7 +180,8 @@ class MavsdkLink(Link):
         self._tasks: list[asyncio.Task] = []
         self._candidates: dict[int, asyncio.Task] = {}  # sysid -> HEARTBEAT watch of a system not yet known as an autopilot
         self.n_setpoints_sent = 0
-        self._direct_subs: list[tuple[Any, Any]] = []  # (sync MavlinkDirect plugin, handle) of the raw tap
+        self._subs: list[tuple[Any, Any]] = []  # (unsubscribe function, handle) of every MAVSDK subscription
+        self._heard: set[int] = set()  # every sysid MAVSDK made a system of on this link
         self._encoder: _DirectEncoder | None = None
 
     # ----------------------------------------------------------------- lifecycle
@@ -199,12 +222,18 @@ class MavsdkLink(Link):
                 pass
         self._tasks.clear()
         self._candidates.clear()
-        for plugin, handle in self._direct_subs:
+        for s in self._records.values():  # leave each vehicle streaming as it was found (link/streams.py)
+            if s.streams_asked:
+                try:
+                    await asyncio.wait_for(self._ask_streams(s, restore=True), timeout=2.0)
+                except (asyncio.TimeoutError, TimeoutError):
+                    log.debug("%s: sysid %d: restoring the streams took too long", self.url, s.sysid)
+        for unsubscribe, handle in self._subs:
             try:
-                plugin.unsubscribe_message(handle)
+                unsubscribe(handle)
             except Exception as exc:  # pragma: no cover - MAVSDK tearing down
-                log.debug("%s: raw tap unsubscribe failed: %s", self.url, exc)
-        self._direct_subs.clear()
+                log.debug("%s: unsubscribe failed: %s", self.url, exc)
+        self._subs.clear()
         for s in self._records.values():
             s.tasks.clear()
         self._records.clear()
@@ -228,11 +257,15 @@ class MavsdkLink(Link):
     async def _discover(self) -> None:
         """Poll MAVSDK's systems; a new one becomes a vehicle once its autopilot HEARTBEAT is heard.
 
-        MAVSDK makes a system for every sysid it hears anything from, a sysid seen only in relayed
-        messages (a router or the mock forwarding another vehicle's GLOBAL_POSITION_INT) included.
-        Such a candidate gets nothing but a HEARTBEAT watch (no plugins, no stream requests that
-        would wait on a vehicle that is not there) until component 1 of that sysid sends a
-        HEARTBEAT with an autopilot type on this link.
+        MAVSDK makes a system for every sysid it hears anything from (no HEARTBEAT needed), a sysid
+        seen only in relayed messages (a router or the mock forwarding another vehicle's
+        GLOBAL_POSITION_INT) included.  Every such system's ADSB_VEHICLE is read at once
+        (:meth:`_watch_traffic`), whatever it claims to be: a traffic source that sends no
+        HEARTBEAT from component 1 looks like an autopilot to MAVSDK (``has_autopilot`` goes by the
+        component id), and was never read while it waited to be one.  A system that may be an
+        autopilot gets a HEARTBEAT watch (no plugins, no stream requests that would wait on a
+        vehicle that is not there) until component 1 of that sysid sends a HEARTBEAT with an
+        autopilot type on this link; then it becomes a vehicle (:meth:`_attach`).
         """
         from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
 
@@ -243,14 +276,17 @@ class MavsdkLink(Link):
                 systems = []
             for system in systems:
                 try:
-                    if not await system.has_autopilot():
-                        await self._watch_traffic(system)  # a ground ADS-B receiver, another GCS, ...
-                        continue
                     sysid = int(await system.get_system_id())
+                    if sysid == 0:
+                        continue
+                    if sysid not in self._traffic_sources:
+                        self._watch_traffic(system, sysid)
+                    if sysid in self._records or sysid in self._candidates:
+                        continue
+                    if not await system.has_autopilot():
+                        continue  # a ground ADS-B receiver, another GCS, ...: its traffic is read
                 except Exception as exc:  # pragma: no cover - a system vanishing mid-call
                     log.debug("%s: system query failed: %s", self.url, exc)
-                    continue
-                if sysid in self._records or sysid in self._candidates or sysid == 0:
                     continue
                 direct = MavlinkDirectAsync(system)
                 self._candidates[sysid] = asyncio.create_task(
@@ -268,145 +304,153 @@ class MavsdkLink(Link):
                 self._records[sysid].autopilot_hb = True
                 return
 
+    def _subscribe(self, plugin: Any, topic: str, fn: Any, label: str) -> None:
+        """``fn(data)`` on every ``topic`` update of a sync MAVSDK plugin, run on MAVSDK's callback
+        thread.  Each callback only stores what it got (no event-loop hop, no queue, no I/O), so
+        MAVSDK's one callback thread per link never waits on the loop; the loop reads the records.
+        An exception in ``fn`` is logged (debug) and dropped."""
+
+        def cb(data: Any, _ud: Any) -> None:
+            try:
+                fn(data)
+            except Exception as exc:  # pragma: no cover - a malformed update must not kill the thread
+                log.debug("%s: %s update failed: %s", self.url, label, exc)
+
+        handle = getattr(plugin, f"subscribe_{topic}")(cb)
+        self._subs.append((getattr(plugin, f"unsubscribe_{topic}"), handle))
+
     def _attach(self, sysid: int, system: Any, flavour: Flavour) -> None:
         from mavsdk.asyncio.plugins.action import ActionAsync
         from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
         from mavsdk.asyncio.plugins.offboard import OffboardAsync
         from mavsdk.asyncio.plugins.param import ParamAsync
         from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
-        from mavsdk.asyncio.plugins.transponder import TransponderAsync
 
         s = _Sys(sysid=sysid, system=system, flavour=flavour, tel=TelemetryAsync(system), act=ActionAsync(system),
-                 off=OffboardAsync(system), par=ParamAsync(system), tra=TransponderAsync(system),
+                 off=OffboardAsync(system), par=ParamAsync(system),
                  direct=MavlinkDirectAsync(system))
         s.t_hb = time.monotonic()
         self._records[sysid] = s
-        self._tap_system(s.direct)
         modes, landed = _modes(), _landed()
-        tel = s.tel
+        tel, direct = s.tel._plugin, s.direct._plugin  # the sync plugins: callbacks on MAVSDK's thread
 
-        def now() -> float:
-            return time.monotonic()
+        def position(p: Any) -> None:
+            s.lat_deg, s.lon_deg = p.latitude_deg, p.longitude_deg
+            s.alt_amsl_m, s.rel_alt_m = p.absolute_altitude_m, p.relative_altitude_m
+            s.t_pos = time.monotonic()
 
-        async def position():
-            async for p in tel.subscribe_position():
-                s.lat_deg, s.lon_deg = p.latitude_deg, p.longitude_deg
-                s.alt_amsl_m, s.rel_alt_m = p.absolute_altitude_m, p.relative_altitude_m
-                s.t_pos = now()
+        def velocity(v: Any) -> None:
+            s.vel_ned = (v.north_m_s, v.east_m_s, v.down_m_s)
 
-        async def velocity():
-            async for v in tel.subscribe_velocity_ned():
-                s.vel_ned = (v.north_m_s, v.east_m_s, v.down_m_s)
+        def pos_vel_ned(pv: Any) -> None:
+            s.local_ned = (pv.position.north_m, pv.position.east_m, pv.position.down_m)
 
-        async def pos_vel_ned():
-            async for pv in tel.subscribe_position_velocity_ned():
-                s.local_ned = (pv.position.north_m, pv.position.east_m, pv.position.down_m)
+        def mode(fm: Any) -> None:
+            s.mode = modes.get(fm, FlightMode.OTHER)
 
-        async def mode():
-            async for fm in tel.subscribe_flight_mode():
-                s.mode = modes.get(fm, FlightMode.OTHER)
+        def armed(a: Any) -> None:
+            s.armed = bool(a)
 
-        async def armed():
-            async for a in tel.subscribe_armed():
-                s.armed = bool(a)
+        def landed_state(ls: Any) -> None:
+            s.landed = landed.get(ls, LandedState.UNKNOWN)
 
-        async def landed_state():
-            async for ls in tel.subscribe_landed_state():
-                s.landed = landed.get(ls, LandedState.UNKNOWN)
+        def health(h: Any) -> None:
+            s.pos_ok = bool(h.is_global_position_ok)
+            s.home_ok = bool(h.is_home_position_ok)
 
-        async def health():
-            async for h in tel.subscribe_health():
-                s.pos_ok = bool(h.is_global_position_ok)
-                s.home_ok = bool(h.is_home_position_ok)
+        def home(hp: Any) -> None:
+            s.home = (hp.latitude_deg, hp.longitude_deg, hp.absolute_altitude_m)
 
-        async def home():
-            async for hp in tel.subscribe_home():
-                s.home = (hp.latitude_deg, hp.longitude_deg, hp.absolute_altitude_m)
+        def text(st: Any) -> None:
+            s.texts.append(st.text)
+            s.n_texts += 1
+            log.info("sysid %d: %s", sysid, st.text)
 
-        async def texts():
-            async for st in tel.subscribe_status_text():
-                s.texts.append(st.text)
-                s.n_texts += 1
-                log.info("sysid %d: %s", sysid, st.text)
+        def heartbeat(m: Any) -> None:
+            if int(getattr(m, "system_id", sysid)) == sysid and int(getattr(m, "component_id", 1)) == 1:
+                s.t_hb = time.monotonic()
 
-        async def heartbeats():
-            async for m in s.direct.subscribe_message("HEARTBEAT"):
-                if int(getattr(m, "system_id", sysid)) == sysid and int(getattr(m, "component_id", 1)) == 1:
-                    s.t_hb = now()
+        def fields(m: Any) -> dict | None:
+            if int(getattr(m, "system_id", sysid)) != sysid:
+                return None
+            return json.loads(m.fields_json)
 
-        async def mission_messages(name: str, record):
-            async for m in s.direct.subscribe_message(name):
-                if int(getattr(m, "system_id", sysid)) != sysid:
-                    continue
-                try:
-                    f = json.loads(m.fields_json)
-                    record(f, now())
-                except (AttributeError, KeyError, TypeError, ValueError) as exc:
-                    log.debug("%s: sysid %d: unreadable %s: %s", self.url, sysid, name, exc)
+        def mission_current(m: Any) -> None:
+            f = fields(m)
+            if f is not None:
+                s.on_mission_current(int(f["seq"]), int(f.get("total", -1)), time.monotonic())
 
-        async def mission_current():
-            await mission_messages("MISSION_CURRENT",
-                                   lambda f, t: s.on_mission_current(int(f["seq"]), int(f.get("total", -1)), t))
+        def item_reached(m: Any) -> None:
+            f = fields(m)
+            if f is not None:
+                s.on_item_reached(int(f["seq"]), time.monotonic())
 
-        async def item_reached():
-            await mission_messages("MISSION_ITEM_REACHED", lambda f, t: s.on_item_reached(int(f["seq"]), t))
+        for topic, fn in (("position", position), ("velocity_ned", velocity), ("position_velocity_ned", pos_vel_ned),
+                          ("flight_mode", mode), ("armed", armed), ("landed_state", landed_state),
+                          ("health", health), ("home", home), ("status_text", text)):
+            self._subscribe(tel, topic, fn, f"sysid {sysid} {topic}")
+        for name, fn in (("HEARTBEAT", heartbeat), ("MISSION_CURRENT", mission_current),
+                         ("MISSION_ITEM_REACHED", item_reached)):
+            handle = direct.subscribe_message(name, lambda m, _ud, f=fn, n=name: self._safe(f, m, n))
+            self._subs.append((direct.unsubscribe_message, handle))
 
-        async def transponder():
-            await self._read_transponder(s.tra)
+        async def rates() -> None:
+            """link/streams.py: the streams read at their rates, the unread fast ones off; again later."""
+            for attempt in range(2):
+                await self._ask_streams(s)
+                if attempt == 0:
+                    await asyncio.sleep(streams.REPEAT_AFTER_S)
 
-        async def rates():  # ArduPilot sends nothing but HEARTBEAT until asked; PX4 does not mind
-            for setter, hz in ((tel.set_rate_position, 20.0), (tel.set_rate_velocity_ned, 20.0),
-                               (tel.set_rate_position_velocity_ned, 20.0), (tel.set_rate_gps_info, 2.0),
-                               (tel.set_rate_battery, 2.0), (tel.set_rate_landed_state, 2.0),
-                               (tel.set_rate_home, 1.0)):
-                try:
-                    await asyncio.wait_for(setter(hz), timeout=3.0)
-                except Exception as exc:  # unsupported stream or no ACK: telemetry may still flow
-                    log.debug("%s: sysid %d: %s(%s) failed: %s", self.url, sysid, setter.__name__, hz, exc)
-            # SYS_STATUS carries the sensor health MAVSDK's health report reads; MISSION_CURRENT the mission progress
-            for msg_id, label in ((1, "SYS_STATUS"), (42, "MISSION_CURRENT")):
-                try:
-                    await self._direct_command(s, 511, (float(msg_id), 500000.0), 3.0, f"{label} interval")
-                except Exception as exc:
-                    log.debug("%s: sysid %d: %s interval failed: %s", self.url, sysid, label, exc)
+        s.tasks.append(asyncio.create_task(self._guarded(rates, sysid), name=f"mavsdk rates sysid {sysid}"))
 
-        for fn in (position, velocity, pos_vel_ned, mode, armed, landed_state, health, home, texts, heartbeats,
-                   mission_current, item_reached, transponder, rates):
-            s.tasks.append(asyncio.create_task(self._guarded(fn, sysid), name=f"mavsdk {fn.__name__} sysid {sysid}"))
+    def _safe(self, fn: Any, m: Any, label: str) -> None:
+        try:
+            fn(m)
+        except (AttributeError, KeyError, TypeError, ValueError) as exc:
+            log.debug("%s: unreadable %s: %s", self.url, label, exc)
 
-    async def _watch_traffic(self, system: Any) -> None:
-        """Read ADSB_VEHICLE from a system that is no autopilot (once per sysid).
+    async def _ask_streams(self, s: "_Sys", restore: bool = False) -> None:
+        """SET_MESSAGE_INTERVAL for every stream of link/streams.py (``restore``: back to the default
+        rate, interval 0) through MavlinkDirect, fire and forget (PX4 and ArduPilot ACK each; nothing
+        waits for it, a lost one is covered by the second round)."""
+        s.streams_asked = True
+        for st in streams.requests():
+            interval = 0.0 if restore else st.interval_us
+            try:
+                await self._direct_command(s, streams.MAV_CMD_SET_MESSAGE_INTERVAL, (float(st.msg_id), interval),
+                                           1.0, f"{st.name} interval")
+            except Exception as exc:  # no answer or MAVSDK tearing down: telemetry may still flow
+                log.debug("%s: sysid %d: %s interval failed: %s", self.url, s.sysid, st.name, exc)
+                return
 
-        MAVSDK 4 makes a system for every sysid it hears; its Transponder plugin delivers that
-        system's ADSB_VEHICLE even when the system has no autopilot (checked against a sender with
-        HEARTBEAT type MAV_TYPE_ADSB, autopilot MAV_AUTOPILOT_INVALID, component 156), so a ground
-        receiver on its own link, or relayed onto a vehicle's link, is read the same way.
-        """
+    def _watch_traffic(self, system: Any, sysid: int) -> None:
+        """Read ADSB_VEHICLE from one system, once per sysid, whatever the system is.
+
+        MAVSDK 4 makes a system for every sysid it hears (a HEARTBEAT is not needed); its
+        Transponder plugin delivers that system's ADSB_VEHICLE whether the system is an autopilot,
+        a ground receiver (HEARTBEAT type MAV_TYPE_ADSB, autopilot MAV_AUTOPILOT_INVALID, component
+        156) or a bridge that sends no HEARTBEAT at all (checked for components 0, 1, 156, 190, MAVLink
+        1 and 2), so a receiver on its own link, relayed onto a vehicle's link or forwarded by the
+        vehicle's autopilot is read the same way.  The raw tap (when set) taps the same system."""
         from mavsdk.asyncio.plugins.transponder import TransponderAsync
 
-        sysid = int(await system.get_system_id())
-        if sysid in self._traffic_sources or sysid == 0:
-            return
         tra = TransponderAsync(system)
         self._traffic_sources[sysid] = tra
-        if self._raw_tap is not None:
-            from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
+        self._heard.add(sysid)
 
-            self._tap_system(MavlinkDirectAsync(system))
-        self._tasks.append(asyncio.create_task(self._guarded(lambda: self._read_transponder(tra), sysid),
-                                               name=f"mavsdk traffic sysid {sysid}"))
-
-    async def _read_transponder(self, tra: Any) -> None:
-        """Keep the latest ADSB_VEHICLE per ICAO address from one system's Transponder plugin."""
-        from gcs_planner.link.base import adsb_velocity_ned
-
-        async for a in tra.subscribe_transponder():
+        def on_adsb(a: Any) -> None:
             vn, ve, vd = adsb_velocity_ned(a.horizontal_velocity_m_s * 100.0, a.heading_deg * 100.0,
                                            a.vertical_velocity_m_s * 100.0)
             self._traffic[int(a.icao_address)] = TrafficTrack(
                 icao=int(a.icao_address), lat_deg=a.latitude_deg, lon_deg=a.longitude_deg,
                 alt_amsl_m=a.absolute_altitude_m, vel_ned_mps=(vn, ve, vd), tslc_s=float(a.tslc_s),
                 t_s=time.monotonic(), callsign=a.callsign)
+
+        self._subscribe(tra._plugin, "transponder", on_adsb, f"sysid {sysid} transponder")
+        if self._raw_tap is not None:
+            from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
+
+            self._tap_system(MavlinkDirectAsync(system))
 
     def _tap_system(self, direct: Any) -> None:
         """Every message MAVSDK receives from this system -> the raw tap (re-encoded on its caller's
@@ -422,7 +466,7 @@ class MavsdkLink(Link):
             tap(time.time(), lambda: enc(m))
 
         plugin = direct._plugin  # the sync plugin: its callback runs on MAVSDK's thread, no event-loop hop
-        self._direct_subs.append((plugin, plugin.subscribe_message("", on_message)))
+        self._subs.append((plugin.unsubscribe_message, plugin.subscribe_message("", on_message)))
 
     async def _guarded(self, fn: Any, sysid: int) -> None:
         try:
@@ -459,6 +503,9 @@ class MavsdkLink(Link):
             if time.monotonic() >= deadline:
                 raise LinkTimeout(f"{self.url}: no autopilot with sysid {sysid} discovered within {timeout_s:.1f} s")
             await asyncio.sleep(0.05)
+
+    def stats(self) -> dict[str, int]:
+        return {"dropped_callbacks": dropped_callbacks()}
 
     def vehicles(self) -> tuple[int, ...]:
         """Sysids whose autopilot HEARTBEAT (component 1, an autopilot type) was heard on this link.

@@ -38,6 +38,7 @@ from gcs_planner.link.base import (  # noqa: E402
     adsb_velocity_ned,
 )
 from gcs_planner.link import signing as sg  # noqa: E402
+from gcs_planner.link import streams  # noqa: E402
 from gcs_planner.link.url import ConnectionUrl, Transport  # noqa: E402
 
 log = logging.getLogger(__name__)
@@ -62,8 +63,6 @@ _LANDED = {1: LandedState.ON_GROUND, 2: LandedState.IN_AIR, 3: LandedState.TAKIN
 _RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED",
                  5: "IN_PROGRESS", 6: "CANCELLED"}
 _INT_PARAM_TYPES = {1, 2, 3, 4, 5, 6}  # MAV_PARAM_TYPE_UINT8 .. INT32
-# telemetry streams asked of every autopilot: (message id, rate Hz)
-_STREAMS = ((33, 20.0), (32, 20.0), (245, 2.0), (242, 1.0), (1, 2.0), (24, 2.0), (42, 2.0))
 
 
 def decode_mode(flavour: Flavour, custom_mode: int) -> FlightMode:
@@ -97,7 +96,8 @@ class _Vehicle(VehicleRecord):
     gps_fix: int = -1  # GPS_RAW_INT fix_type; -1 = never heard
     t_landed: float = 0.0  # monotonic time of the last EXTENDED_SYS_STATE [s]
     param_types: dict[str, int] = field(default_factory=dict)
-    streams_requested: bool = False
+    t_streams_s: float = 0.0  # monotonic time the streams were first asked for [s]; 0: not yet
+    streams_repeated: bool = False  # asked a second time (REPEAT_AFTER_S later)
 
 
 class PymavlinkLink(Link):
@@ -122,6 +122,8 @@ class PymavlinkLink(Link):
         self._signing = signing  # MAVLink 2 signing (gcs_planner.link.signing); None: unsigned
         self.verifier: sg.Verifier | None = None  # set on open when signing
         self._signed_by: set[int] = set()  # without a key: autopilots heard signing their HEARTBEAT
+        self._last_stats: dict[str, int] = {}  # stats() as of the close
+        self._heard: set[int] = set()  # every source sysid heard
 
     # ----------------------------------------------------------------- lifecycle
     async def open(self, timeout_s: float = 5.0) -> None:
@@ -171,6 +173,8 @@ class PymavlinkLink(Link):
             if not fut.done():
                 fut.cancel()
         self._waiters.clear()
+        self.stats()
+        self._restore_streams()
         try:
             self._conn.close()
         except OSError:
@@ -210,6 +214,7 @@ class PymavlinkLink(Link):
             return
         now = time.monotonic()
         src = msg.get_srcSystem()
+        self._heard.add(src)
         if mtype == "ADSB_VEHICLE":
             vn, ve, vd = adsb_velocity_ned(msg.hor_velocity, msg.heading, msg.ver_velocity)
             cs = msg.callsign if isinstance(msg.callsign, str) else msg.callsign.decode(errors="replace")
@@ -239,9 +244,13 @@ class PymavlinkLink(Link):
                 v.custom_mode = int(msg.custom_mode)
                 v.armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
                 v.t_hb = now
-                if not v.streams_requested and self._conn is not None:
-                    v.streams_requested = True
-                    self._request_streams(src)
+                if self._conn is not None and not v.streams_repeated:
+                    if v.t_streams_s == 0.0:
+                        v.t_streams_s = now
+                        self._request_streams(src)
+                    elif now - v.t_streams_s >= streams.REPEAT_AFTER_S:
+                        v.streams_repeated = True
+                        self._request_streams(src)
         else:
             v = self._records.get(src)
             if v is not None:
@@ -293,10 +302,25 @@ class PymavlinkLink(Link):
             await asyncio.sleep(1.0)
 
     def _request_streams(self, sysid: int) -> None:
+        """The streams the flows read at their rates, the unread fast ones off (link/streams.py)."""
         conn = self._require()
-        for msg_id, hz in _STREAMS:
-            conn.mav.command_long_send(sysid, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, 1e6 / hz, 0, 0, 0, 0, 0)
+        for st in streams.requests():
+            conn.mav.command_long_send(sysid, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0, st.msg_id, st.interval_us,
+                                       0, 0, 0, 0, 0)
         conn.mav.command_long_send(sysid, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0, 242, 0, 0, 0, 0, 0, 0)
+
+    def _restore_streams(self) -> None:
+        """Every stream asked for back to the autopilot's default rate (interval 0); no wait."""
+        conn = self._conn
+        for sysid, v in self._records.items():
+            if v.t_streams_s == 0.0:
+                continue
+            for msg_id in streams.restores():
+                try:
+                    conn.mav.command_long_send(sysid, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, 0, 0, 0, 0, 0, 0)
+                except (OSError, ValueError) as exc:
+                    log.debug("%s: restoring the streams of sysid %d failed: %s", self.url, sysid, exc)
+                    return
 
     def _future(self, pred: Callable[[Any], bool]) -> asyncio.Future:
         fut = asyncio.get_running_loop().create_future()
@@ -346,6 +370,13 @@ class PymavlinkLink(Link):
         :meth:`wait_heartbeat` can say why)."""
         bad = set(self.verifier.sysids()) if self.verifier is not None else set()
         return tuple(sorted(set(self._records) | {s for s in bad if self.signing_problem(s)}))
+
+    def stats(self) -> dict[str, int]:
+        conn = self._conn
+        if conn is None:
+            return dict(self._last_stats)
+        self._last_stats = {"received": int(getattr(conn, "mav_count", 0)), "lost": int(getattr(conn, "mav_loss", 0))}
+        return dict(self._last_stats)
 
     def signing_problem(self, sysid: int) -> str | None:
         """Why vehicle ``sysid`` cannot be talked to: it signs and we have no key, or the signing

@@ -46,6 +46,7 @@ class LiveConfig:
     traffic_drop_s: float = 10.0  # a traffic track older than this is forgotten [s]
     traffic_growth_mps: float = 1.5  # a traffic track's radius grows this much per second of age [m/s]
     traffic_horizon_s: float = 0.0  # a silent track stops a vehicle only if it can reach it within [s]; 0 -> DWA horizon
+    traffic_link_silent_s: float = 10.0  # a traffic-only link with no ADSB_VEHICLE this long -> a warning [s]
     stale_relevance_m: float = 60.0  # a stale fleet track farther than this (after its drift) is ignored [m]
     cmd_max_age_s: float = 0.5  # a controller decision older than this is replaced by a stop [s]
     own_gap_memory_s: float = 5.0  # leaving offboard this soon after an own-link gap is re-entered [s]
@@ -67,7 +68,7 @@ class LiveConfig:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.rate_hz) and 10.0 <= self.rate_hz <= 100.0):
             raise ConfigError(f"setpoint rate {self.rate_hz} Hz must be within 10 .. 100", field="rate_hz")
-        for name in ("decide_hz", "own_gap_memory_s", "arrive_tol_m", "stale_s", "link_lost_s", "traffic_stale_s", "traffic_drop_s", "cmd_max_age_s", "vz_max_mps",
+        for name in ("decide_hz", "own_gap_memory_s", "arrive_tol_m", "stale_s", "link_lost_s", "traffic_stale_s", "traffic_drop_s", "traffic_link_silent_s", "cmd_max_age_s", "vz_max_mps",
                      "heartbeat_timeout_s", "health_timeout_s", "param_timeout_s", "command_timeout_s",
                      "arm_timeout_s", "arm_retry_s", "takeoff_timeout_s", "mode_timeout_s", "status_period_s"):
             v = getattr(self, name)

@@ -58,6 +58,7 @@ from gcs_planner.live.controller import ControlOutput, Controller, DwaController
 from gcs_planner.live.replanning import EventFn, LiveReplanner, ReplanConfig
 from gcs_planner.live.record import FlightRecorder, LoopSampler
 from gcs_planner.live.run import FlightReport, VehicleReport, VehicleRun
+from gcs_planner.live.linkwatch import TrafficLinkWatch, link_warnings
 from gcs_planner.live import steps
 
 __all__ = [
@@ -107,6 +108,9 @@ class LiveLoop:
         self.limits = SetpointLimits(speed_max_mps=speed, vz_max_mps=cfg.vz_max_mps)
         self.t_plan_s = 0.0
         self.started = False
+        self.warnings: list[str] = []  # the fleet's, for the report (a silent traffic link, telemetry lost)
+        vehicle_links = {id(lk) for lk in self.links.values()}
+        self.traffic_only_links = tuple(lk for lk in self.traffic_links if id(lk) not in vehicle_links)
         self._stop = asyncio.Event()
         self._t_last_tick = 0.0
         if on_event is None and recorder is not None:  # replans and zone events go into the flight record
@@ -153,6 +157,7 @@ class LiveLoop:
         if self.controller is None:  # built (and warmed up) off the event loop, while the vehicles get ready
             build = asyncio.get_running_loop().run_in_executor(self._pool, DwaController, self.plan)
         status_task = asyncio.create_task(self._status_task(), name="live status")
+        watch_task = asyncio.create_task(self._watch_links(), name="live traffic-link watch")
         record_task = (asyncio.create_task(LoopSampler(self, self.recorder).run(), name="live record")
                        if self.recorder is not None else None)
         sender = asyncio.create_task(self._sender(), name="live sender")
@@ -201,10 +206,10 @@ class LiveLoop:
                 await asyncio.sleep(0.05)
             return self._report(interrupted=interrupted)
         finally:
-            for t in (replans, planner, sender, status_task, record_task):
+            for t in (replans, planner, sender, status_task, record_task, watch_task):
                 if t is not None:
                     t.cancel()
-            for t in (replans, planner, sender, status_task, record_task):
+            for t in (replans, planner, sender, status_task, record_task, watch_task):
                 if t is not None:
                     try:
                         await t
@@ -495,6 +500,27 @@ class LiveLoop:
                 v.control_mode, v.min_ttc_s = out.mode, out.min_ttc_s
             await asyncio.sleep(max(0.0, period - (time.monotonic() - t_cycle)))
 
+    def fleet_warning(self, message: str, kind: str = "warning", **fields) -> None:
+        """A warning of the fleet (no one vehicle's): on the console (log), in the report (kind
+        ``warning``) and in the flight record's events."""
+        if kind == "warning":
+            log.warning("%s", message)
+            self.warnings.append(message)
+        else:
+            log.info("%s", message)
+        if self.recorder is not None:
+            self.recorder.event(kind, self.t_plan_s if self.started else None, None, message=message, **fields)
+
+    async def _watch_links(self) -> None:
+        """Every traffic-only link must deliver ADSB_VEHICLE: warn when one is silent (linkwatch.py)."""
+        if not self.traffic_only_links:
+            return
+        watch = TrafficLinkWatch(self.traffic_only_links, time.monotonic(), silent_s=self.cfg.traffic_link_silent_s,
+                                 warn=lambda kind, url, msg: self.fleet_warning(msg, kind, link=url))
+        while True:
+            await asyncio.sleep(1.0)
+            watch.poll(time.monotonic())
+
     async def _status_task(self) -> None:
         if self.status is None:
             return
@@ -503,6 +529,8 @@ class LiveLoop:
             await asyncio.sleep(self.cfg.status_period_s)
 
     def _report(self, *, interrupted: bool) -> FlightReport:
+        stats = [(lk.url, lk.stats()) for lk in self.traffic_links]
+        lw = [w for w in link_warnings(stats) if w not in self.warnings]
         return FlightReport(
             vehicles=tuple(VehicleReport(
                 sysid=v.sysid, state=v.sm.state, reached_goal=v.sm.visited(VehicleState.ARRIVED),
@@ -510,7 +538,8 @@ class LiveLoop:
                 setpoints_sent=v.n_sent, setpoints_rejected=v.n_rejected, arm_refusals=tuple(v.arm_refusals),
                 failsafes=tuple(v.failsafes),
                 warnings=tuple(v.warnings), error=v.sm.error) for v in self.runs),
-            duration_s=self.t_plan_s, interrupted=interrupted)
+            duration_s=self.t_plan_s, interrupted=interrupted, warnings=tuple(self.warnings) + tuple(lw),
+            link_stats=tuple(stats))
 
 
 def _traffic_mask(tracks: TrackSet) -> np.ndarray:

@@ -507,7 +507,8 @@ def write_summary(folder: str | Path, plan: Plan, vehicles: Sequence[Mapping[str
 
 def report_summary(report: Any) -> dict[str, Any]:
     """The summary figures of a :class:`~gcs_planner.live.run.FlightReport` (what ``fly`` prints):
-    ``{"vehicles": [...], "duration_s", "interrupted", "all_arrived"}`` for :meth:`FlightRecorder.close`."""
+    ``{"vehicles": [...], "duration_s", "interrupted", "all_arrived", "warnings" (the fleet's),
+    "link_stats" (per link URL, ``Link.stats()``)}`` for :meth:`FlightRecorder.close`."""
     vs = []
     for v in report.vehicles:
         vs.append({"sysid": v.sysid, "state": v.state.value, "reached_goal": v.reached_goal,
@@ -517,7 +518,8 @@ def report_summary(report: Any) -> dict[str, Any]:
                    "failsafes": [{"t_plan_s": t, "reason": r} for t, r in v.failsafes],
                    "warnings": list(v.warnings), "error": v.error})
     return {"vehicles": vs, "duration_s": report.duration_s, "interrupted": report.interrupted,
-            "all_arrived": report.all_arrived}
+            "all_arrived": report.all_arrived, "warnings": list(report.warnings),
+            "link_stats": {url: dict(st) for url, st in report.link_stats}}
 
 
 _TEXT_COLUMNS = {"mode", "state", "reason", "dwa_mode", "nearest_id", "icao", "callsign", "link"}

@@ -74,6 +74,8 @@ class FlightReport:
     vehicles: tuple[VehicleReport, ...]
     duration_s: float  # plan time flown [s]
     interrupted: bool  # stopped by request (Ctrl-C)
+    warnings: tuple[str, ...] = ()  # the fleet's (no one vehicle's): a silent traffic link, telemetry lost
+    link_stats: tuple[tuple[str, dict], ...] = ()  # (link URL, Link.stats()) per link
 
     @property
     def all_arrived(self) -> bool:
