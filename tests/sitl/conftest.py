@@ -1,46 +1,114 @@
 """Tests against real autopilots running as software-in-the-loop (``@pytest.mark.sitl``).
 
-Name them by environment variable, one comma-separated list of link URLs per flavour, one URL
-per vehicle (its sysid is found from its heartbeat)::
+Two ways to name them:
+
+* ``GCS_SITL_RIGS=/path/to/shared/sitl``: the session starts the shipped rigs itself
+  (:mod:`tests.sitl.rigs`: 3 ArduCopter on TCP 5760 + 10 i, 3 PX4 on UDP 14540 + i, homes at the
+  ``copter-3uav-v`` plan's start slots, armable before the first test gets them) and stops them at
+  the end; ``.ci/run`` sets it when ``../shared/sitl`` exists next to the checkout.
+* your own SITL, one comma-separated list of link URLs per flavour, one URL per vehicle (its sysid
+  is found from its heartbeat)::
 
     GCS_SITL_ARDUPILOT=tcp://127.0.0.1:5760,tcp://127.0.0.1:5770,tcp://127.0.0.1:5780
     GCS_SITL_PX4=udpin://127.0.0.1:14540,udpin://127.0.0.1:14541
 
-The ``sitl_autopilots`` fixture gives ``[(flavour, url), ...]`` over every variable that is set
-("ardupilot" / "px4"); a test that needs one flavour takes ``sitl_urls(flavour)``.  With none set
-every test here is skipped (CI sets none).  Docs: docs/transfer.md "Against a real autopilot".
+Fixtures: ``sitl_autopilots`` gives ``[(flavour, url), ...]`` over every flavour available;
+``sitl_urls(flavour)`` one flavour's URLs; ``sitl_fleet(flavour)`` a :class:`SitlFleet` (URLs,
+homes, the rig) whose vehicles are put back as the test found them afterwards (disarmed on their
+home spots, nothing stored: else the rig is restarted with ``--wipe``; with your own SITL a test
+that leaves them otherwise fails its teardown with what is wrong).  A flavour that is not
+available skips the test; a rig that is there but cannot start fails it with the rig's reason.
+Docs: docs/transfer.md and docs/live.md, "Against a real autopilot".
 """
 
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 
 import pytest
 
-SITL_ENV = {"ardupilot": "GCS_SITL_ARDUPILOT", "px4": "GCS_SITL_PX4"}
+from tests.sitl.rigs import FLAVOURS, URL_ENV, Rig, RigError, plan_homes, vehicles_dirty
+
+SITL_ENV = URL_ENV
 
 
 def _urls(env: str) -> list[str]:
     return [u.strip() for u in os.environ.get(env, "").split(",") if u.strip()]
 
 
+@dataclass
+class SitlFleet:
+    """One flavour's vehicles for a test: vehicle i (sysid i + 1) on ``urls[i]``."""
+
+    flavour: str
+    urls: list[str]
+    homes: list[tuple[float, float, float]] | None  # known for the rigs (the plan's start slots)
+    rig: Rig | None  # None: SITL named by URL
+    dirty: bool = False  # the test says it changed stored state (keys, params): restart afterwards
+
+    def mark_dirty(self) -> None:
+        self.dirty = True
+
+
+def _get(flavour: str, rigs) -> SitlFleet:
+    if rigs is not None and not rigs.available(flavour):
+        try:
+            rig = rigs.rig(flavour)
+        except RigError as exc:
+            pytest.fail(f"{flavour} SITL rig did not start: {exc}", pytrace=False)
+        return SitlFleet(flavour=flavour, urls=rig.urls(), homes=list(rig.homes), rig=rig)
+    urls = _urls(SITL_ENV[flavour])
+    if not urls:
+        why = rigs.available(flavour) if rigs is not None else "no rigs (GCS_SITL_RIGS)"
+        pytest.skip(f"{SITL_ENV[flavour]} not set and {why}")
+    return SitlFleet(flavour=flavour, urls=urls, homes=None, rig=None)
+
+
 @pytest.fixture
-def sitl_autopilots() -> list[tuple[str, str]]:
-    """Every autopilot named in the environment as (flavour, url); skips the test if none is."""
-    out = [(flavour, url) for flavour, env in SITL_ENV.items() for url in _urls(env)]
+def sitl_autopilots(sitl_rigs) -> list[tuple[str, str]]:
+    """Every autopilot available as (flavour, url); skips the test if there is none."""
+    out = []
+    for flavour in FLAVOURS:
+        if sitl_rigs is not None and not sitl_rigs.available(flavour):
+            out += [(flavour, u) for u in _get(flavour, sitl_rigs).urls]
+        else:
+            out += [(flavour, u) for u in _urls(SITL_ENV[flavour])]
     if not out:
-        pytest.skip("no autopilot named: set " + " or ".join(SITL_ENV.values()))
+        pytest.skip("no autopilot named: set GCS_SITL_RIGS, " + " or ".join(SITL_ENV.values()))
     return out
 
 
 @pytest.fixture
-def sitl_urls():
-    """``sitl_urls(flavour) -> [url, ...]``; skips the test if that flavour's variable is not set."""
+def sitl_urls(sitl_rigs):
+    """``sitl_urls(flavour) -> [url, ...]``; skips the test if that flavour is not available."""
+    return lambda flavour: _get(flavour, sitl_rigs).urls
 
-    def get(flavour: str) -> list[str]:
-        urls = _urls(SITL_ENV[flavour])
-        if not urls:
-            pytest.skip(f"{SITL_ENV[flavour]} not set")
-        return urls
 
-    return get
+@pytest.fixture
+def sitl_fleet(sitl_rigs):
+    """``sitl_fleet(flavour) -> SitlFleet``; afterwards its vehicles are put back as found."""
+    got: list[SitlFleet] = []
+
+    def get(flavour: str) -> SitlFleet:
+        f = _get(flavour, sitl_rigs)
+        got.append(f)
+        return f
+
+    yield get
+    problems = []
+    for f in got:
+        if f.rig is not None:
+            if f.dirty:
+                f.rig.restart()
+            else:
+                f.rig.reset()
+        else:
+            why = vehicles_dirty(f.flavour, f.urls, f.homes)
+            if why:
+                problems.append(f"{f.flavour}: {why} (your own SITL: restart it)")
+    if problems:
+        pytest.fail("the test left the vehicles changed: " + "; ".join(problems), pytrace=False)
+
+
+__all__ = ["SitlFleet", "plan_homes"]
