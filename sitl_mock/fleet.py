@@ -115,7 +115,9 @@ class MockFleet:
     receiver delivers it (:mod:`sitl_mock.traffic_feed`): ``adsb_rate_hz`` (reports per aircraft
     and second, default 1), ``adsb_tslc_s`` (each report this old, default 1 s), ``adsb_loss``
     (fraction of reports dropped at random), ``adsb_port`` (a separate ground receiver sending to
-    127.0.0.1:adsb_port as system ``adsb_sysid``; the vehicles then forward no traffic);
+    127.0.0.1:adsb_port as system ``adsb_sysid``, component ``adsb_compid`` (156), with a HEARTBEAT
+    at 1 Hz unless ``adsb_heartbeat`` is False (a hand-made bridge may send none); the vehicles then
+    forward no traffic);
     ``traffic_clock``: when traffic time 0 is, ``"start"`` (the fleet's start, default) or
     ``"motion"`` (the first moment any vehicle flies horizontally faster than
     :data:`MOTION_SPEED_MPS`: the synchronized start of a mission, after the vertical take-off;
@@ -133,7 +135,8 @@ class MockFleet:
                  relay_peers: bool = True, seed: int = 0, physics_hz: float = 50.0,
                  adsb_rate_hz: float = 1.0, traffic_clock: str = "start", adsb_tslc_s: float = 1.0,
                  adsb_loss: float = 0.0, adsb_port: int | None = None,
-                 adsb_sysid: int = RECEIVER_SYSID, signing_key: bytes | None = None,
+                 adsb_sysid: int = RECEIVER_SYSID, adsb_heartbeat: bool = True,
+                 adsb_compid: int = RECEIVER_COMPID, signing_key: bytes | None = None,
                  allow_unsigned: bool = False):
         try:
             self.flavour = Flavour.parse(flavour)
@@ -152,8 +155,12 @@ class MockFleet:
         if not 1 <= adsb_sysid <= 254 or sysid_base <= adsb_sysid < sysid_base + n_vehicles:
             raise ConfigError(f"adsb_sysid {adsb_sysid} must be 1..254 and no vehicle's sysid", field="adsb_sysid")
         self.adsb_model = ReceiverModel(rate_hz=adsb_rate_hz, tslc_s=adsb_tslc_s, loss=adsb_loss)
+        if not 0 <= adsb_compid <= 255:
+            raise ConfigError(f"adsb_compid {adsb_compid} must be 0..255", field="adsb_compid")
         self.adsb_port = adsb_port
         self.adsb_sysid = adsb_sysid
+        self.adsb_heartbeat = bool(adsb_heartbeat)
+        self.adsb_compid = int(adsb_compid)
         if speedup <= 0:
             raise ConfigError("speedup must be > 0", field="speedup")
         if homes is not None and len(homes) != n_vehicles:
@@ -243,7 +250,7 @@ class MockFleet:
             if self.adsb_port is not None:
                 self.adsb_link = Link("adsb receiver", self._socket(), (HOST, self.adsb_port), {})
                 self.adsb_link.packers[self.adsb_sysid] = mavlink2.MAVLink(None, srcSystem=self.adsb_sysid,
-                                                                           srcComponent=RECEIVER_COMPID)
+                                                                           srcComponent=self.adsb_compid)
         except OSError as exc:
             self._close_sockets()
             raise LinkError(f"mock fleet: cannot open UDP sockets: {exc}") from exc
@@ -339,7 +346,9 @@ class MockFleet:
             out.append(f"shared GCS link (all sysids): {self.gcs_url()}{src}")
         if self.adsb_port is not None:
             src = f" from {HOST}:{self.adsb_link.local_port}" if self.adsb_link else ""
-            out.append(f"ADS-B ground receiver (sysid {self.adsb_sysid}, traffic only): {self.adsb_url()}{src}")
+            hb = "" if self.adsb_heartbeat else ", no HEARTBEAT"
+            out.append(f"ADS-B ground receiver (sysid {self.adsb_sysid} component {self.adsb_compid}{hb}, traffic only): "
+                       f"{self.adsb_url()}{src}")
         return out
 
     def wait_until(self, pred: Callable[[], Any], timeout_s: float, *, poll_s: float = 0.02,
@@ -531,7 +540,7 @@ class MockFleet:
     def _feed_traffic(self, now: float) -> None:
         """The receiver's HEARTBEAT (1 Hz) and the traffic reports that are due (AdsbReporter)."""
         rx = self.adsb_link
-        if rx is not None and now >= self._next_receiver_hb:
+        if rx is not None and self.adsb_heartbeat and now >= self._next_receiver_hb:
             self._next_receiver_hb = now + 1.0
             hb = self.vehicles[0].mav.heartbeat_encode(RECEIVER_TYPE, RECEIVER_AUTOPILOT, 0, 0, 4)  # MAV_STATE_ACTIVE
             self._sendto(rx, hb.pack(self._receiver_packer(rx)))

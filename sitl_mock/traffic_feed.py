@@ -23,7 +23,9 @@ port) sends its own HEARTBEAT as a non-autopilot component at 1 Hz.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -108,3 +110,222 @@ class AdsbReporter:
         msgs = adsb_messages(traffic, t_meas, origin, mav, tslc_s=int(math.floor(self.model.tslc_s)), keep=kept)
         self.n_sent += len(msgs)
         return msgs
+
+
+MOTION_SPEED_MPS = 0.5  # a vehicle flying horizontally faster than this starts a "motion" clock [m/s]
+
+
+class TrafficSender:
+    """A ground ADS-B feed on its own, for flights against real autopilots: ``traffic`` (a
+    :class:`gcs_planner.dwa.traffic.Traffic` or a TOML path) as ADSB_VEHICLE reports
+    (:class:`AdsbReporter`) from ``sysid`` / ``compid`` to UDP 127.0.0.1:``port`` (a client listens
+    there with ``udpin``), with a HEARTBEAT at 1 Hz (MAV_TYPE_ADSB, MAV_AUTOPILOT_INVALID) or, with
+    ``heartbeat=False``, none at all (a hand-made bridge), in a thread.
+
+    Traffic time 0 (``clock``): ``"start"`` = :meth:`start`; ``"motion"`` = the first
+    GLOBAL_POSITION_INT heard on ``motion_urls`` (pymavlink URLs of the vehicles' links, e.g. PX4's
+    shared GCS port ``udpin:127.0.0.1:14550`` or an ArduCopter's spare serial port
+    ``tcp:127.0.0.1:5762``) with a horizontal speed over :data:`MOTION_SPEED_MPS`: the flight's
+    synchronized start; until then the obstacles are reported at their t = 0 state.  On TCP links
+    it asks for GLOBAL_POSITION_INT (4 Hz) and puts the rate back to the default when it closes.
+    """
+
+    def __init__(self, traffic, port: int, *, origin: GeoOrigin | None = None,
+                 model: ReceiverModel = ReceiverModel(), sysid: int = RECEIVER_SYSID,
+                 compid: int = RECEIVER_COMPID, heartbeat: bool = True, clock: str = "start",
+                 motion_urls: tuple[str, ...] = (), seed: int = 0):
+        import os
+
+        os.environ.setdefault("MAVLINK20", "1")
+        from pymavlink import mavutil
+
+        if clock not in ("start", "motion"):
+            raise ConfigError(f"clock must be 'start' or 'motion', got {clock!r}", field="clock")
+        if clock == "motion" and not motion_urls:
+            raise ConfigError("a 'motion' clock needs the vehicles' links (motion_urls)", field="motion_urls")
+        if isinstance(traffic, (str, bytes)) or hasattr(traffic, "__fspath__"):
+            from gcs_planner.dwa.traffic import load_traffic
+
+            traffic = load_traffic(traffic, origin=origin)
+        self.traffic = traffic
+        self.origin = origin or traffic.origin
+        if self.origin is None:
+            raise ConfigError("the traffic has no origin: pass origin=", field="origin")
+        self.port = int(port)
+        self.sysid, self.compid, self.heartbeat = int(sysid), int(compid), bool(heartbeat)
+        self.clock = clock
+        self.motion_urls = tuple(motion_urls)
+        self.reporter = AdsbReporter(model, np.random.default_rng(seed))
+        self._mavutil = mavutil
+        self._out: Any = None
+        self._watch: list[Any] = []
+        self._t0: float | None = None  # monotonic time of traffic t = 0
+        self._thread: Any = None
+        import threading
+
+        self._stop = threading.Event()
+        self.n_heartbeats = 0
+
+    @property
+    def n_sent(self) -> int:
+        return self.reporter.n_sent
+
+    @property
+    def traffic_time_s(self) -> float:
+        """Seconds since traffic t = 0 (0 before it started)."""
+        return 0.0 if self._t0 is None else time.monotonic() - self._t0
+
+    @property
+    def started(self) -> bool:
+        return self._t0 is not None
+
+    def start(self) -> "TrafficSender":
+        import threading
+
+        mu = self._mavutil
+        self._out = mu.mavlink_connection(f"udpout:127.0.0.1:{self.port}", source_system=self.sysid,
+                                          source_component=self.compid)
+        for url in self.motion_urls:
+            u = url.replace("://", ":", 1)
+            c = mu.mavlink_connection(u, source_system=254, source_component=191, autoreconnect=False)
+            self._watch.append((c, set()))
+        if self.clock == "start":
+            self._t0 = time.monotonic()
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="traffic sender", daemon=True)
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=3.0)
+            self._thread = None
+        self._close_watch()
+        if self._out is not None:
+            self._out.close()
+            self._out = None
+
+    def _close_watch(self) -> None:
+        """Put back what the motion watch asked of each vehicle (default rates), close its links."""
+        from gcs_planner.link import streams
+
+        for c, sysids in self._watch:
+            try:
+                for sid in sysids:
+                    for st in (*streams.QUIET, *streams.NEEDED[:1]):
+                        c.mav.command_long_send(sid, 1, 511, 0, st.msg_id, 0, 0, 0, 0, 0, 0)
+                c.close()
+            except OSError:
+                pass
+        self._watch = []
+
+    def __enter__(self) -> "TrafficSender":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _run(self) -> None:
+        next_hb = next_ask = 0.0
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if self._t0 is None:
+                self._poll_motion(now, ask=now >= next_ask)
+                if now >= next_ask:
+                    next_ask = now + 1.0
+            if self.heartbeat and now >= next_hb:
+                next_hb = now + 1.0
+                self._out.mav.heartbeat_send(RECEIVER_TYPE, RECEIVER_AUTOPILOT, 0, 0, 4)
+                self.n_heartbeats += 1
+            if self.reporter.due(now):
+                for m in self.reporter.reports(self.traffic, self.traffic_time_s, self.origin, self._out.mav):
+                    self._out.mav.send(m)
+            self._stop.wait(0.02)
+
+    def _poll_motion(self, now: float, ask: bool) -> None:
+        """Drain the watched links for a vehicle moving horizontally; ask each vehicle heard for
+        GLOBAL_POSITION_INT at 4 Hz and its unread fast streams off (PX4's GCS port carries about
+        650 messages a second per vehicle: link/streams.py), all put back by :meth:`_close_watch`."""
+        from gcs_planner.link import streams
+
+        for c, sysids in self._watch:
+            try:
+                if ask:
+                    c.mav.heartbeat_send(6, 8, 0, 0, 4)
+                while self._t0 is None:
+                    m = c.recv_msg()
+                    if m is None:
+                        break
+                    t = m.get_type()
+                    if t == "HEARTBEAT" and m.get_srcComponent() == 1 and m.get_srcSystem() not in sysids \
+                            and m.autopilot != RECEIVER_AUTOPILOT:
+                        sid = m.get_srcSystem()
+                        sysids.add(sid)
+                        c.mav.command_long_send(sid, 1, 511, 0, 33, 250_000, 0, 0, 0, 0, 0)
+                        for st in streams.QUIET:
+                            c.mav.command_long_send(sid, 1, 511, 0, st.msg_id, -1, 0, 0, 0, 0, 0)
+                    elif t == "GLOBAL_POSITION_INT" and math.hypot(m.vx, m.vy) / 100.0 > MOTION_SPEED_MPS:
+                        self._t0 = now
+            except OSError:
+                continue
+        if self._t0 is not None:
+            self._close_watch()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m sitl_mock.traffic_feed TRAFFIC.toml --port P [...]``: a :class:`TrafficSender`
+    until Ctrl-C or ``--duration``; prints what it sent."""
+    import argparse
+    import sys
+
+    from gcs_planner.errors import GcsPlannerError
+
+    ap = argparse.ArgumentParser(prog="python -m sitl_mock.traffic_feed", description=TrafficSender.__doc__.split("\n\n")[0])
+    ap.add_argument("traffic", help="traffic TOML (gcs_planner.dwa.traffic format)")
+    ap.add_argument("--port", type=int, required=True, help="send to UDP 127.0.0.1:PORT (the client: udpin)")
+    ap.add_argument("--plan", help="a result.json whose origin anchors the traffic file's ENU points (else its [origin])")
+    ap.add_argument("--sysid", type=int, default=RECEIVER_SYSID)
+    ap.add_argument("--compid", type=int, default=RECEIVER_COMPID)
+    ap.add_argument("--no-heartbeat", action="store_true", help="send ADSB_VEHICLE only, no HEARTBEAT")
+    ap.add_argument("--rate", type=float, default=1.0, help="reports per aircraft and second [Hz]")
+    ap.add_argument("--tslc", type=float, default=1.0, help="age of each report [s]")
+    ap.add_argument("--loss", type=float, default=0.0, help="fraction of reports lost at random")
+    ap.add_argument("--clock", choices=("start", "motion"), default="start")
+    ap.add_argument("--motion", action="append", default=[], metavar="URL",
+                    help="a vehicles' link to watch for the first horizontal motion (repeatable; clock motion)")
+    ap.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: Ctrl-C)")
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args(argv)
+    try:
+        origin = None
+        if a.plan:
+            from gcs_planner.plan_file import read_plan
+
+            origin = read_plan(a.plan).origin
+        sender = TrafficSender(a.traffic, a.port, origin=origin, model=ReceiverModel(rate_hz=a.rate, tslc_s=a.tslc,
+                               loss=a.loss), sysid=a.sysid, compid=a.compid, heartbeat=not a.no_heartbeat,
+                               clock=a.clock, motion_urls=tuple(a.motion), seed=a.seed)
+    except GcsPlannerError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return exc.exit_code if hasattr(exc, "exit_code") else 3
+    print(f"traffic: {sender.traffic.n_obstacles} obstacles to udp 127.0.0.1:{a.port} from sysid {a.sysid} "
+          f"component {a.compid}, {'no HEARTBEAT' if a.no_heartbeat else 'HEARTBEAT 1 Hz'}, {a.rate:g} report/s, "
+          f"tslc {a.tslc:g} s, clock {a.clock}", flush=True)
+    t_end = time.monotonic() + a.duration if a.duration > 0 else math.inf
+    with sender:
+        try:
+            started = False
+            while time.monotonic() < t_end:
+                time.sleep(0.2)
+                if sender.started and not started:
+                    started = True
+                    print("traffic clock started", flush=True)
+        except KeyboardInterrupt:
+            pass
+    print(f"sent {sender.n_sent} reports ({sender.reporter.n_lost} lost), {sender.n_heartbeats} heartbeats", flush=True)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -25,14 +25,16 @@ STALE = FailsafeReason.STALE_OBSTACLE.value
 RECEIVER = dict(adsb_rate_hz=1.0, adsb_tslc_s=1.0, adsb_loss=0.2, seed=7)
 
 
-def _fly(plan, flavour, backend, port, traffic_at_start):
+def _fly(plan, flavour, backend, port, traffic_at_start, cfg=LiveConfig(), silent_link=False):
     """Fly ``plan`` on the mock's shared link; traffic only from the ground receiver on port + 9.
-    ``traffic_at_start(t_sim)`` -> the Traffic put in at the synchronized start (mock clock)."""
+    ``traffic_at_start(t_sim)`` -> the Traffic put in at the synchronized start (mock clock).
+    ``silent_link``: one more traffic-only link, on port + 8, that nothing sends to."""
     with MockFleet(n_vehicles=plan.n_vehicles, flavour=flavour, base_port=port, gcs_port=port + 5,
                    adsb_port=port + 9, homes=homes_for(plan), arm_delay_s=0.5, **RECEIVER) as fleet:
         ensure_avoidance_param(fleet, flavour, 0.0)
         link = open_link(fleet.gcs_url(), backend)  # the three vehicles; the mock sends no traffic here
         receiver = open_link(fleet.adsb_url(), backend)  # the ground receiver: no vehicle on this link
+        extra = [open_link(f"udpin://127.0.0.1:{port + 8}", backend)] if silent_link else []
         seen = {"vehicle_link": 0, "receiver": 0}
 
         async def hook(loop):
@@ -45,8 +47,8 @@ def _fly(plan, flavour, backend, port, traffic_at_start):
                 await asyncio.sleep(0.1)
 
         with Sampler(fleet, plan) as smp:
-            report, _ = run_loop(plan, {s: link for s in plan.vehicle_sysids}, LiveConfig(), hook=hook,
-                                 traffic_links=[receiver])
+            report, _ = run_loop(plan, {s: link for s in plan.vehicle_sysids}, cfg, hook=hook,
+                                 traffic_links=[receiver, *extra])
         stats = (fleet.adsb.n_sent, fleet.adsb.n_lost)
     return report, smp, seen, stats
 
@@ -58,8 +60,14 @@ def test_crossing_intruder_from_a_ground_receiver_at_1hz_tslc1_with_loss(flavour
     y0 = -speed * t_mid
     report, smp, seen, (n_sent, n_lost) = _fly(
         plan, flavour, backend, port,
-        lambda t0: crossing_traffic(22.0, y0_m=y0, speed_mps=speed, alt_m=4.0, start_s=t0))
+        lambda t0: crossing_traffic(22.0, y0_m=y0, speed_mps=speed, alt_m=4.0, start_s=t0),
+        cfg=LiveConfig(traffic_link_silent_s=3.0), silent_link=True)
     assert seen == {"vehicle_link": 0, "receiver": 1}  # the traffic came only from the receiver's link
+    # the link nothing sent to is said, loudly, once; the receiver only while it had nothing to report
+    # (the intruder appears at the synchronized start), naming its HEARTBEAT
+    silent = [w for w in report.warnings if f"udpin://127.0.0.1:{port + 8}:" in w]
+    assert len(silent) == 1 and "no ADSB_VEHICLE" in silent[0] and "heard nothing at all" in silent[0], report.warnings
+    assert all("sysid(s) 200, but no ADSB_VEHICLE" in w for w in report.warnings if w not in silent), report.warnings
     assert n_lost > 0 and n_sent > n_lost  # reports really were lost
     assert report.all_arrived and not report.interrupted
     assert all(v.state is VehicleState.DONE for v in report.vehicles)
