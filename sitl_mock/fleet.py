@@ -378,6 +378,7 @@ class MockFleet:
                 sign_outgoing(p, vehicle.signing.key if vehicle.signing else None, link.link_id,
                               vehicle.signing.timestamp if vehicle.signing else 0)
             buf = msg.pack(p)
+            p.seq = (p.seq + 1) % 256  # as MAVLink.send: every sender's sequence number counts up
         if buf is None:
             return
         self._send_bytes(vehicle, link, buf, now)
@@ -537,20 +538,26 @@ class MockFleet:
             sign_outgoing(p, self.signing_key, rx.link_id)
         return p
 
+    def _receiver_send(self, rx: Link, msg) -> None:
+        p = self._receiver_packer(rx)
+        buf = msg.pack(p)
+        p.seq = (p.seq + 1) % 256
+        self._sendto(rx, buf)
+
     def _feed_traffic(self, now: float) -> None:
         """The receiver's HEARTBEAT (1 Hz) and the traffic reports that are due (AdsbReporter)."""
         rx = self.adsb_link
         if rx is not None and self.adsb_heartbeat and now >= self._next_receiver_hb:
             self._next_receiver_hb = now + 1.0
             hb = self.vehicles[0].mav.heartbeat_encode(RECEIVER_TYPE, RECEIVER_AUTOPILOT, 0, 0, 4)  # MAV_STATE_ACTIVE
-            self._sendto(rx, hb.pack(self._receiver_packer(rx)))
+            self._receiver_send(rx, hb)
         if self.traffic is not None and self.adsb.due(now):
             vs = self.vehicles
             origin = self.traffic.origin or vs[0].origin
             msgs = self.adsb.reports(self.traffic, self.traffic_time_s, origin, vs[0].mav)
             if rx is not None:  # a ground receiver: the vehicles have none
                 for m in msgs:
-                    self._sendto(rx, m.pack(self._receiver_packer(rx)))
+                    self._receiver_send(rx, m)
                 return
             for v in vs:
                 for link in v.links:
