@@ -25,7 +25,7 @@ import time
 from sitl_mock import telemetry as tm
 from sitl_mock.constants import (ACCEPTED, DENIED, FAILED, FORCE_MAGIC, GLOBAL_SP_FRAMES,
                                  TEMP_REJECTED, UNSUPPORTED)
-from sitl_mock.modes import MISSION_MODES, ApMode, Flavour, Px4Mode
+from sitl_mock.modes import LAND_MODES, MISSION_MODES, ApMode, Flavour, Px4Mode
 from sitl_mock.offboard import FRESH_SETPOINT_S, Setpoint
 
 log = logging.getLogger("sitl_mock.vehicle")  # the vehicle's log, as before the split
@@ -40,6 +40,8 @@ class CommandsMixin:
             return
         now = time.monotonic()
         leaving = self.mode
+        if mode in LAND_MODES and leaving not in LAND_MODES:
+            self._mode_before_land = leaving
         self.mode = mode
         self.mode_history.append((now, mode))
         self._hold = self.pos.copy()
@@ -106,6 +108,11 @@ class CommandsMixin:
             if self.flavour is Flavour.ARDUPILOT and self.mode is ApMode.AUTO and not force:
                 self.statustext(link, 2, "Arm: Mode not armable")
                 return FAILED
+            if self.flavour is Flavour.PX4 and self.mode is Px4Mode.OFFBOARD and not force:
+                sp = self.last_setpoint  # measured on PX4 v1.16 SITL: OFFBOARD without a setpoint stream
+                if sp is None or now - sp.t_s > FRESH_SETPOINT_S:
+                    self.statustext(link, 4, "Arming denied: Resolve system health failures first")
+                    return TEMP_REJECTED
             self.armed = True
             self._has_flown = False
             self._ground_since = None
@@ -125,7 +132,11 @@ class CommandsMixin:
         self._takeoff_alt = None
         self._has_flown = False
         self.arm_history.append((time.monotonic(), False))
-        if self.flavour is Flavour.PX4 and self.mode in (Px4Mode.TAKEOFF, Px4Mode.LAND, Px4Mode.RTL):
+        if self.flavour is Flavour.PX4 and self.mode is Px4Mode.LAND and self._mode_before_land is Px4Mode.OFFBOARD:
+            # measured on PX4 v1.16 SITL: landed (NAV_LAND or AUTO.LAND from OFFBOARD) and disarmed, the
+            # heartbeat shows OFFBOARD again (only landings begun in OFFBOARD were measured)
+            self._set_mode(Px4Mode.OFFBOARD, "disarmed after landing: back to the mode before LAND")
+        elif self.flavour is Flavour.PX4 and self.mode in (Px4Mode.TAKEOFF, Px4Mode.LAND, Px4Mode.RTL):
             self._set_mode(Px4Mode.HOLD, "disarmed")
         self.send_heartbeat_now()
 

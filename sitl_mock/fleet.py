@@ -124,7 +124,9 @@ class MockFleet:
     until then the obstacles are broadcast at their t = 0 state).  :attr:`traffic_time_s`.
     ``signing_key`` (32 bytes: every vehicle signs what it sends and drops unsigned, wrongly
     signed and replayed messages, :mod:`sitl_mock.signing`; counted, :meth:`signing_counts`),
-    ``allow_unsigned`` (with a key: act on unsigned messages too, counted).
+    ``allow_unsigned`` (with a key: act on unsigned messages too, counted).  ``airborne_m``: every
+    vehicle starts flying, armed, that high above its home, holding (PX4 HOLD, ArduCopter LOITER:
+    as after a flight that ended in a hold; :meth:`MockVehicle.place_airborne` per vehicle).
     """
 
     def __init__(self, n_vehicles: int = 3, flavour: Flavour | str = Flavour.PX4, *,
@@ -137,7 +139,7 @@ class MockFleet:
                  adsb_loss: float = 0.0, adsb_port: int | None = None,
                  adsb_sysid: int = RECEIVER_SYSID, adsb_heartbeat: bool = True,
                  adsb_compid: int = RECEIVER_COMPID, signing_key: bytes | None = None,
-                 allow_unsigned: bool = False):
+                 allow_unsigned: bool = False, airborne_m: float | None = None):
         try:
             self.flavour = Flavour.parse(flavour)
         except ValueError as exc:
@@ -204,6 +206,11 @@ class MockFleet:
         for v in self.vehicles:
             v.signing = Verifier(signing_key, allow_unsigned=allow_unsigned) if signing_key else None
         self.traffic = self._load_traffic(traffic)
+        if airborne_m is not None:
+            if not (math.isfinite(airborne_m) and airborne_m > 0.5):
+                raise ConfigError(f"must be > 0.5 m, got {airborne_m:g}", field="airborne")
+            for v in self.vehicles:
+                v.place_airborne(float(airborne_m))
         self.links: list[Link] = []
         self.gcs_link: Link | None = None
         self._sel: selectors.BaseSelector | None = None

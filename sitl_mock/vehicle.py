@@ -85,6 +85,7 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
         self._ground_since: float | None = None
         self.mode: Px4Mode | ApMode = Px4Mode.HOLD if flavour is Flavour.PX4 else ApMode.STABILIZE
         self.mode_history: list[tuple[float, Px4Mode | ApMode]] = [(self.boot_s, self.mode)]
+        self._mode_before_land: Px4Mode | ApMode | None = None  # the mode a landing began in
         self.arm_history: list[tuple[float, bool]] = []
         # behaviour sub-state
         self._hold = np.zeros(3)
@@ -174,6 +175,27 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
     def set_param(self, name: str, value: float) -> None:
         with self._locked():
             self.params.set(name, value)
+
+    def place_airborne(self, alt_rel_m: float, mode: Px4Mode | ApMode | None = None) -> None:
+        """Start this vehicle flying: armed, ``alt_rel_m`` above home over it, holding, in ``mode``
+        (default PX4 HOLD = AUTO.LOITER, ArduCopter LOITER), as a vehicle is after an earlier flight
+        that ended in a hold.  Call before the fleet starts, or under its lock."""
+        if not alt_rel_m > 0.5:
+            raise ValueError(f"alt_rel_m must be > 0.5 m, got {alt_rel_m}")
+        now = time.monotonic()
+        self.pos = np.array([self.pos[0], self.pos[1], -float(alt_rel_m)])
+        self.vel = np.zeros(3)
+        self._geo = None
+        self.armed = True
+        self.on_ground = False
+        self._has_flown = True
+        self._ground_since = None
+        self._takeoff_alt = None
+        self.arm_history.append((now, True))
+        self.mode = mode if mode is not None else (Px4Mode.HOLD if self.flavour is Flavour.PX4 else ApMode.LOITER)
+        self.mode_history.append((now, self.mode))
+        self._hold = self.pos.copy()
+        self.send_heartbeat_now()
 
     # ------------------------------------------------------------------ helpers
     def uptime_s(self) -> float:

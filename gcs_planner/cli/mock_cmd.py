@@ -32,6 +32,7 @@ def mock(
     adsb_port: Optional[int] = typer.Option(None, "--adsb-port", help="A separate ground ADS-B receiver (own sysid, traffic only) sending to 127.0.0.1:PORT; the vehicles then forward no traffic."),
     adsb_no_heartbeat: bool = typer.Option(False, "--adsb-no-heartbeat", help="The ground receiver sends no HEARTBEAT, only ADSB_VEHICLE (a hand-made bridge)."),
     adsb_compid: int = typer.Option(156, "--adsb-compid", help="Component id the ground receiver sends from (156 MAV_COMP_ID_ADSB; a bridge may use 1)."),
+    airborne: Optional[float] = typer.Option(None, "--airborne", metavar="M", help="Every vehicle starts flying, armed, M metres above its home, holding (as after a flight that ended in a hold)."),
     signing_key: Optional[Path] = signing_key_option(),
     allow_unsigned: bool = allow_unsigned_option(),
 ) -> None:
@@ -58,7 +59,8 @@ def mock(
                           speedup=speedup, rate_hz=rate_hz, sysid_base=1 if sysid_base is None else sysid_base,
                           relay_peers=not no_relay, traffic_clock=traffic_clock, adsb_rate_hz=adsb_rate,
                           adsb_tslc_s=adsb_tslc, adsb_loss=adsb_loss, adsb_port=adsb_port,
-                          adsb_heartbeat=not adsb_no_heartbeat, adsb_compid=adsb_compid, signing_key=signing.key if signing else None, allow_unsigned=allow_unsigned)
+                          adsb_heartbeat=not adsb_no_heartbeat, adsb_compid=adsb_compid, airborne_m=airborne,
+                          signing_key=signing.key if signing else None, allow_unsigned=allow_unsigned)
         with fleet:
             if plan is not None:
                 typer.echo(f"vehicles at the start slots of {plan}")

@@ -39,6 +39,8 @@ class LiveConfig:
     onboard_avoidance: OnboardAvoidance = OnboardAvoidance.KEEP
     flavour: FlavourChoice = FlavourChoice.AUTO
     arrive_tol_m: float = 2.0  # goal reached within this 3-D distance [m]
+    airborne_start_tol_m: float = 10.0  # a vehicle already flying continues from the air this close to its start [m]
+    airborne_min_alt_m: float = 2.0  # ... and at least this high above home [m]
     stale_s: float = 1.0  # own / other fleet vehicle's telemetry older than this -> stop and hold [s]
     link_lost_s: float = 3.0  # no heartbeat for this long -> link lost [s]
     # traffic (ADS-B) has its own rule: ~1 report/s, each tslc (1-2 s) old on arrival, 2-3 s gaps normal
@@ -74,7 +76,7 @@ class LiveConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"must be finite and > 0, got {v}", field=name)
-        for name in ("fleet_radius_m", "traffic_radius_m", "speed_max_mps", "flight_timeout_s", "stale_relevance_m",
+        for name in ("airborne_start_tol_m", "airborne_min_alt_m", "fleet_radius_m", "traffic_radius_m", "speed_max_mps", "flight_timeout_s", "stale_relevance_m",
                      "traffic_growth_mps", "traffic_horizon_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):

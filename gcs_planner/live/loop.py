@@ -109,6 +109,8 @@ class LiveLoop:
         self.t_plan_s = 0.0
         self.started = False
         self.warnings: list[str] = []  # the fleet's, for the report (a silent traffic link, telemetry lost)
+        self._checked_n = 0  # vehicles past the checks before arming (_checked)
+        self.t_start_mono = math.inf  # monotonic time of the synchronized start [s]
         vehicle_links = {id(lk) for lk in self.links.values()}
         self.traffic_only_links = tuple(lk for lk in self.traffic_links if id(lk) not in vehicle_links)
         self._stop = asyncio.Event()
@@ -187,6 +189,7 @@ class LiveLoop:
             now = time.monotonic()
             for v in self.runs:
                 v.sm.to(VehicleState.FOLLOWING, now)
+            self.t_start_mono = now
             self.started = True
             self.t_plan_s = 0.0
             log.info("all %d vehicles in offboard: synchronized start", len(self.runs))
@@ -228,7 +231,7 @@ class LiveLoop:
         cfg, link, s = self.cfg, v.link, v.sysid
         try:
             z_plan = float(self.plan.waypoints_m[v.index, 0, 2])
-            await steps.take_off(v, cfg, self.plan.origin.alt_m + z_plan, z_plan, after_health=self._check_avoidance)
+            await steps.take_off(v, cfg, self.plan.origin.alt_m + z_plan, z_plan, after_health=self._checked)
             first_leg = self.plan.waypoints_m[v.index, 1] - self.plan.waypoints_m[v.index, 0]
             yaw = math.atan2(first_leg[0], first_leg[1])
             v.setpoint = Setpoint(vel_ned_mps=(0.0, 0.0, 0.0), yaw_rad=yaw, clipped=False, rejected=False)
@@ -245,6 +248,36 @@ class LiveLoop:
     async def _wait(self, v: VehicleRun, pred: Callable[[VehicleTelemetry], bool], timeout_s: float, what: str,
                     poll: Callable[[VehicleRun], object] | None = None) -> VehicleTelemetry:
         return await steps.wait_for(v, pred, timeout_s, what, poll=poll)  # type: ignore[arg-type]
+
+    async def _checked(self, v: VehicleRun) -> None:
+        """What must hold before any vehicle arms: the onboard-avoidance parameter, and a vehicle
+        already flying near its start; then wait until every vehicle got this far (so a refusal
+        stops the flight before anything moved)."""
+        await self._check_avoidance(v)
+        self._check_airborne(v)
+        self._checked_n += 1
+        while self._checked_n < len(self.runs):
+            await asyncio.sleep(0.05)
+
+    def _check_airborne(self, v: VehicleRun) -> None:
+        """A vehicle already flying continues from the air only when it is within
+        ``airborne_start_tol_m`` of its start node (horizontally) and at least ``airborne_min_alt_m``
+        above home; else FlightError naming its state (exit 7: the flight is refused)."""
+        tel = v.link.telemetry(v.sysid)
+        if tel is None or not steps.airborne(tel):
+            return
+        pos, _ = vehicle_enu(tel, self.plan.origin)
+        start = self.plan.waypoints_m[v.index, 0]
+        d = float(np.hypot(*(pos[:2] - start[:2])))
+        state = steps.describe_state(tel)
+        if d > self.cfg.airborne_start_tol_m:
+            raise FlightError(f"vehicle sysid {v.sysid} is already flying ({state}) {d:.1f} m from its start node: "
+                              f"fly it to the start (within {self.cfg.airborne_start_tol_m:g} m) or land it first")
+        if not tel.rel_alt_m >= self.cfg.airborne_min_alt_m:
+            raise FlightError(f"vehicle sysid {v.sysid} is already flying ({state}), lower than "
+                              f"{self.cfg.airborne_min_alt_m:g} m: land it or climb first")
+        if self.recorder is not None:
+            self.recorder.event("airborne_at_start", None, v.sysid, state=state, dist_start_m=round(d, 2))
 
     async def _check_avoidance(self, v: VehicleRun) -> None:
         name = AVOIDANCE_PARAM.get(v.flavour)
@@ -362,7 +395,8 @@ class LiveLoop:
             reason = FailsafeReason.STALE_OWN
         elif self._stale_obstacle(v, obstacles):
             reason = FailsafeReason.STALE_OBSTACLE
-        if st is VehicleState.FOLLOWING and reason is None and v.dist_goal_m <= self.cfg.arrive_tol_m:
+        if st is VehicleState.FOLLOWING and reason is None and v.dist_goal_m <= self.cfg.arrive_tol_m \
+                and tel.t_position_s > self.t_start_mono:  # arrived by a position heard after the start
             v.sm.to(VehicleState.ARRIVED, now)
             log.info("vehicle sysid %d arrived (%.2f m from the goal at t = %.1f s)", v.sysid, v.dist_goal_m,
                      self.t_plan_s)

@@ -46,6 +46,7 @@ class VehicleRun:
     ending: asyncio.Task | None = None
     warnings: list[str] = field(default_factory=list)
     failsafes: list[tuple[float, str]] = field(default_factory=list)  # (plan time [s], reason)
+    airborne_at_start: str = ""  # already flying when the flow began: its state then (steps.describe_state)
 
     def rate_hz(self, now_s: float, window_s: float = 2.0) -> float:
         """Setpoints sent per second over the last ``window_s``."""

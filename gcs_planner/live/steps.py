@@ -8,6 +8,13 @@ and raises :class:`LinkTimeout` / :class:`FlightError` naming the vehicle and th
     -> [the caller's check] -> [ArduPilot: GUIDED] -> arm (retried until a deadline while refused,
     with the STATUSTEXT reason) -> take-off to an altitude AMSL -> at altitude (not in TAKEOFF mode)
 
+A vehicle that is already flying (:func:`airborne`: armed and in the air) is not armed or taken off
+again: it goes straight to AIRBORNE (after a take-off it is in has ended); whether it may continue
+from where it is, is the caller's check (``fly``: near its start node, see docs/live.md).  A PX4 on
+the ground in another mode than HOLD is switched to HOLD before arming: measured on PX4 v1.16 SITL,
+a vehicle that landed (NAV_LAND or AUTO.LAND from OFFBOARD) shows OFFBOARD again once disarmed, and
+refuses to arm there ("Arming denied: Resolve system health failures first", TEMPORARILY_REJECTED).
+
 ``cfg`` is a :class:`~gcs_planner.live.config.LiveConfig` (its timeouts and ``flavour`` choice);
 ``v`` a :class:`~gcs_planner.live.run.VehicleRun` (link, sysid, state machine, refusals).
 """
@@ -21,7 +28,7 @@ import time
 from typing import Awaitable, Callable
 
 from gcs_planner.errors import FlightError, LinkTimeout
-from gcs_planner.link.base import Flavour, FlightMode, VehicleTelemetry
+from gcs_planner.link.base import Flavour, FlightMode, LandedState, VehicleTelemetry
 from gcs_planner.live.config import FlavourChoice, LiveConfig
 from gcs_planner.live.run import VehicleRun
 from gcs_planner.live.state import VehicleState
@@ -101,6 +108,28 @@ async def set_mode(v: VehicleRun, mode: FlightMode, cfg: LiveConfig) -> None:
             await asyncio.sleep(0.3)
 
 
+AIRBORNE_REL_ALT_M = 1.0  # without a landed state: armed and higher than this above home is flying [m]
+
+
+def airborne(tel: VehicleTelemetry) -> bool:
+    """Flying: armed and in the air (landed state in air, taking off or landing; without a landed
+    state, more than :data:`AIRBORNE_REL_ALT_M` above home)."""
+    if not tel.armed:
+        return False
+    if tel.landed in (LandedState.IN_AIR, LandedState.TAKING_OFF, LandedState.LANDING):
+        return True
+    if tel.landed is LandedState.ON_GROUND:
+        return False
+    return math.isfinite(tel.rel_alt_m) and tel.rel_alt_m > AIRBORNE_REL_ALT_M
+
+
+def describe_state(tel: VehicleTelemetry) -> str:
+    """The state of a vehicle in words: "armed, in air, 19.8 m above home, mode hold"."""
+    alt = f"{tel.rel_alt_m:.1f} m above home" if math.isfinite(tel.rel_alt_m) else "altitude unknown"
+    landed = tel.landed.value.replace("_", " ")
+    return f"{'armed' if tel.armed else 'disarmed'}, {landed}, {alt}, mode {tel.mode.value}"
+
+
 def takeoff_alt_rel(z_amsl_m: float, z_plan_m: float, tel: VehicleTelemetry | None) -> float:
     """Take-off altitude above the vehicle's home [m] for a target ``z_amsl_m`` AMSL (``z_plan_m``,
     the plan's z, when the home altitude is unknown); at least 1 m."""
@@ -131,8 +160,22 @@ async def take_off(v: VehicleRun, cfg: LiveConfig, z_amsl_m: float, z_plan_m: fl
     if after_health is not None:
         await after_health(v)
     v.sm.to(VehicleState.HEALTHY, time.monotonic())
+    tel = link.telemetry(s)
+    if tel is not None and airborne(tel):  # already flying: no arming, no take-off
+        v.airborne_at_start = describe_state(tel)
+        log.info("vehicle sysid %d: already flying (%s): continuing from the air", s, v.airborne_at_start)
+        v.sm.to(VehicleState.ARMED, time.monotonic())
+        await wait_for(v, lambda t: t.mode is not FlightMode.TAKEOFF, cfg.takeoff_timeout_s,
+                       "the take-off it is in to end")
+        v.sm.to(VehicleState.AIRBORNE, time.monotonic())
+        return takeoff_alt_rel(z_amsl_m, z_plan_m, link.telemetry(s))
     if v.flavour is Flavour.ARDUPILOT:  # ArduCopter takes off in GUIDED only
         await set_mode(v, FlightMode.OFFBOARD, cfg)
+    elif v.flavour is Flavour.PX4 and tel is not None and not tel.armed and tel.mode not in (FlightMode.HOLD,
+                                                                                            FlightMode.UNKNOWN):
+        log.info("vehicle sysid %d: on the ground in %s: HOLD before arming (PX4 refuses to arm in offboard "
+                 "without setpoints)", s, tel.mode.value)
+        await set_mode(v, FlightMode.HOLD, cfg)
     await arm(v, cfg)
     v.sm.to(VehicleState.ARMED, time.monotonic())
     tel = link.telemetry(s)
