@@ -209,20 +209,20 @@ class CommandsMixin:
             return (ACCEPTED, m) if m is not None else (UNSUPPORTED, None)
         if cmd == 520:  # REQUEST_AUTOPILOT_CAPABILITIES
             return ACCEPTED, self.telemetry.autopilot_version()
-        if cmd == 511:  # SET_MESSAGE_INTERVAL
-            mid, us = _i(p[0]), _f(p[1])
+        if cmd == 511:  # SET_MESSAGE_INTERVAL: on the link it came in on (PX4 per MAVLink instance,
+            mid, us = _i(p[0]), _f(p[1])  # ArduPilot per serial port)
             if mid not in self.telemetry.builders or mid == tm.AUTOPILOT_VERSION:
                 return UNSUPPORTED, None
             if us < 0:
-                self.telemetry.set_interval(mid, None)
+                self.telemetry.set_interval(mid, None, link)
             elif us == 0:
-                self.telemetry.set_interval(mid, tm.default_interval_for(mid, self.telemetry.rate_hz))
+                self.telemetry.set_interval(mid, self.telemetry.default_interval(mid, link), link)
             else:
-                self.telemetry.set_interval(mid, us / 1e6)
+                self.telemetry.set_interval(mid, us / 1e6, link)
             return ACCEPTED, None
         if cmd == 510:  # GET_MESSAGE_INTERVAL
             mid = _i(p[0])
-            iv = self.telemetry.intervals.get(mid)
+            iv = (self.telemetry.intervals_on(link) if link is not None else self.telemetry.intervals).get(mid)
             us = int(iv * 1e6) if iv else (0 if mid in self.telemetry.builders else -1)
             return ACCEPTED, self.mav.message_interval_encode(mid, us)
         return UNSUPPORTED, None

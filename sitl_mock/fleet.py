@@ -32,6 +32,7 @@ import numpy as np
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
+from pymavlink.generator.mavcrc import x25crc  # noqa: E402
 
 from gcs_planner import geo  # noqa: E402
 from gcs_planner.errors import ConfigError, LinkError, LinkTimeout  # noqa: E402
@@ -71,6 +72,7 @@ class Link:
         self.rx_packets = 0
         self.tx_packets = 0
         self.link_id = next_link_id()  # MAVLink 2 signing link id of this socket
+        self._frames: dict[tuple[int, int], tuple[Any, bytes]] = {}  # (sysid, msg id) -> (message, last frame)
 
     @property
     def local_port(self) -> int:
@@ -78,6 +80,22 @@ class Link:
 
     def dest(self) -> tuple[str, int]:
         return self.peer or self.default_dest
+
+    def frame(self, sysid: int, msg, p: mavlink2.MAVLink) -> bytes:
+        """``msg`` packed (unsigned) by ``p``: the same message object sent again on this link
+        (telemetry.FILLER, re-sent between rebuilds) only gets its sequence number and CRC redone."""
+        key = (sysid, msg.get_msgId())
+        got = self._frames.get(key)
+        if got is not None and got[0] is msg and got[1][0] == 0xFD:
+            buf = bytearray(got[1])
+            buf[4] = p.seq
+            crc = x25crc(bytes(buf[1:-2]))
+            crc.accumulate(bytes((msg.crc_extra,)))
+            buf[-2:] = crc.crc.to_bytes(2, "little")
+            return bytes(buf)
+        buf = msg.pack(p)
+        self._frames[key] = (msg, buf)
+        return buf
 
     def packer(self, sysid: int) -> mavlink2.MAVLink:
         p = self.packers.get(sysid)
@@ -109,7 +127,8 @@ class MockFleet:
     long after boot; default 0 for PX4, 3 s for ArduPilot); ``speedup`` (simulated seconds per
     wall second for motion; protocol timeouts stay on the wall clock); ``traffic`` (a
     :class:`gcs_planner.dwa.traffic.Traffic` or a TOML path: broadcast as ADSB_VEHICLE);
-    ``rate_hz`` (fast telemetry rate, default 20 Hz); ``limits`` (MultirotorLimits);
+    ``rate_hz`` (GLOBAL_POSITION_INT, LOCAL_POSITION_NED and ATTITUDE at this rate on every link;
+    default: PX4's measured rates per link, :mod:`sitl_mock.telemetry`); ``limits`` (MultirotorLimits);
     ``relay_peers`` (forward each vehicle's GLOBAL_POSITION_INT on the other vehicles' links);
     ``seed`` (fault and report-loss randomness); ``physics_hz`` (loop rate); the traffic as a real
     receiver delivers it (:mod:`sitl_mock.traffic_feed`): ``adsb_rate_hz`` (reports per aircraft
@@ -177,7 +196,7 @@ class MockFleet:
         self.gcs_port = gcs_port
         self.sysid_base = sysid_base
         self.speedup = float(speedup)
-        self.rate_hz = float(rate_hz) if rate_hz else 20.0
+        self.rate_hz = float(rate_hz) if rate_hz else None  # None: PX4's measured rates per link
         self.limits = limits or MultirotorLimits()
         self.relay_peers = relay_peers
         self.physics_hz = float(physics_hz)
@@ -384,7 +403,9 @@ class MockFleet:
             if vehicle.signing is not None or p.signing.sign_outgoing:  # follow SETUP_SIGNING
                 sign_outgoing(p, vehicle.signing.key if vehicle.signing else None, link.link_id,
                               vehicle.signing.timestamp if vehicle.signing else 0)
-            buf = msg.pack(p)
+                buf = msg.pack(p)
+            else:
+                buf = link.frame(vehicle.sysid, msg, p)
             p.seq = (p.seq + 1) % 256  # as MAVLink.send: every sender's sequence number counts up
         if buf is None:
             return

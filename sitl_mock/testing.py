@@ -69,10 +69,15 @@ class PymavlinkClient:
     """A minimal, deadline-bounded pymavlink ground station for tests against the mock.
 
     ``PymavlinkClient(url)`` listens (``udpin``) like a GCS on the vehicle's port;
-    every wait has a timeout and drains older messages.
+    every wait has a timeout and drains older messages.  As the tool's own links do
+    (``gcs_planner.link.streams``), it asks each vehicle it hears to switch off the fast streams
+    nothing here reads (a mock PX4 sends its real rates, about 405 messages a second per vehicle,
+    which a test that does not read for a few seconds would lose its answers under), unless
+    ``quiet=False``; its socket buffer is 1 MB.
     """
 
-    def __init__(self, url: str, *, source_system: int = 255, source_component: int = 190):
+    def __init__(self, url: str, *, source_system: int = 255, source_component: int = 190,
+                 quiet: bool = True):
         from pymavlink import mavutil
 
         from gcs_planner.link.url import parse_url
@@ -82,6 +87,13 @@ class PymavlinkClient:
                                                source_component=source_component,
                                                autoreconnect=False)
         self.mav = self.conn.mav
+        import socket
+
+        sock = getattr(self.conn, "port", None)
+        if isinstance(sock, socket.socket):
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        self.quiet = quiet
+        self._quieted: set[int] = set()
         self.target = (1, 1)
         self.statustexts: list[tuple[int, int, str]] = []  # (sysid, severity, text) seen so far
 
@@ -108,14 +120,27 @@ class PymavlinkClient:
             m = self.conn.recv_match(blocking=True, timeout=min(left, 0.1))
             if m is None:
                 continue
-            if m.get_type() == "STATUSTEXT":
-                self.statustexts.append((m.get_srcSystem(), m.severity, m.text))
+            self._seen(m)
             if m.get_type() not in types:
                 continue
             if sysid is not None and m.get_srcSystem() != sysid:
                 continue
             if pred is None or pred(m):
                 return m
+
+    def _seen(self, m) -> None:
+        """Every received message: keep STATUSTEXTs; the first HEARTBEAT of a PX4 (ArduPilot sends
+        nothing unasked): its unread fast streams off."""
+        t = m.get_type()
+        if t == "STATUSTEXT":
+            self.statustexts.append((m.get_srcSystem(), m.severity, m.text))
+        elif t == "HEARTBEAT" and self.quiet and m.get_srcComponent() == 1 and m.autopilot == 12 \
+                and m.get_srcSystem() not in self._quieted:
+            from gcs_planner.link import streams
+
+            self._quieted.add(m.get_srcSystem())
+            for st in streams.QUIET:
+                self.mav.command_long_send(m.get_srcSystem(), 1, 511, 0, st.msg_id, -1, 0, 0, 0, 0, 0)
 
     def heartbeat(self, timeout_s: float = 3.0, sysid: int | None = None):
         hb = self.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1, timeout_s, sysid)
@@ -231,8 +256,7 @@ class PymavlinkClient:
         out = []
         while (m := self.conn.recv_match(blocking=False)) is not None:
             out.append(m)
-            if m.get_type() == "STATUSTEXT":
-                self.statustexts.append((m.get_srcSystem(), m.severity, m.text))
+            self._seen(m)
         return out
 
     def drain(self) -> int:
@@ -240,6 +264,5 @@ class PymavlinkClient:
         n = 0
         while (m := self.conn.recv_match(blocking=False)) is not None:
             n += 1
-            if m.get_type() == "STATUSTEXT":
-                self.statustexts.append((m.get_srcSystem(), m.severity, m.text))
+            self._seen(m)
         return n

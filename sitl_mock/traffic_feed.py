@@ -274,14 +274,14 @@ class TrafficSender:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m sitl_mock.traffic_feed TRAFFIC.toml --port P [...]``: a :class:`TrafficSender`
+    """``python -m sitl_mock.feed TRAFFIC.toml --port P [...]``: a :class:`TrafficSender`
     until Ctrl-C or ``--duration``; prints what it sent."""
     import argparse
     import sys
 
     from gcs_planner.errors import GcsPlannerError
 
-    ap = argparse.ArgumentParser(prog="python -m sitl_mock.traffic_feed", description=TrafficSender.__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m sitl_mock.feed", description=TrafficSender.__doc__.split("\n\n")[0])
     ap.add_argument("traffic", help="traffic TOML (gcs_planner.dwa.traffic format)")
     ap.add_argument("--port", type=int, required=True, help="send to UDP 127.0.0.1:PORT (the client: udpin)")
     ap.add_argument("--plan", help="a result.json whose origin anchors the traffic file's ENU points (else its [origin])")
@@ -320,12 +320,8 @@ def main(argv: list[str] | None = None) -> int:
                 time.sleep(0.2)
                 if sender.started and not started:
                     started = True
-                    print("traffic clock started", flush=True)
+                    print(f"traffic clock started at {time.strftime('%H:%M:%S')}", flush=True)
         except KeyboardInterrupt:
             pass
     print(f"sent {sender.n_sent} reports ({sender.reporter.n_lost} lost), {sender.n_heartbeats} heartbeats", flush=True)
     return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())

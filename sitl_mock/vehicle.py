@@ -323,7 +323,7 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
         elif t == "SETUP_SIGNING":
             setup_signing(self, msg)
         elif t == "REQUEST_DATA_STREAM":
-            self._on_request_data_stream(msg)
+            self._on_request_data_stream(msg, link)
         elif t == "PING":
             if msg.target_system == 0:
                 self.reply(link, self.mav.ping_encode(msg.time_usec, msg.seq, peer[0], peer[1]))
@@ -339,16 +339,16 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
                                         len(self.params), self.params.index_of(p.name))
         self.reply(link, m)
 
-    def _on_request_data_stream(self, msg) -> None:
+    def _on_request_data_stream(self, msg, link=None) -> None:
         sid = int(msg.req_stream_id)
         groups = list(tm.DATA_STREAMS) if sid == 0 else [sid]
         rate = float(msg.req_message_rate)
         for g in groups:
             for mid in tm.DATA_STREAMS.get(g, ()):
                 if msg.start_stop and rate > 0:
-                    self.telemetry.set_interval(mid, 1.0 / rate)
+                    self.telemetry.set_interval(mid, 1.0 / rate, link)
                 else:
-                    self.telemetry.set_interval(mid, None)
+                    self.telemetry.set_interval(mid, None, link)
 
     # ------------------------------------------------------------------ control
     def control(self, now: float, dt_s: float) -> np.ndarray:
@@ -389,11 +389,14 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
             self._hb_next = now + 1.0
             self._hb_pending = True
         self.flush_heartbeat()
-        for mid in self.telemetry.due(now):
-            m = self.telemetry.build(mid)
+        built: dict[int, object] = {}  # one message per id and tick, sent on every link it is due on
+        for link, mid in self.telemetry.due(now):
+            m = built.get(mid)
+            if m is None:
+                m = built[mid] = self.telemetry.build(mid, now)
             if m is not None:
-                self.emit(m)
-                if mid == tm.GLOBAL_POSITION_INT:
+                self.fleet.send(self, link, m)
+                if mid == tm.GLOBAL_POSITION_INT and link is self.links[0]:
                     self.fleet.relay_position(self, m)
         self.missions.tick(now)
 

@@ -75,7 +75,10 @@ def check_flavour(v: VehicleRun, want: FlavourChoice) -> None:
 
 async def arm(v: VehicleRun, cfg: LiveConfig) -> None:
     """Arm, retried every ``arm_retry_s`` while refused (refusals kept in ``v.arm_refusals``) until
-    ``arm_timeout_s``; then wait for the armed bit in the heartbeat."""
+    ``arm_timeout_s``; then wait for the armed bit in the heartbeat.  An arm left unanswered
+    (LinkTimeout: the command or its ACK lost, a starved machine) is sent again within the same
+    deadline, unless the heartbeat shows the vehicle armed meanwhile (both autopilots accept arming
+    an armed vehicle)."""
     tel = v.link.telemetry(v.sysid)
     if tel is not None and tel.armed:
         return
@@ -83,6 +86,14 @@ async def arm(v: VehicleRun, cfg: LiveConfig) -> None:
     while True:
         try:
             await v.link.arm(v.sysid, cfg.command_timeout_s)
+        except LinkTimeout:
+            tel = v.link.telemetry(v.sysid)
+            if tel is not None and tel.armed:
+                return
+            if time.monotonic() + cfg.arm_retry_s >= deadline:
+                raise
+            log.info("vehicle sysid %d: arm unanswered; sending it again", v.sysid)
+            continue
         except FlightError as exc:  # refused: retry while the EKF settles
             v.arm_refusals.append(str(exc))
             if time.monotonic() + cfg.arm_retry_s >= deadline:

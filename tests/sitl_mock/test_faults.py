@@ -146,12 +146,12 @@ def test_link_faults_outage_duplication_latency_refuse_arm(mock_fleet_factory):
         c.drain()
         v.faults.outage(0.8)
         t0 = time.monotonic()
-        m = c.wait("ATTITUDE", timeout_s=3.0)
+        m = c.wait("GLOBAL_POSITION_INT", timeout_s=3.0)
         assert time.monotonic() - t0 >= 0.7 and m is not None
         # duplication: every packet sent twice (same MAVLink sequence number)
         v.faults.dup_out = 1.0
         c.drain()
-        got = [m for m in (c.wait("ATTITUDE") for _ in range(4))]
+        got = [m for m in (c.wait("GLOBAL_POSITION_INT") for _ in range(4))]
         seqs = [m.get_seq() for m in got]
         assert seqs[0] == seqs[1] and seqs[2] == seqs[3]
         v.faults.dup_out = 0.0
