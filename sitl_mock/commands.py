@@ -87,6 +87,7 @@ class CommandsMixin:
                 self._takeoff_alt = None
             else:
                 self._takeoff_alt = max(-self.pos[2], self.params.get("MIS_TAKEOFF_ALT"))
+                self._takeoff_from_ground = self.on_ground
         self._set_mode(mode, "requested")
         return ACCEPTED
 
@@ -241,7 +242,10 @@ class CommandsMixin:
         if cmd == 511:  # SET_MESSAGE_INTERVAL: on the link it came in on (PX4 per MAVLink instance,
             mid, us = _i(p[0]), _f(p[1])  # ArduPilot per serial port)
             if mid not in self.telemetry.builders or mid == tm.AUTOPILOT_VERSION:
-                return UNSUPPORTED, None
+                # measured (conformance streams.asked): ArduCopter DENIES what it cannot stream
+                return (DENIED if self.flavour is Flavour.ARDUPILOT else UNSUPPORTED), None
+            if self.flavour is Flavour.PX4 and mid == tm.MISSION_CURRENT:
+                return FAILED, None  # measured: PX4 v1.16 keeps MISSION_CURRENT at its own 1 Hz
             if us < 0:
                 self.telemetry.set_interval(mid, None, link)
             elif us == 0:
@@ -275,6 +279,7 @@ class CommandsMixin:
             if alt <= 0:
                 alt = max(1.0, self.params.get("PILOT_TKOFF_ALT") / 100.0)
             self._takeoff_alt = alt
+            self._takeoff_from_ground = True
             self._hold = self.pos.copy()
             return ACCEPTED
         # PX4: param7 is AMSL; missing (NaN) or below home: MIS_TAKEOFF_ALT above home
@@ -285,6 +290,7 @@ class CommandsMixin:
         if not (math.isfinite(rel) and rel > 0.5):
             rel = self.params.get("MIS_TAKEOFF_ALT")
         self._set_mode(Px4Mode.TAKEOFF, "takeoff command")
+        self._takeoff_from_ground = self.on_ground
         self._takeoff_alt = rel
         self._hold = self.pos.copy()
         return ACCEPTED

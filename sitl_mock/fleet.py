@@ -60,8 +60,9 @@ class Link:
     """One UDP socket of the fleet: a vehicle's own link or the shared GCS link."""
 
     def __init__(self, name: str, sock: socket.socket, default_dest: tuple[str, int],
-                 vehicles: dict[int, MockVehicle]):
+                 vehicles: dict[int, MockVehicle], kind: str = "vehicle"):
         self.name = name
+        self.kind = kind  # "vehicle" (a vehicle's own link: PX4's API link), "gcs" (the shared link), "adsb"
         self.sock = sock
         self.default_dest = default_dest
         self.peer: tuple[str, int] | None = None
@@ -269,13 +270,13 @@ class MockFleet:
                 v.links.append(link)
                 self.links.append(link)
             if self.gcs_port is not None:
-                link = Link("gcs", self._socket(), (HOST, self.gcs_port), dict(self._by_sysid))
+                link = Link("gcs", self._socket(), (HOST, self.gcs_port), dict(self._by_sysid), kind="gcs")
                 for v in self.vehicles:
                     v.links.append(link)
                 self.links.append(link)
                 self.gcs_link = link
             if self.adsb_port is not None:
-                self.adsb_link = Link("adsb receiver", self._socket(), (HOST, self.adsb_port), {})
+                self.adsb_link = Link("adsb receiver", self._socket(), (HOST, self.adsb_port), {}, kind="adsb")
                 self.adsb_link.packers[self.adsb_sysid] = mavlink2.MAVLink(None, srcSystem=self.adsb_sysid,
                                                                            srcComponent=self.adsb_compid)
         except OSError as exc:

@@ -56,12 +56,14 @@ PX4_GCS_HZ: dict[int, float] = {
     OPEN_DRONE_ID_SYSTEM: 1.0, SCALED_PRESSURE: 1.0, SYS_STATUS: 1.0, BATTERY_STATUS: 0.5,
     DISTANCE_SENSOR: 0.5, ESTIMATOR_STATUS: 0.5, HOME_POSITION: 0.5,
 }
+# measured (conformance streams.asked): ArduCopter answers SET_MESSAGE_INTERVAL for these DENIED
+ARDUPILOT_CANNOT = (ODOMETRY, ALTITUDE, TIMESYNC)
 # content rebuilt once a second (nothing reads it; only the load matters), re-sent in between
 FILLER = frozenset({ATTITUDE_QUATERNION, HIGHRES_IMU, ODOMETRY, ALTITUDE, DISTANCE_SENSOR, ATTITUDE_TARGET,
                     POSITION_TARGET_LOCAL_NED, SERVO_OUTPUT_RAW, ESTIMATOR_STATUS, OPEN_DRONE_ID_LOCATION,
                     OPEN_DRONE_ID_SYSTEM, SCALED_PRESSURE, VIBRATION, BATTERY_STATUS})
 FILLER_REFRESH_S = 1.0
-MAX_PER_TICK = 4  # at most this many of one stream per link and loop tick
+MAX_PER_TICK = 8  # at most this many of one stream per link and loop tick
 
 # REQUEST_DATA_STREAM groups (ArduPilot GCS_MAVLink streams, reduced to what the mock sends)
 DATA_STREAMS = {
@@ -127,12 +129,14 @@ class Telemetry:
         }
         if vehicle.flavour is Flavour.ARDUPILOT:
             self.builders[EKF_STATUS_REPORT] = self.ekf_status_report
+            for mid in ARDUPILOT_CANNOT:
+                del self.builders[mid]
 
     def _of(self, link: Any) -> dict[int, float]:
         """The intervals of ``link`` (its defaults the first time it is seen)."""
         e = self._links.get(id(link))
         if e is None or e[0] is not link:
-            iv = {mid: t for mid, t in default_intervals(self.v.flavour, self.rate_hz, getattr(link, "shared", False)).items()
+            iv = {mid: t for mid, t in default_intervals(self.v.flavour, self.rate_hz, getattr(link, "kind", "") == "gcs").items()
                   if mid in self.builders}
             e = self._links[id(link)] = (link, iv)
         return e[1]
@@ -161,9 +165,12 @@ class Telemetry:
             else:
                 iv[msg_id] = float(interval_s)
 
-    def default_interval(self, msg_id: int, link: Any) -> float:
-        """The interval [s] of a request for the 'default rate' (interval 0) on ``link``."""
-        return default_interval_for(msg_id, self.rate_hz, self.v.flavour, getattr(link, "shared", False))
+    def default_interval(self, msg_id: int, link: Any) -> float | None:
+        """The interval [s] of a request for the 'default rate' (interval 0) on ``link``; None: off
+        (measured, conformance streams.asked: an ArduCopter's default is its SRn_ rate, 0 on SITL)."""
+        if self.v.flavour is Flavour.ARDUPILOT:
+            return None
+        return default_interval_for(msg_id, self.rate_hz, self.v.flavour, getattr(link, "kind", "") == "gcs")
 
     def due(self, now: float) -> list[tuple[Any, int]]:
         """(link, msg id) due at ``now`` over the vehicle's links, a pair once per interval passed

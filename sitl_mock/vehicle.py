@@ -90,6 +90,7 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
         # behaviour sub-state
         self._hold = np.zeros(3)
         self._takeoff_alt: float | None = None  # target altitude above home [m]
+        self._takeoff_from_ground = True  # the take-off in progress began on the ground
         self._rtl_phase = 0
         self._yaw_target: float | None = None
         self._yaw_rate_cmd: float | None = None
@@ -220,8 +221,8 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
             return ON_GROUND
         if self.mode in LAND_MODES or (self.mode in RTL_MODES and self._rtl_phase == 3):
             return LANDING
-        if self._takeoff_alt is not None:
-            return TAKEOFF
+        if self._takeoff_alt is not None and self._takeoff_from_ground:
+            return TAKEOFF  # measured (conformance flying.again): a take-off begun in the air stays IN_AIR
         return IN_AIR
 
     def _p(self, px4: str, ap: str, ap_scale: float = 1.0, default: float = 0.0) -> float:

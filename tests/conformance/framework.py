@@ -82,6 +82,7 @@ class Probe:
     doc: str = ""
     check_real: CheckFn | None = None
     compare: CompareFn | None = None
+    mock_fleet: dict = field(default_factory=dict)  # extra MockFleet arguments of its mock target (speedup=...)
 
     def must_hold(self, fn: CheckFn) -> CheckFn:
         self.check_real = fn
@@ -101,14 +102,16 @@ _PROBES: dict[str, Probe] = {}
 
 
 def probe(name: str, *, flavours: tuple[str, ...] = FLAVOURS, links: tuple[str, ...] = ("primary",),
-          dirty: bool = False, timeout_s: float = 120.0) -> Callable[[ObsFn], Probe]:
-    """Register ``fn`` as the probe ``name`` (unique)."""
+          dirty: bool = False, timeout_s: float = 120.0, mock_fleet: dict | None = None) -> Callable[[ObsFn], Probe]:
+    """Register ``fn`` as the probe ``name`` (unique).  ``mock_fleet``: extra ``MockFleet``
+    arguments for its mock target (``speedup`` for a probe that flies: motion only, the protocol's
+    timing stays on the wall clock)."""
 
     def deco(fn: ObsFn) -> Probe:
         if name in _PROBES:
             raise ValueError(f"probe {name!r} declared twice")
         p = Probe(name=name, fn=fn, flavours=tuple(flavours), links=tuple(links), dirty=dirty, timeout_s=timeout_s,
-                  doc=(fn.__doc__ or "").strip().split("\n")[0])
+                  doc=(fn.__doc__ or "").strip().split("\n")[0], mock_fleet=dict(mock_fleet or {}))
         _PROBES[name] = p
         return p
 
@@ -179,6 +182,10 @@ class ProbeClient:
         self.conn = mavutil.mavlink_connection(parse_url(url).pymavlink(), source_system=sysid,
                                                source_component=190, autoreconnect=False, dialect="ardupilotmega")
         self.mav = self.conn.mav
+        import socket
+
+        if isinstance(getattr(self.conn, "port", None), socket.socket):  # UDP: room for PX4's ~400 msg/s
+            self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
         self.target = 1
         self.statustexts: list[tuple[float, int, str]] = []  # (monotonic time, severity, text)
         self.seen: list[tuple[float, str, bool]] = []  # (monotonic time, type, signed) of what the vehicle sent

@@ -107,7 +107,7 @@ def _mock(chosen, flavours) -> int:
         for p in chosen:
             if flavour not in p.flavours:
                 continue
-            with mock_target(flavour, plan_homes(1)[0]) as t:
+            with mock_target(flavour, plan_homes(1)[0], **p.mock_fleet) as t:
                 obs = p.run(t)
             real = facts.get(p.name, {}).get(flavour)
             try:

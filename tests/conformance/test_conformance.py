@@ -27,7 +27,7 @@ def test_mock(name, flavour):
     real = FACTS.get("probes", {}).get(name, {}).get(flavour)
     if real is None:
         pytest.fail(f"no real facts recorded for {name} [{flavour}]: run `{RECORD_CMD} --only {name}`", pytrace=False)
-    with mock_target(flavour, plan_homes(1)[0]) as t:
+    with mock_target(flavour, plan_homes(1)[0], **p.mock_fleet) as t:
         mock = p.run(t)
     if p.compare is not None:
         p.compare(mock, real, flavour)
