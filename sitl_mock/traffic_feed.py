@@ -112,7 +112,8 @@ class AdsbReporter:
         return msgs
 
 
-MOTION_SPEED_MPS = 0.5  # a vehicle flying horizontally faster than this starts a "motion" clock [m/s]
+MOTION_SPEED_MPS = 2.0  # a vehicle flying horizontally faster than this starts a "motion" clock [m/s]
+# (measured on PX4 SITL: a vertical take-off drifts faster than 0.5 m/s, which started the clock early)
 
 
 class TrafficSender:
@@ -133,7 +134,7 @@ class TrafficSender:
     def __init__(self, traffic, port: int, *, origin: GeoOrigin | None = None,
                  model: ReceiverModel = ReceiverModel(), sysid: int = RECEIVER_SYSID,
                  compid: int = RECEIVER_COMPID, heartbeat: bool = True, clock: str = "start",
-                 motion_urls: tuple[str, ...] = (), seed: int = 0):
+                 motion_urls: tuple[str, ...] = (), motion_speed_mps: float = MOTION_SPEED_MPS, seed: int = 0):
         import os
 
         os.environ.setdefault("MAVLINK20", "1")
@@ -155,6 +156,7 @@ class TrafficSender:
         self.sysid, self.compid, self.heartbeat = int(sysid), int(compid), bool(heartbeat)
         self.clock = clock
         self.motion_urls = tuple(motion_urls)
+        self.motion_speed_mps = float(motion_speed_mps)
         self.reporter = AdsbReporter(model, np.random.default_rng(seed))
         self._mavutil = mavutil
         self._out: Any = None
@@ -265,7 +267,7 @@ class TrafficSender:
                         c.mav.command_long_send(sid, 1, 511, 0, 33, 250_000, 0, 0, 0, 0, 0)
                         for st in streams.QUIET:
                             c.mav.command_long_send(sid, 1, 511, 0, st.msg_id, -1, 0, 0, 0, 0, 0)
-                    elif t == "GLOBAL_POSITION_INT" and math.hypot(m.vx, m.vy) / 100.0 > MOTION_SPEED_MPS:
+                    elif t == "GLOBAL_POSITION_INT" and math.hypot(m.vx, m.vy) / 100.0 > self.motion_speed_mps:
                         self._t0 = now
             except OSError:
                 continue
