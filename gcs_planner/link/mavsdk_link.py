@@ -182,6 +182,7 @@ class MavsdkLink(Link):
         self.n_setpoints_sent = 0
         self._subs: list[tuple[Any, Any]] = []  # (unsubscribe function, handle) of every MAVSDK subscription
         self._heard: set[int] = set()  # every sysid MAVSDK made a system of on this link
+        self._tap_plugins: list[Any] = []  # the raw tap's MavlinkDirect plugins, kept alive
         self._encoder: _DirectEncoder | None = None
 
     # ----------------------------------------------------------------- lifecycle
@@ -234,6 +235,7 @@ class MavsdkLink(Link):
             except Exception as exc:  # pragma: no cover - MAVSDK tearing down
                 log.debug("%s: unsubscribe failed: %s", self.url, exc)
         self._subs.clear()
+        self._tap_plugins.clear()
         for s in self._records.values():
             s.tasks.clear()
         self._records.clear()
@@ -466,6 +468,7 @@ class MavsdkLink(Link):
             tap(time.time(), lambda: enc(m))
 
         plugin = direct._plugin  # the sync plugin: its callback runs on MAVSDK's thread, no event-loop hop
+        self._tap_plugins.append(direct)  # kept: a plugin collected unsubscribes
         self._subs.append((plugin.unsubscribe_message, plugin.subscribe_message("", on_message)))
 
     async def _guarded(self, fn: Any, sysid: int) -> None:
@@ -711,8 +714,9 @@ def _autopilot_heartbeat(msg: Any) -> tuple[bool, Flavour]:
 class _DirectEncoder:
     """A MavlinkDirect message (name, sender ids, JSON fields) -> MAVLink 2 bytes by pymavlink's
     current dialect; None for a message the dialect does not know.  Fields missing from the JSON
-    (extensions MAVSDK left out) are 0; one sequence counter per sender.  Not thread-safe: one
-    caller (the flight record's writer thread)."""
+    (extensions MAVSDK left out) are 0, float fields written as null (MavlinkDirect's NaN: PX4's
+    ODOMETRY covariances) are NaN; one sequence counter per sender.  Not thread-safe: one caller
+    (the flight record's writer thread)."""
 
     def __init__(self) -> None:
         import os
@@ -732,13 +736,14 @@ class _DirectEncoder:
         lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths))  # both in wire order
         for name, ftype in zip(cls.fieldnames, cls.fieldtypes):  # the constructor's (XML) order
             v, n = fields.get(name), lengths.get(name, 0)
+            gap = math.nan if ftype in ("float", "double") else 0  # MavlinkDirect writes NaN as null
             if ftype == "char":
                 args.append((v or "").encode("utf-8", errors="replace"))
             elif n:
-                vals = list(v or [])[:n]
+                vals = [gap if x is None else x for x in list(v or [])[:n]]
                 args.append(vals + [0] * (n - len(vals)))
             else:
-                args.append(0 if v is None else v)
+                args.append(gap if v is None else v)
         key = (int(m.system_id), int(m.component_id))
         mav = self._packers.get(key)
         if mav is None:

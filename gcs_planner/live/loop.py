@@ -70,6 +70,7 @@ log = logging.getLogger(__name__)
 
 
 StatusCallback = Callable[["LiveLoop"], None]
+STALL_WARN_S = 1.0  # a pause of the sender longer than this is said at the end (PX4's COM_OF_LOSS_T) [s]
 
 
 class LiveLoop:
@@ -110,6 +111,7 @@ class LiveLoop:
         self.started = False
         self.warnings: list[str] = []  # the fleet's, for the report (a silent traffic link, telemetry lost)
         self._checked_n = 0  # vehicles past the checks before arming (_checked)
+        self.max_tick_gap_s = 0.0  # the longest interval between two sender ticks after the start [s] (a stall)
         self.t_start_mono = math.inf  # monotonic time of the synchronized start [s]
         vehicle_links = {id(lk) for lk in self.links.values()}
         self.traffic_only_links = tuple(lk for lk in self.traffic_links if id(lk) not in vehicle_links)
@@ -158,6 +160,7 @@ class LiveLoop:
         build: asyncio.Future | None = None
         if self.controller is None:  # built (and warmed up) off the event loop, while the vehicles get ready
             build = asyncio.get_running_loop().run_in_executor(self._pool, DwaController, self.plan)
+        self._heavy = asyncio.ensure_future(self._heavy_work(build))
         status_task = asyncio.create_task(self._status_task(), name="live status")
         watch_task = asyncio.create_task(self._watch_links(), name="live traffic-link watch")
         record_task = (asyncio.create_task(LoopSampler(self, self.recorder).run(), name="live record")
@@ -183,8 +186,7 @@ class LiveLoop:
                     raise all_prep.exception()  # type: ignore[misc]
                 return self._report(interrupted=True)
             stop_wait.cancel()
-            if build is not None:
-                self.controller = await build
+            await self._heavy  # done before any vehicle streamed (_prepare)
             # synchronized start
             now = time.monotonic()
             for v in self.runs:
@@ -209,7 +211,7 @@ class LiveLoop:
                 await asyncio.sleep(0.05)
             return self._report(interrupted=interrupted)
         finally:
-            for t in (replans, planner, sender, status_task, record_task, watch_task):
+            for t in (replans, planner, sender, status_task, record_task, watch_task, self._heavy):
                 if t is not None:
                     t.cancel()
             for t in (replans, planner, sender, status_task, record_task, watch_task):
@@ -227,11 +229,22 @@ class LiveLoop:
                 self.status(self)
 
     # ------------------------------------------------------------------ preparation
+    async def _heavy_work(self, build: "asyncio.Future | None") -> None:
+        """The one-off heavy work, done while the vehicles climb and before any of them streams
+        setpoints: the controller's build and first decision (numba loaded) and the replanner's
+        warm-up.  Measured (a starved machine, load 12): importing and loading numba in the worker
+        held the GIL for seconds, the sender stopped, and the autopilots left OFFBOARD (PX4 after
+        COM_OF_LOSS_T, 1 s) before the start."""
+        if build is not None:
+            self.controller = await build
+        await self.replanner.warm_up()
+
     async def _prepare(self, v: VehicleRun) -> None:
         cfg, link, s = self.cfg, v.link, v.sysid
         try:
             z_plan = float(self.plan.waypoints_m[v.index, 0, 2])
             await steps.take_off(v, cfg, self.plan.origin.alt_m + z_plan, z_plan, after_health=self._checked)
+            await asyncio.shield(self._heavy)  # nothing heavy once the stream runs
             first_leg = self.plan.waypoints_m[v.index, 1] - self.plan.waypoints_m[v.index, 0]
             yaw = math.atan2(first_leg[0], first_leg[1])
             v.setpoint = Setpoint(vel_ned_mps=(0.0, 0.0, 0.0), yaw_rad=yaw, clipped=False, rejected=False)
@@ -375,6 +388,8 @@ class LiveLoop:
                 if np.any(fresh & ~is_tr):
                     v.min_sep_fleet_m = min(v.min_sep_fleet_m, float(d[fresh & ~is_tr].min()))
         hb_age, pos_age = tel.heartbeat_age_s(now), tel.position_age_s(now)
+        if st in (VehicleState.FOLLOWING, VehicleState.FAILSAFE):
+            v.max_position_age_s = max(v.max_position_age_s, pos_age)
         if hb_age > 1.5 or pos_age > 0.5 * self.cfg.stale_s:  # a gap in the vehicle's own link
             v.t_own_gap_s = now
         left = tel.mode is not FlightMode.OFFBOARD and st is not VehicleState.OFFBOARD
@@ -470,6 +485,7 @@ class LiveLoop:
         while True:
             now = time.monotonic()
             if self.started:
+                self.max_tick_gap_s = max(self.max_tick_gap_s, now - last)
                 active = [v for v in self.runs if v.sm.state in (VehicleState.FOLLOWING, VehicleState.FAILSAFE)]
                 if active and not all(v.sm.state is VehicleState.FAILSAFE for v in active):
                     self.t_plan_s += now - last
@@ -565,15 +581,18 @@ class LiveLoop:
     def _report(self, *, interrupted: bool) -> FlightReport:
         stats = [(lk.url, lk.stats()) for lk in self.traffic_links]
         lw = [w for w in link_warnings(stats) if w not in self.warnings]
+        if self.max_tick_gap_s > STALL_WARN_S:
+            lw.append(f"the setpoint stream stopped for {self.max_tick_gap_s:.1f} s once (this process did not run: "
+                      f"a machine too busy?); PX4 leaves OFFBOARD after COM_OF_LOSS_T (1 s) without setpoints")
         return FlightReport(
             vehicles=tuple(VehicleReport(
                 sysid=v.sysid, state=v.sm.state, reached_goal=v.sm.visited(VehicleState.ARRIVED),
                 dist_goal_m=v.dist_goal_m, min_sep_traffic_m=v.min_sep_traffic_m, min_sep_fleet_m=v.min_sep_fleet_m,
                 setpoints_sent=v.n_sent, setpoints_rejected=v.n_rejected, arm_refusals=tuple(v.arm_refusals),
-                failsafes=tuple(v.failsafes),
+                failsafes=tuple(v.failsafes), max_position_age_s=v.max_position_age_s,
                 warnings=tuple(v.warnings), error=v.sm.error) for v in self.runs),
             duration_s=self.t_plan_s, interrupted=interrupted, warnings=tuple(self.warnings) + tuple(lw),
-            link_stats=tuple(stats))
+            link_stats=tuple(stats), max_tick_gap_s=self.max_tick_gap_s)
 
 
 def _traffic_mask(tracks: TrackSet) -> np.ndarray:

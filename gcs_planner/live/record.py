@@ -516,10 +516,12 @@ def report_summary(report: Any) -> dict[str, Any]:
                    "min_sep_fleet_m": v.min_sep_fleet_m, "setpoints_sent": v.setpoints_sent,
                    "setpoints_rejected": v.setpoints_rejected, "arm_refusals": list(v.arm_refusals),
                    "failsafes": [{"t_plan_s": t, "reason": r} for t, r in v.failsafes],
-                   "warnings": list(v.warnings), "error": v.error})
+                   "warnings": list(v.warnings), "error": v.error,
+                   "max_position_age_s": round(v.max_position_age_s, 3)})
     return {"vehicles": vs, "duration_s": report.duration_s, "interrupted": report.interrupted,
             "all_arrived": report.all_arrived, "warnings": list(report.warnings),
-            "link_stats": {url: dict(st) for url, st in report.link_stats}}
+            "link_stats": {url: dict(st) for url, st in report.link_stats},
+            "max_tick_gap_s": round(report.max_tick_gap_s, 3)}
 
 
 _TEXT_COLUMNS = {"mode", "state", "reason", "dwa_mode", "nearest_id", "icao", "callsign", "link"}

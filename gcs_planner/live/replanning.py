@@ -108,6 +108,7 @@ class LiveReplanner:
         self._blocked_since: dict[int, float] = {}
         self._t_last = -math.inf
         self._pool: ThreadPoolExecutor | None = None
+        self._warmed = False  # the warm-up replan ran (or was started)
         safety = loop.plan.safety_distance_m if loop.plan.safety_distance_m > 0 else 5.0
         self._blocked_dist_m = cfg.blocked_dist_m or 2.0 * safety
         self._height_default = zone_top_default(loop.plan)
@@ -142,11 +143,11 @@ class LiveReplanner:
     # ------------------------------------------------------------------ task
     async def run(self) -> None:
         """Watch the zones file and the blocked rule; run the replans.  Cancelled with the flight."""
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="live-replan")
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="live-replan")
         try:
             self._apply_zones()  # zones added before the start
-            if self.cfg.warm_up:
-                await asyncio.get_running_loop().run_in_executor(self._pool, self._warm_up)
+            await self.warm_up()
             while True:
                 self._poll_file()
                 self._check_blocked()
@@ -216,6 +217,15 @@ class LiveReplanner:
         vel = np.array([v.vel_mps if v.vel_mps is not None else np.zeros(3) for v in self.loop.runs])
         active = np.array([v.sm.state in (VehicleState.FOLLOWING, VehicleState.FAILSAFE) for v in self.loop.runs])
         return ReplanState(pos_m=pos, vel_mps=vel, t_plan_s=t, active=active)
+
+    async def warm_up(self) -> None:
+        """The warm-up replan in the worker, once (the loop runs it while the vehicles climb)."""
+        if not self.cfg.warm_up or self._warmed:
+            return
+        self._warmed = True
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="live-replan")
+        await asyncio.get_running_loop().run_in_executor(self._pool, self._warm_up)
 
     def _warm_up(self) -> None:
         """The first replan pays one-off costs (the terrain resampled, kernels loaded): pay them now."""

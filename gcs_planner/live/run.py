@@ -47,6 +47,7 @@ class VehicleRun:
     warnings: list[str] = field(default_factory=list)
     failsafes: list[tuple[float, str]] = field(default_factory=list)  # (plan time [s], reason)
     airborne_at_start: str = ""  # already flying when the flow began: its state then (steps.describe_state)
+    max_position_age_s: float = 0.0  # the oldest its own position got while following [s] (a telemetry gap)
 
     def rate_hz(self, now_s: float, window_s: float = 2.0) -> float:
         """Setpoints sent per second over the last ``window_s``."""
@@ -68,6 +69,7 @@ class VehicleReport:
     failsafes: tuple[tuple[float, str], ...]  # (plan time [s], reason)
     warnings: tuple[str, ...]
     error: str
+    max_position_age_s: float = 0.0  # the oldest its own position got while following [s]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -77,6 +79,7 @@ class FlightReport:
     interrupted: bool  # stopped by request (Ctrl-C)
     warnings: tuple[str, ...] = ()  # the fleet's (no one vehicle's): a silent traffic link, telemetry lost
     link_stats: tuple[tuple[str, dict], ...] = ()  # (link URL, Link.stats()) per link
+    max_tick_gap_s: float = 0.0  # the longest interval between two setpoint rounds after the start [s]
 
     @property
     def all_arrived(self) -> bool:

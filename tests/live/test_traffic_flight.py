@@ -67,7 +67,8 @@ def test_crossing_intruder_from_a_ground_receiver_at_1hz_tslc1_with_loss(flavour
     # (the intruder appears at the synchronized start), naming its HEARTBEAT
     silent = [w for w in report.warnings if f"udpin://127.0.0.1:{port + 8}:" in w]
     assert len(silent) == 1 and "no ADSB_VEHICLE" in silent[0] and "heard nothing at all" in silent[0], report.warnings
-    assert all("sysid(s) 200, but no ADSB_VEHICLE" in w for w in report.warnings if w not in silent), report.warnings
+    others = [w for w in report.warnings if w not in silent and w.startswith("traffic link")]
+    assert all("sysid(s) 200, but no ADSB_VEHICLE" in w for w in others), report.warnings
     assert n_lost > 0 and n_sent > n_lost  # reports really were lost
     assert report.all_arrived and not report.interrupted
     assert all(v.state is VehicleState.DONE for v in report.vehicles)
