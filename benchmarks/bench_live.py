@@ -1,9 +1,11 @@
 """Live-loop bar: 7 vehicles at once against sitl_mock, setpoint rate measured at the mock.
 
     python benchmarks/bench_live.py [--vehicles 7] [--backend pymavlink|mavsdk] [--flavour px4|ardupilot]
-                                    [--rate-hz 15] [--length-m 80] [--port 22500]
+                                    [--rate-hz 15] [--length-m 80] [--port 22500] [--own-links] [--record]
 
-Flies a copter-scale lanes plan (one shared GCS link carrying every sysid) with the DWA, and prints,
+Flies a copter-scale lanes plan (one shared GCS link carrying every sysid, or with ``--own-links`` one
+link per vehicle as PX4 SITL's 14540 + i) with the DWA, optionally writing a flight record with a
+.tlog per link (``--record``, into a temporary folder), and prints,
 for the time every vehicle was following: each vehicle's setpoint rate at the mock (mean and the
 lowest 1-s window), the loop's own measured rate, and the CPU share of the process split by thread
 (GCS event loop, DWA worker, mock, other = MAVSDK's C++ threads) from /proc (Linux).
@@ -56,6 +58,8 @@ def main() -> None:
     ap.add_argument("--rate-hz", type=float, default=15.0)
     ap.add_argument("--length-m", type=float, default=80.0)
     ap.add_argument("--port", type=int, default=22500)
+    ap.add_argument("--own-links", action="store_true", help="one link per vehicle (else the shared GCS link)")
+    ap.add_argument("--record", action="store_true", help="write a flight record (tracks, events, a tlog per link)")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s")
 
@@ -71,9 +75,19 @@ def main() -> None:
         ids["mock"] = next(t.native_id for t in threading.enumerate() if t.name == "sitl_mock")
 
         async def run():
-            link = open_link(fleet.gcs_url(), args.backend)
-            await link.open(timeout_s=5.0)
-            loop = LiveLoop(plan, {s: link for s in plan.vehicle_sysids}, LiveConfig(rate_hz=args.rate_hz))
+            import tempfile
+
+            from gcs_planner.live.record import open_recorder
+
+            urls = [fleet.url(s) for s in plan.vehicle_sysids] if args.own_links else [fleet.gcs_url()]
+            links = [open_link(u, args.backend) for u in urls]
+            rec = open_recorder(tempfile.mkdtemp(prefix="bench-live-"), plan) if args.record else None
+            for k, lk in enumerate(links):
+                if rec is not None:
+                    lk.set_raw_tap(rec.tlog_tap(f"link{k + 1}"))
+                await lk.open(timeout_s=5.0)
+            mapping = {s: links[i if args.own_links else 0] for i, s in enumerate(plan.vehicle_sysids)}
+            loop = LiveLoop(plan, mapping, LiveConfig(rate_hz=args.rate_hz), recorder=rec)
 
             async def measure():
                 while not (loop.started and loop.t_plan_s > 1.5):
@@ -98,19 +112,25 @@ def main() -> None:
             try:
                 report = await loop.run()
             finally:
-                await link.close()
+                for lk in links:
+                    await lk.close()
+                if rec is not None:
+                    rec.close()
+                    cpu["record"] = str(rec.folder)
             await asyncio.wait_for(m, 5.0)
             return report
 
         report = asyncio.run(run())
 
     w = np.array(windows[4:])  # skip the first second (window filling)
-    print(f"{n} vehicles, {args.flavour} + {args.backend}, loop rate {args.rate_hz:g} Hz, "
+    print(f"{n} vehicles, {args.flavour} + {args.backend}, {'own links' if args.own_links else 'one shared link'}, "
+          f"{'record on' if args.record else 'no record'}, loop rate {args.rate_hz:g} Hz, "
           f"{cpu['wall']:.1f} s measured while all followed; arrived {sum(v.reached_goal for v in report.vehicles)}/{n}")
     print("setpoint rate at the mock [Hz]:")
     for i, s in enumerate(plan.vehicle_sysids):
         print(f"  sysid {s}: mean {w[:, i].mean():5.1f}   lowest 1-s window {w[:, i].min():5.1f}")
-    print(f"  all vehicles: lowest 1-s window {w.min():.1f} Hz; loop's own send rate {cpu['loop_rate']:.1f} Hz/vehicle")
+    print(f"  all vehicles: lowest 1-s window {w.min():.1f} Hz; loop's own send rate {cpu['loop_rate']:.1f} Hz/vehicle; "
+          f"longest sender pause {report.max_tick_gap_s:.3f} s")
     tot = sum(cpu[k] for k in ("gcs loop", "dwa worker", "mock", "other"))
     print(f"CPU share of one core: total {100 * tot:.0f}%  (gcs loop {100 * cpu['gcs loop']:.0f}%, "
           f"dwa worker {100 * cpu['dwa worker']:.0f}%, mock {100 * cpu['mock']:.0f}%, other {100 * cpu['other']:.0f}%)")
