@@ -125,6 +125,7 @@ class VehicleRecord:
     mission_total: int = -1  # MISSION_CURRENT.total (0xFFFF / -1: not sent by the autopilot)
     t_mission_current: float = 0.0  # monotonic time of the last MISSION_CURRENT [s]
     reached: deque = field(default_factory=lambda: deque(maxlen=256))  # (seq, monotonic time [s]) per MISSION_ITEM_REACHED
+    t_mode_accepted: float = math.nan  # monotonic time of the last mode change ACKed ACCEPTED [s]; NaN: not known
 
     def on_mission_current(self, seq: int, total: int, now_s: float) -> None:
         """Record one MISSION_CURRENT (both backends decode the message themselves)."""
@@ -238,6 +239,12 @@ class Link(abc.ABC):
         """The last STATUSTEXT messages of ``sysid`` (newest last, a few dozen at most)."""
         r = self._records.get(sysid)
         return tuple(r.texts) if r else ()
+
+    def mode_accepted_s(self, sysid: int) -> float:
+        """Monotonic time [s] of ``sysid``'s last mode change ACKed ACCEPTED (NaN when this backend
+        cannot tell): when the vehicle switched, which its 1-Hz HEARTBEAT shows up to a second later."""
+        r = self._records.get(sysid)
+        return r.t_mode_accepted if r is not None else math.nan
 
     def mission_status(self, sysid: int) -> MissionStatus | None:
         """MISSION_CURRENT / MISSION_ITEM_REACHED of ``sysid`` heard so far (None if never heard)."""

@@ -326,6 +326,8 @@ class PymavlinkLink(Link):
             if ack.result == mav.MAV_RESULT_IN_PROGRESS:
                 continue
             if ack.result == mav.MAV_RESULT_ACCEPTED:
+                if command == mav.MAV_CMD_DO_SET_MODE:
+                    v.t_mode_accepted = time.monotonic()
                 return
             await asyncio.sleep(0.05)  # the STATUSTEXT explaining a refusal follows the ACK
             k = min(v.n_texts - n_texts, len(v.texts))

@@ -29,7 +29,8 @@ autopilot then does the mission's end action itself), on :meth:`MissionStart.req
 **Separation guard** (issue 20, finding 7: three real ArduCopter in AUTO came within 5.0 m of
 each other on a plan 8.5 m apart, cutting corners and changing speed at waypoints; nothing acted).
 With ``safety_distance_m`` > 0 every monitor tick looks at each pair of vehicles flying their
-missions: when a pair is closing and closer than the guard distance ::
+missions: when a pair is closing (faster than 0.1 m/s; at any speed once inside safety +
+``guard_margin_m``) and closer than the guard distance ::
 
     guard = safety + max(guard_margin_m, closing * guard_reaction_s + closing**2 / (2 guard_decel_mps2))
 
@@ -311,13 +312,17 @@ class MissionStart:
         self._event("started", 0, spread_s=self.start_spread_s)
 
     async def _start_one(self, mv: MissionVehicle) -> None:
+        t_cmd = time.monotonic()
         try:
             await steps.set_mode(mv.run, FlightMode.MISSION, self.cfg.live)
         except GcsPlannerError as exc:
             mv.phase = "aborted"
             mv.run.sm.to(VehicleState.ABORTED, time.monotonic(), error=str(exc))
             raise
-        mv.t_started_s = time.monotonic()
+        # when it switched: the ACK (pymavlink), else the heartbeat that showed it (PX4 sends its
+        # 1-Hz heartbeat, not one more on a mode change: a spread by heartbeats reads up to 1 s more)
+        acked = mv.run.link.mode_accepted_s(mv.sysid)
+        mv.t_started_s = acked if math.isfinite(acked) and acked >= t_cmd else time.monotonic()
         mv.phase = "mission"
 
     def _launch(self, mv: MissionVehicle, coro) -> bool:
@@ -548,7 +553,11 @@ class MissionStart:
                 for mv in (a, b):
                     if mv.guard_held_since_s is not None:
                         mv.guard_closest_m = min(mv.guard_closest_m, d)
-                if closing <= 0.1 or d >= self.guard_distance_m(closing):
+                if d >= self.guard_distance_m(closing):
+                    continue
+                # closing, or already inside safety + margin and not opening (3 real PX4: a pair
+                # drifting together at under 0.1 m/s came to 4.2 m before a faster test fired)
+                if closing <= (0.1 if d >= cfg.safety_distance_m + cfg.guard_margin_m else 0.0):
                     continue
                 held_a, held_b = a.guard_held_since_s is not None, b.guard_held_since_s is not None
                 if held_a and held_b:
