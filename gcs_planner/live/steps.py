@@ -86,13 +86,13 @@ async def arm(v: VehicleRun, cfg: LiveConfig) -> None:
     while True:
         try:
             await v.link.arm(v.sysid, cfg.command_timeout_s)
-        except LinkTimeout:
-            tel = v.link.telemetry(v.sysid)
-            if tel is not None and tel.armed:
+        except LinkTimeout as exc:  # no ACK (a busy link or machine): armed anyway, or try again
+            t = v.link.telemetry(v.sysid)
+            if t is not None and t.armed:
                 return
             if time.monotonic() + cfg.arm_retry_s >= deadline:
                 raise
-            log.info("vehicle sysid %d: arm unanswered; sending it again", v.sysid)
+            log.info("vehicle sysid %d: %s; retrying", v.sysid, exc)
             continue
         except FlightError as exc:  # refused: retry while the EKF settles
             v.arm_refusals.append(str(exc))

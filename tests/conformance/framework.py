@@ -40,8 +40,9 @@ Targets (:class:`Target`) give a probe its vehicle: ``t.client(link, signing_key
 SERIAL0 = TCP 5760, PX4's API link = UDP 14540; ``"SERIAL1"`` / ``"SERIAL2"`` on ArduCopter
 (TCP 5762 / 5763); ``"gcs"`` on PX4, the shared GCS link UDP 14550), ``t.home`` (lat, lon, alt
 AMSL), ``t.flavour``, ``t.kind`` ("mock" / "real") and, on the mock, ``t.fleet``.  A probe that
-changes stored state a reset cannot undo (a signing key, parameters) declares ``dirty=True``: the
-real rig is restarted after it.  Mock targets use UDP ports 27000-27199 (this folder's range).
+changes stored state a reset cannot undo (parameters) declares ``dirty=True``: the real rig is
+restarted after it (a reset restarts it anyway when a vehicle is left armed, in the air or signing);
+one that needs the vehicle on its home (not where a flight left it) declares ``needs_home=True``.  Mock targets use UDP ports 27000-27199 (this folder's range).
 """
 
 from __future__ import annotations
@@ -78,6 +79,7 @@ class Probe:
     flavours: tuple[str, ...] = FLAVOURS
     links: tuple[str, ...] = ("primary",)  # which links it needs
     dirty: bool = False  # leaves stored state a reset does not undo: restart the real rig after
+    needs_home: bool = False  # the vehicle must stand on its home (not where a flight left it)
     timeout_s: float = 120.0  # per run [s]
     doc: str = ""
     check_real: CheckFn | None = None
@@ -102,7 +104,8 @@ _PROBES: dict[str, Probe] = {}
 
 
 def probe(name: str, *, flavours: tuple[str, ...] = FLAVOURS, links: tuple[str, ...] = ("primary",),
-          dirty: bool = False, timeout_s: float = 120.0, mock_fleet: dict | None = None) -> Callable[[ObsFn], Probe]:
+          dirty: bool = False, needs_home: bool = False, timeout_s: float = 120.0,
+          mock_fleet: dict | None = None) -> Callable[[ObsFn], Probe]:
     """Register ``fn`` as the probe ``name`` (unique).  ``mock_fleet``: extra ``MockFleet``
     arguments for its mock target (``speedup`` for a probe that flies: motion only, the protocol's
     timing stays on the wall clock)."""
@@ -110,7 +113,8 @@ def probe(name: str, *, flavours: tuple[str, ...] = FLAVOURS, links: tuple[str, 
     def deco(fn: ObsFn) -> Probe:
         if name in _PROBES:
             raise ValueError(f"probe {name!r} declared twice")
-        p = Probe(name=name, fn=fn, flavours=tuple(flavours), links=tuple(links), dirty=dirty, timeout_s=timeout_s,
+        p = Probe(name=name, fn=fn, flavours=tuple(flavours), links=tuple(links), dirty=dirty,
+                  needs_home=needs_home, timeout_s=timeout_s,
                   doc=(fn.__doc__ or "").strip().split("\n")[0], mock_fleet=dict(mock_fleet or {}))
         _PROBES[name] = p
         return p
@@ -189,7 +193,7 @@ class ProbeClient:
         self.target = 1
         self.statustexts: list[tuple[float, int, str]] = []  # (monotonic time, severity, text)
         self.seen: list[tuple[float, str, bool]] = []  # (monotonic time, type, signed) of what the vehicle sent
-        self._chunk: tuple | None = None  # (time, severity, id, text so far) of a text that filled its field
+        self._chunks: dict[int, tuple] = {}  # STATUSTEXT id -> the entry a further chunk continues
         self.signed_seen = 0  # frames from the vehicle that arrived signed
         self.unsigned_seen = 0
         self._hb_next = 0.0
@@ -242,17 +246,18 @@ class ProbeClient:
             self._statustext(m)
 
     def _statustext(self, m) -> None:
-        """Record a STATUSTEXT, joining PX4's 50-character chunks (a text that fills the field is
-        continued by the next one with the same non-zero ``id``)."""
+        """Record a STATUSTEXT, joining PX4's 50-character chunks (one ``id`` per long text, its
+        chunks in order: a chunk that fills the field is continued by the next with that id)."""
         now, text = time.monotonic(), m.text
         sid = int(getattr(m, "id", 0) or 0)
-        prev = self._chunk
-        if prev is not None and sid and prev[2] == sid:
-            text = prev[3] + text
-            self.statustexts.remove(prev[:1] + (prev[1], prev[3]))
-        self.statustexts.append((now, m.severity, text))
-        full = len(m.text.encode()) >= 50
-        self._chunk = (now, m.severity, sid, text) if full else None
+        prev = self._chunks.pop(sid, None) if sid else None
+        if prev is not None:
+            self.statustexts.remove(prev)
+            text = prev[2] + text
+        entry = (now, m.severity, text)
+        self.statustexts.append(entry)
+        if sid and len(m.text.encode()) >= 50:
+            self._chunks[sid] = entry
 
     def seen_since(self, t0: float, msg_type: str) -> int:
         """How many ``msg_type`` messages from the vehicle arrived since ``t0`` (monotonic)."""
