@@ -15,7 +15,8 @@ autopilot").  Each test flies both fleets at once when both are there, each with
   where they hover: continued from the air (no arm, no take-off); then a plan starting 40 m away:
   refused before anything moves, naming the state (finding 4).
 
-Vehicles end away from home or flying: the harness restarts the rigs after each test.
+Vehicles end landed away from home (the next test that needs them at home restarts the rig) or
+flying (the harness restarts the rig after the test).
 """
 
 from __future__ import annotations
@@ -45,10 +46,11 @@ FLY_TIMEOUT_S = 420
 
 
 def _fleets(sitl_fleet) -> dict:
+    """Every flavour available, its vehicles on their homes (the plan's start slots)."""
     out = {}
     for flavour in ("ardupilot", "px4"):
         try:
-            out[flavour] = sitl_fleet(flavour)
+            out[flavour] = sitl_fleet(flavour, at_home=True)
         except pytest.skip.Exception:
             continue
     if not out:
@@ -145,7 +147,6 @@ def test_fly_the_plan_with_traffic_and_a_zone_update(backend, sitl_fleet, tmp_pa
                            "--record", str(run / "flights"), "--timeout", "300")
             procs[flavour] = subprocess.Popen(cmd, cwd=run, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                               env=dict(os.environ, MAVLINK20="1"))
-            fleet.mark_dirty()  # they land at the goals, 370 m from home
         for flavour, run in runs.items():  # the zone, late in the flight (plan time ~ t_zone)
             t0 = _wait_start(run / "flights", 240.0)
             time.sleep(max(0.0, t_zone - (time.monotonic() - t0)))
@@ -253,12 +254,11 @@ def test_fly_vehicles_already_flying(backend, sitl_fleet, tmp_path):
     for flavour, fleet in fleets.items():
         homes = asyncio.run(_homes(fleet.urls, backend))
         assert len(homes) == len(fleet.urls), f"{flavour}: homes of {sorted(homes)} only"
-        fleet.mark_dirty()  # they end flying
         a = east_plan(homes)  # from home, 30 m east, hold there
         b = east_plan(homes, start_east_m=30.0)  # where a ends: continued from the air
         first[flavour] = write_plan(a, tmp_path / f"{flavour}-a.json")
         second[flavour] = write_plan(b, tmp_path / f"{flavour}-b.json")
-        far[flavour] = write_plan(a, tmp_path / f"{flavour}-far.json")  # a again: its start is 30 m back
+        far[flavour] = write_plan(a, tmp_path / f"{flavour}-far.json")  # a again: its start is 60 m back
     urls = {f: fl.urls for f, fl in fleets.items()}
     got = _run_all({f: _fly_cmd(first[f], urls[f], backend, f, "--on-arrival", "hold", "--no-record")
                     for f in fleets}, tmp_path)
