@@ -146,7 +146,7 @@ class MockFleet:
     ``signing_key`` (32 bytes: every vehicle signs what it sends and drops unsigned, wrongly
     signed and replayed messages, :mod:`sitl_mock.signing`; counted, :meth:`signing_counts`),
     ``allow_unsigned`` (with a key: act on unsigned messages too, counted).  ``airborne_m``: every
-    vehicle starts flying, armed, that high above its home, holding (PX4 HOLD, ArduCopter LOITER:
+    vehicle starts flying, armed, that high above its home, holding (PX4 HOLD, ArduCopter BRAKE:
     as after a flight that ended in a hold; :meth:`MockVehicle.place_airborne` per vehicle).
     """
 

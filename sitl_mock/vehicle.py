@@ -179,7 +179,7 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
 
     def place_airborne(self, alt_rel_m: float, mode: Px4Mode | ApMode | None = None) -> None:
         """Start this vehicle flying: armed, ``alt_rel_m`` above home over it, holding, in ``mode``
-        (default PX4 HOLD = AUTO.LOITER, ArduCopter LOITER), as a vehicle is after an earlier flight
+        (default PX4 HOLD = AUTO.LOITER, ArduCopter BRAKE), as a vehicle is after an earlier flight
         that ended in a hold.  Call before the fleet starts, or under its lock."""
         if not alt_rel_m > 0.5:
             raise ValueError(f"alt_rel_m must be > 0.5 m, got {alt_rel_m}")
@@ -193,7 +193,7 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
         self._ground_since = None
         self._takeoff_alt = None
         self.arm_history.append((now, True))
-        self.mode = mode if mode is not None else (Px4Mode.HOLD if self.flavour is Flavour.PX4 else ApMode.LOITER)
+        self.mode = mode if mode is not None else (Px4Mode.HOLD if self.flavour is Flavour.PX4 else ApMode.BRAKE)
         self.mode_history.append((now, self.mode))
         self._hold = self.pos.copy()
         self.send_heartbeat_now()
@@ -387,6 +387,12 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
         # hold-like modes: stay put in the air, idle on the ground
         if self.on_ground:
             return np.zeros(3)
+        if mode is ApMode.LOITER:
+            # a pilot's mode: with no RC override, SITL's throttle stick is at its minimum and the
+            # copter descends at PILOT_SPEED_UP (2.5 m/s) and lands, still armed (measured on the rig)
+            cmd = self._goto(np.array([self._hold[0], self._hold[1], 0.0]), self.cruise_mps())
+            cmd[2] = self.params.get("PILOT_SPEED_UP", 250.0) / 100.0
+            return cmd
         return self._goto(self._hold, self.cruise_mps())
 
     # ------------------------------------------------------------------ periodic

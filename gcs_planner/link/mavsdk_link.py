@@ -1,9 +1,13 @@
 """mavsdk 4 (native binding) implementation of :class:`~gcs_planner.link.base.Link`.
 
-One ``Mavsdk`` instance (ground-station component) per link; every autopilot discovered on it
-(``get_systems()``, polled) gets its plugins (Telemetry, Action, Offboard, Param, Transponder,
-MavlinkDirect) and subscription tasks that keep a snapshot current.  Calls into MAVSDK that block
-run in its executor; every one of them is bounded by ``asyncio.wait_for``.
+One ``Mavsdk`` instance (ground-station component) per link; every system MAVSDK makes on it
+(``get_systems()``, polled) has its ADSB_VEHICLE read (Transponder), and every autopilot gets its
+plugins (Telemetry, Action, Offboard, Param, MavlinkDirect).  Subscriptions use MAVSDK's sync
+plugins: their callbacks run on MAVSDK's callback thread (one per ``Mavsdk``) and only store into the
+vehicle's record, so that thread never waits on the event loop (MAVSDK drops callbacks it cannot
+deliver: counted, :func:`dropped_callbacks`).  The streams asked of each autopilot are those of
+:mod:`gcs_planner.link.streams` (SET_MESSAGE_INTERVAL through MavlinkDirect; put back on close).
+Calls into MAVSDK that block run in its executor; every one of them is bounded by ``asyncio.wait_for``.
 
 Mapping: OFFBOARD = ``offboard.start()`` (MAVSDK maps it to ArduCopter GUIDED), HOLD =
 ``action.hold()`` (PX4 AUTO.LOITER, ArduCopter LOITER), LAND = ``action.land()``; MISSION = a plain
@@ -18,8 +22,8 @@ the course as yaw (MAVSDK then resends the last one at 20 Hz by itself).
 
 Raw tap (a flight record's .tlog): MAVSDK 4 gives no raw bytes of a UDP/TCP/serial connection (raw
 bytes only with a ``raw://`` connection, where the caller runs the transport itself).  So the tap
-subscribes MavlinkDirect to every message (``subscribe_message("")``) of each vehicle's system (and
-of each traffic source's) and hands over a callable that re-encodes the message with pymavlink from
+subscribes MavlinkDirect to every message (``subscribe_message("")``) of each system MAVSDK makes on
+the link and hands over a callable that re-encodes the message with pymavlink from
 MavlinkDirect's JSON fields: every message received from those systems, decoded content equal,
 but not the bytes on the wire (sequence numbers, signature and MAVLink 1 framing are not kept; the
 time stamp is when MAVSDK's callback ran); nothing this ground station sent.

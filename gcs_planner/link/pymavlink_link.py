@@ -8,7 +8,8 @@ HEARTBEAT at 1 Hz and asks every autopilot for its telemetry streams (ArduPilot 
 but HEARTBEAT until asked).
 
 Mode encodings: PX4 custom_mode = main << 16 | sub << 24 (OFFBOARD main 6, AUTO.LOITER 4/3,
-AUTO.LAND 4/6, AUTO.TAKEOFF 4/2); AUTO.MISSION 4/4; ArduCopter custom_mode AUTO 3, GUIDED 4, LOITER 5, LAND 9, BRAKE 17.
+AUTO.LAND 4/6, AUTO.TAKEOFF 4/2); AUTO.MISSION 4/4; ArduCopter custom_mode AUTO 3, GUIDED 4, LOITER 5, LAND 9, BRAKE 17
+(HOLD is BRAKE: LOITER without RC throttle descends and lands).
 """
 
 from __future__ import annotations
@@ -58,7 +59,9 @@ _PX4_SET = {FlightMode.OFFBOARD: (6, 0), FlightMode.HOLD: (4, 3), FlightMode.LAN
             FlightMode.MISSION: (4, 4)}
 _APM_DECODE = {0: FlightMode.MANUAL, 2: FlightMode.MANUAL, 3: FlightMode.MISSION, 4: FlightMode.OFFBOARD,
                5: FlightMode.HOLD, 6: FlightMode.RTL, 9: FlightMode.LAND, 16: FlightMode.HOLD, 17: FlightMode.HOLD}
-_APM_SET = {FlightMode.OFFBOARD: 4, FlightMode.HOLD: 5, FlightMode.LAND: 9, FlightMode.RTL: 6, FlightMode.MISSION: 3}
+# HOLD on ArduCopter is BRAKE (17), as MAVSDK's action.hold(): LOITER is a pilot's mode, and with no
+# RC throttle (a ground station alone) an ArduCopter in LOITER descends at 2.5 m/s and lands (measured)
+_APM_SET = {FlightMode.OFFBOARD: 4, FlightMode.HOLD: 17, FlightMode.LAND: 9, FlightMode.RTL: 6, FlightMode.MISSION: 3}
 _LANDED = {1: LandedState.ON_GROUND, 2: LandedState.IN_AIR, 3: LandedState.TAKING_OFF, 4: LandedState.LANDING}
 _RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED",
                  5: "IN_PROGRESS", 6: "CANCELLED"}

@@ -219,3 +219,52 @@ def _(obs, flavour):
     assert obs["arm"] == 0 and obs["takeoff"] == 0 and obs["reached_10m"], obs
     assert obs["holding"]["armed"] and obs["holding"]["landed"] == 2, obs  # MAV_LANDED_STATE_IN_AIR
     assert obs["after_landing"]["armed"] is False, obs
+
+
+# ------------------------------------------------------------------------------ holding without RC
+@probe("hold.modes", flavours=("ardupilot",), timeout_s=180.0, mock_fleet={"speedup": 2.0})
+def hold_modes(t):
+    """ArduCopter at 10 m in GUIDED, then BRAKE for 4 s, then LOITER for 4 s (no RC override: SITL's
+    throttle stick at its minimum): how much each lost of the altitude [m], rounded to 1 m."""
+    out: dict = {}
+    with t.client("primary") as c:
+        for mid, hz in ((245, 2.0), (33, 5.0)):
+            c.set_interval(mid, hz)
+        set_mode(c, "ardupilot", "offboard")
+        arm, deadline = None, time.monotonic() + 60.0
+        while arm != 0 and time.monotonic() < deadline:
+            arm = c.command(400, 1)
+            if arm != 0:
+                c.drain(1.0)
+        out["takeoff"] = _takeoff(c, "ardupilot", t.home[2], 10.0)
+        out["reached_10m"] = _wait_alt(c, 9.5, 40.0)
+        for name, custom in (("brake", 17), ("loiter", 5)):
+            out[f"{name}_ack"] = c.command(176, 1, custom)
+            a0 = c.wait("GLOBAL_POSITION_INT", None, 2.0)
+            c.drain(4.0)
+            a1 = c.wait("GLOBAL_POSITION_INT", None, 2.0)
+            out[f"{name}_lost_m"] = round((a0.relative_alt - a1.relative_alt) / 1000.0) if a0 and a1 else None
+        out["land"] = c.command(21, 0, 0, 0, math.nan, math.nan, math.nan, math.nan)
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:
+            hb = c.wait("HEARTBEAT", None, 2.0)
+            if hb is not None and not hb.base_mode & 128:
+                break
+        for mid in (245, 33):
+            c.set_interval(mid, 0)
+    return out
+
+
+@hold_modes.comparing
+def _(mock, real, flavour):
+    for k in ("takeoff", "reached_10m", "brake_ack", "loiter_ack", "land"):
+        assert mock[k] == real[k], f"hold.modes {k}: mock {mock[k]!r}, real autopilot {real[k]!r}"
+    # BRAKE holds (within a metre: the climb to 10 m may still be ending)
+    assert abs(mock["brake_lost_m"]) <= 1 and abs(real["brake_lost_m"]) <= 1, (mock, real)
+    # LOITER descends: by 2.5 m/s, 10 m in 4 s on the real one (the mock's motion runs faster)
+    assert (mock["loiter_lost_m"] or 0) >= 5 and (real["loiter_lost_m"] or 0) >= 5, (mock, real)
+
+
+@hold_modes.must_hold
+def _(obs, flavour):
+    assert obs["reached_10m"] and obs["brake_ack"] == 0 and obs["loiter_ack"] == 0, obs

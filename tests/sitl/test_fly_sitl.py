@@ -110,13 +110,14 @@ def _zone(plan: Plan, t_s: float) -> tuple[float, float, float]:
     return float(c[0]), float(c[1]), 8.0
 
 
-def _wait_start(record_parent: Path, timeout_s: float) -> float:
-    """Monotonic time at which the flight record's ``start`` event appeared (the synchronized start)."""
+def _start_unix_s(record_parent: Path, timeout_s: float) -> float:
+    """UNIX time of the flight record's ``start`` event (the synchronized start), once it is there."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         for ev in record_parent.glob("*/events.jsonl"):
-            if '"kind": "start"' in ev.read_text():
-                return time.monotonic()
+            for line in ev.read_text().splitlines():
+                if '"kind": "start"' in line:
+                    return float(json.loads(line)["unix_s"])
         time.sleep(0.2)
     raise AssertionError(f"no synchronized start in {record_parent} within {timeout_s} s")
 
@@ -147,9 +148,10 @@ def test_fly_the_plan_with_traffic_and_a_zone_update(backend, sitl_fleet, tmp_pa
                            "--record", str(run / "flights"), "--timeout", "300")
             procs[flavour] = subprocess.Popen(cmd, cwd=run, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                               env=dict(os.environ, MAVLINK20="1"))
-        for flavour, run in runs.items():  # the zone, late in the flight (plan time ~ t_zone)
-            t0 = _wait_start(run / "flights", 240.0)
-            time.sleep(max(0.0, t_zone - (time.monotonic() - t0)))
+        due = {f: _start_unix_s(run / "flights", 240.0) + t_zone for f, run in runs.items()}
+        for flavour in sorted(due, key=due.get):  # the zone, late in each flight (plan time ~ t_zone)
+            run = runs[flavour]
+            time.sleep(max(0.0, due[flavour] - time.time()))
             (run / "zones.toml").write_text(f"[[nfz]]\nx_m = {zx:.2f}\ny_m = {zy:.2f}\nradius_m = {zr:.1f}\n"
                                             f"height_m = 1000.0\n")
         outs = {}

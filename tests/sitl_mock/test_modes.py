@@ -55,8 +55,8 @@ def test_ardupilot_guided_rules(mock_fleet_factory):
                                    arm_delay_s=0.0, speedup=5.0)
         c.heartbeat()
         v = airborne(fleet, c, ap=True)
-        # outside GUIDED the setpoints are ignored
-        assert c.command(176, 1, ApMode.LOITER) == ACCEPTED
+        # outside GUIDED (BRAKE: LOITER descends without RC) the setpoints are ignored
+        assert c.command(176, 1, ApMode.BRAKE) == ACCEPTED
         p0 = v.position_ned_m
         c.stream_velocity(0.6, 0.0, 2.0)
         assert float(abs(v.position_ned_m - p0).max()) < 0.3
