@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"no probe matches {args.only} (have {', '.join(probes)})")
     if args.mock:
         return _mock(chosen, args.flavour or FLAVOURS)
-    rigs = Rigs(args.folder) if args.folder else None
+    rigs = Rigs(args.folder, only=tuple(args.flavour or FLAVOURS)) if args.folder else None
     if rigs is not None:
         install_signal_stop(rigs)
     facts = load_facts()

@@ -426,12 +426,13 @@ class Rigs:
     """The session's rigs, started lazily per flavour, stopped by :meth:`stop_all`."""
 
     def __init__(self, folder: str | os.PathLike, *, run_root: str | os.PathLike | None = None,
-                 homes: list[tuple[float, float, float]] | None = None):
+                 homes: list[tuple[float, float, float]] | None = None, only: tuple[str, ...] = FLAVOURS):
         self.folder = Path(folder).expanduser().resolve()
         uid = os.getuid() if hasattr(os, "getuid") else 0
         self.run_root = Path(run_root) if run_root else Path(tempfile.gettempdir()) / f"gcs-sitl-rigs-{uid}"
         self.scratch = Path(tempfile.mkdtemp(prefix="gcs-sitl-fixed-"))
         self.homes = homes or plan_homes()
+        self.only = tuple(only)  # the flavours to start (the others are "not available")
         self._rigs: dict[str, Rig] = {}
         self._threads: dict[str, threading.Thread] = {}
         self._errors: dict[str, str] = {}
@@ -442,6 +443,8 @@ class Rigs:
     def available(self, flavour: str) -> str:
         """"" if this flavour's rig exists in the folder, else why not."""
         d = self.folder / flavour
+        if flavour not in self.only:
+            return f"{flavour} rig not asked for"
         if not (d / "start.sh").is_file() or not (d / "stop.sh").is_file():
             return f"no {flavour} rig in {self.folder} (want {d}/start.sh and stop.sh)"
         return ""
@@ -526,10 +529,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("folder", help="the rigs' folder (../shared/sitl)")
     ap.add_argument("--only", choices=FLAVOURS, action="append", help="start only this rig (repeatable)")
     args = ap.parse_args(argv)
-    rigs = Rigs(args.folder)
+    rigs = Rigs(args.folder, only=tuple(args.only or FLAVOURS))
     install_signal_stop(rigs)
     try:
-        for f in args.only or FLAVOURS:
+        for f in rigs.only:
             t0 = time.monotonic()
             r = rigs.rig(f)
             print(f"{URL_ENV[f]}={','.join(r.urls())}   # ready in {time.monotonic() - t0:.0f} s", flush=True)
