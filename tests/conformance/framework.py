@@ -238,17 +238,17 @@ class ProbeClient:
             self._statustext(m)
 
     def _statustext(self, m) -> None:
-        """Record a STATUSTEXT, joining PX4's 50-character chunks (one ``id`` per long text, its
-        chunks in order: a chunk that fills the field is continued by the next with that id)."""
+        """Record a STATUSTEXT, joining PX4's 50-character chunks (a text that fills the field is
+        continued by the next with the same ``id`` and ``chunk_seq`` > 0; PX4's first id is 0)."""
         now, text = time.monotonic(), m.text
-        sid = int(getattr(m, "id", 0) or 0)
-        prev = self._chunks.pop(sid, None) if sid else None
+        sid, part = int(getattr(m, "id", 0) or 0), int(getattr(m, "chunk_seq", 0) or 0)
+        prev = self._chunks.pop(sid, None) if part > 0 else None
         if prev is not None:
             self.statustexts.remove(prev)
             text = prev[2] + text
         entry = (now, m.severity, text)
         self.statustexts.append(entry)
-        if sid and len(m.text.encode()) >= 50:
+        if len(m.text.encode()) >= 50:
             self._chunks[sid] = entry
 
     def seen_since(self, t0: float, msg_type: str) -> int:
