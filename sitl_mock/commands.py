@@ -24,7 +24,7 @@ import math
 from sitl_mock import telemetry as tm
 from sitl_mock.constants import (ACCEPTED, DENIED, FAILED, FORCE_MAGIC, GLOBAL_SP_FRAMES,
                                  TEMP_REJECTED, UNSUPPORTED)
-from sitl_mock.modes import MISSION_MODES, ApMode, Flavour, Px4Mode
+from sitl_mock.modes import LAND_MODES, MISSION_MODES, ApMode, Flavour, Px4Mode
 from sitl_mock.offboard import FRESH_SETPOINT_S, Setpoint
 
 log = logging.getLogger("sitl_mock.vehicle")  # the vehicle's log, as before the split
@@ -39,6 +39,8 @@ class CommandsMixin:
             return
         now = self.fleet.clock.now_s()
         leaving = self.mode
+        if mode in LAND_MODES and leaving not in LAND_MODES:
+            self._mode_before_land = leaving
         self.mode = mode
         self.mode_history.append((now, mode))
         self._hold = self.pos.copy()
@@ -63,15 +65,17 @@ class CommandsMixin:
     def request_mode(self, mode: Px4Mode | ApMode, link=None) -> int:
         """Apply a mode-change request with the flavour's rules; returns a MAV_RESULT."""
         now = self.fleet.clock.now_s()
-        if mode is Px4Mode.OFFBOARD:
+        # measured on the rigs (conformance probe modes.ground): on the ground, disarmed, both take
+        # every mode our links set, PX4 OFFBOARD without a setpoint and AUTO / MISSION without a
+        # mission included; the checks below are the armed ones (arming refuses those modes instead)
+        grounded = not self.armed and self.on_ground
+        if mode is Px4Mode.OFFBOARD and not grounded:
             sp = self.last_setpoint
             if sp is None or now - sp.t_s > FRESH_SETPOINT_S:
                 self.statustext(link, 6, "Switching to Offboard is currently not available")
                 return TEMP_REJECTED
-        if mode in MISSION_MODES:
-            real = [it for it in self.missions.held[0]
-                    if not (self.flavour is Flavour.ARDUPILOT and it.seq == 0)]
-            if not real:
+        if mode in MISSION_MODES and not grounded:
+            if not self._has_mission():
                 if self.flavour is Flavour.PX4:
                     self.statustext(link, 6, "Switching to Mission is currently not available")
                     return TEMP_REJECTED
@@ -82,8 +86,36 @@ class CommandsMixin:
                 self._takeoff_alt = None
             else:
                 self._takeoff_alt = max(-self.pos[2], self.params.get("MIS_TAKEOFF_ALT"))
+                self._takeoff_from_ground = self.on_ground
         self._set_mode(mode, "requested")
         return ACCEPTED
+
+    def _has_mission(self) -> bool:
+        """Whether the vehicle holds a mission item to fly (ArduPilot's item 0 is home)."""
+        return any(not (self.flavour is Flavour.ARDUPILOT and it.seq == 0) for it in self.missions.held[0])
+
+    def _mode_refuses_arming(self, link) -> int | None:
+        """The MAV_RESULT (and STATUSTEXT) of arming in a mode that does not arm, else None
+        (measured: conformance probe arming.refusals; ArduCopter AUTO with a mission from its source)."""
+        if self.flavour is Flavour.ARDUPILOT:
+            if self.mode is ApMode.AUTO:
+                if not self._has_mission():
+                    self.statustext(link, 2, "PreArm: Mode requires mission")
+                    self.statustext(link, 2, "Arm: Mode requires mission")
+                else:
+                    self.statustext(link, 2, "Arm: Mode not armable")
+                return FAILED
+            if self.mode is ApMode.LAND:
+                self.statustext(link, 2, "Arm: LAND mode not armable")
+                return FAILED
+            return None
+        sp = self.last_setpoint
+        no_setpoint = sp is None or self.fleet.clock.now_s() - sp.t_s > FRESH_SETPOINT_S
+        if (self.mode is Px4Mode.LAND or (self.mode is Px4Mode.MISSION and not self._has_mission())
+                or (self.mode is Px4Mode.OFFBOARD and no_setpoint)):
+            self.statustext(link, 2, "Arming denied: Resolve system health failures first")
+            return TEMP_REJECTED
+        return None
 
     def _arm(self, arm: bool, force: bool, link) -> int:
         now = self.fleet.clock.now_s()
@@ -102,10 +134,11 @@ class CommandsMixin:
                     return FAILED
                 self.statustext(link, 2, "Arming denied: Preflight Fail: ekf2 not ready")
                 return TEMP_REJECTED
-            if self.flavour is Flavour.ARDUPILOT and self.mode is ApMode.AUTO and not force:
-                self.statustext(link, 2, "Arm: Mode not armable")
-                return FAILED
+            refused = None if force else self._mode_refuses_arming(link)
+            if refused is not None:
+                return refused
             self.armed = True
+            self.statustext(link, 6, "Arming motors" if self.flavour is Flavour.ARDUPILOT else "Armed by external command")
             self._has_flown = False
             self._ground_since = None
             self.arm_history.append((now, True))
@@ -124,7 +157,11 @@ class CommandsMixin:
         self._takeoff_alt = None
         self._has_flown = False
         self.arm_history.append((self.fleet.clock.now_s(), False))
-        if self.flavour is Flavour.PX4 and self.mode in (Px4Mode.TAKEOFF, Px4Mode.LAND, Px4Mode.RTL):
+        if self.flavour is Flavour.PX4 and self.mode is Px4Mode.LAND and self._mode_before_land is Px4Mode.OFFBOARD:
+            # measured on PX4 v1.16 SITL: landed (NAV_LAND or AUTO.LAND from OFFBOARD) and disarmed, the
+            # heartbeat shows OFFBOARD again (only landings begun in OFFBOARD were measured)
+            self._set_mode(Px4Mode.OFFBOARD, "disarmed after landing: back to the mode before LAND")
+        elif self.flavour is Flavour.PX4 and self.mode in (Px4Mode.TAKEOFF, Px4Mode.LAND, Px4Mode.RTL):
             self._set_mode(Px4Mode.HOLD, "disarmed")
         self.send_heartbeat_now()
 
@@ -174,6 +211,8 @@ class CommandsMixin:
             return self.request_mode(Px4Mode.RTL if self.flavour is Flavour.PX4 else ApMode.RTL,
                                      link), None
         if cmd == 300:  # MISSION_START
+            if self.flavour is Flavour.PX4 and not self.armed:
+                return DENIED, None  # measured (commands.acks)
             first = _i(p[0])
             res = self.request_mode(Px4Mode.MISSION if self.flavour is Flavour.PX4 else ApMode.AUTO,
                                     link)
@@ -185,6 +224,8 @@ class CommandsMixin:
         if cmd == 224:  # DO_SET_MISSION_CURRENT
             return (ACCEPTED if self.set_mission_current(_i(p[0])) else DENIED), None
         if cmd == 178:  # DO_CHANGE_SPEED
+            if self.flavour is Flavour.ARDUPILOT and not self.armed:
+                return FAILED, None  # measured (commands.acks): ArduCopter takes it in flight only
             if _f(p[1]) > 0:
                 self._cruise_mps = float(p[1])
             return ACCEPTED, None
@@ -197,25 +238,32 @@ class CommandsMixin:
             return (ACCEPTED, m) if m is not None else (UNSUPPORTED, None)
         if cmd == 520:  # REQUEST_AUTOPILOT_CAPABILITIES
             return ACCEPTED, self.telemetry.autopilot_version()
-        if cmd == 511:  # SET_MESSAGE_INTERVAL
-            mid, us = _i(p[0]), _f(p[1])
+        if cmd == 511:  # SET_MESSAGE_INTERVAL: on the link it came in on (PX4 per MAVLink instance,
+            mid, us = _i(p[0]), _f(p[1])  # ArduPilot per serial port)
             if mid not in self.telemetry.builders or mid == tm.AUTOPILOT_VERSION:
-                return UNSUPPORTED, None
+                # measured (conformance streams.asked): ArduCopter DENIES what it cannot stream
+                return (DENIED if self.flavour is Flavour.ARDUPILOT else UNSUPPORTED), None
+            if self.flavour is Flavour.PX4 and mid == tm.MISSION_CURRENT:
+                return FAILED, None  # measured: PX4 v1.16 keeps MISSION_CURRENT at its own 1 Hz
             if us < 0:
-                self.telemetry.set_interval(mid, None)
+                self.telemetry.set_interval(mid, None, link)
             elif us == 0:
-                self.telemetry.set_interval(mid, tm.default_interval_for(mid, self.telemetry.rate_hz))
+                self.telemetry.set_interval(mid, self.telemetry.default_interval(mid, link), link)
             else:
-                self.telemetry.set_interval(mid, us / 1e6)
+                self.telemetry.set_interval(mid, us / 1e6, link)
             return ACCEPTED, None
         if cmd == 510:  # GET_MESSAGE_INTERVAL
             mid = _i(p[0])
-            iv = self.telemetry.intervals.get(mid)
+            iv = (self.telemetry.intervals_on(link) if link is not None else self.telemetry.intervals).get(mid)
             us = int(iv * 1e6) if iv else (0 if mid in self.telemetry.builders else -1)
             return ACCEPTED, self.mav.message_interval_encode(mid, us)
         return UNSUPPORTED, None
 
     def _takeoff_cmd(self, alt7: float, frame: int | None, link) -> int:
+        if not self.armed and self.flavour is Flavour.PX4 and self.on_ground:
+            self._set_mode(Px4Mode.TAKEOFF, "takeoff command, disarmed")  # measured: ACCEPTED, stays on
+            self._takeoff_alt = None  # the ground in TAKEOFF (commands.acks)
+            return ACCEPTED
         if not self.armed:
             self.statustext(link, 4, "Takeoff denied: disarmed" if self.flavour is Flavour.PX4
                             else "Takeoff: not armed")
@@ -230,6 +278,7 @@ class CommandsMixin:
             if alt <= 0:
                 alt = max(1.0, self.params.get("PILOT_TKOFF_ALT") / 100.0)
             self._takeoff_alt = alt
+            self._takeoff_from_ground = True
             self._hold = self.pos.copy()
             return ACCEPTED
         # PX4: param7 is AMSL; missing (NaN) or below home: MIS_TAKEOFF_ALT above home
@@ -240,6 +289,7 @@ class CommandsMixin:
         if not (math.isfinite(rel) and rel > 0.5):
             rel = self.params.get("MIS_TAKEOFF_ALT")
         self._set_mode(Px4Mode.TAKEOFF, "takeoff command")
+        self._takeoff_from_ground = self.on_ground
         self._takeoff_alt = rel
         self._hold = self.pos.copy()
         return ACCEPTED

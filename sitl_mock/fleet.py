@@ -32,6 +32,7 @@ import numpy as np
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
+from pymavlink.generator.mavcrc import x25crc  # noqa: E402
 
 from gcs_planner import geo  # noqa: E402
 from gcs_planner.clock import REAL_CLOCK, Clock  # noqa: E402
@@ -40,6 +41,7 @@ from gcs_planner.plan import GeoOrigin  # noqa: E402
 from gcs_planner.dwa.vehicle_model import MultirotorLimits, step  # noqa: E402
 from gcs_planner.link.signing import SigningCounts, Verifier, next_link_id, sign_outgoing  # noqa: E402
 from sitl_mock.modes import Flavour  # noqa: E402
+from sitl_mock.signing import checks  # noqa: E402
 from sitl_mock.traffic_feed import (RECEIVER_AUTOPILOT, RECEIVER_COMPID, RECEIVER_SYSID,  # noqa: E402
                                     RECEIVER_TYPE, AdsbReporter, ReceiverModel)
 from sitl_mock.vehicle import MockVehicle  # noqa: E402
@@ -59,8 +61,9 @@ class Link:
     """One UDP socket of the fleet: a vehicle's own link or the shared GCS link."""
 
     def __init__(self, name: str, sock: socket.socket, default_dest: tuple[str, int],
-                 vehicles: dict[int, MockVehicle]):
+                 vehicles: dict[int, MockVehicle], kind: str = "vehicle"):
         self.name = name
+        self.kind = kind  # "vehicle" (a vehicle's own link: PX4's API link), "gcs" (the shared link), "adsb"
         self.sock = sock
         self.default_dest = default_dest
         self.peer: tuple[str, int] | None = None
@@ -72,6 +75,7 @@ class Link:
         self.rx_packets = 0
         self.tx_packets = 0
         self.link_id = next_link_id()  # MAVLink 2 signing link id of this socket
+        self._frames: dict[tuple[int, int], tuple[Any, bytes]] = {}  # (sysid, msg id) -> (message, last frame)
 
     @property
     def local_port(self) -> int:
@@ -79,6 +83,22 @@ class Link:
 
     def dest(self) -> tuple[str, int]:
         return self.peer or self.default_dest
+
+    def frame(self, sysid: int, msg, p: mavlink2.MAVLink) -> bytes:
+        """``msg`` packed (unsigned) by ``p``: the same message object sent again on this link
+        (telemetry.FILLER, re-sent between rebuilds) only gets its sequence number and CRC redone."""
+        key = (sysid, msg.get_msgId())
+        got = self._frames.get(key)
+        if got is not None and got[0] is msg and got[1][0] == 0xFD:
+            buf = bytearray(got[1])
+            buf[4] = p.seq
+            crc = x25crc(bytes(buf[1:-2]))
+            crc.accumulate(bytes((msg.crc_extra,)))
+            buf[-2:] = crc.crc.to_bytes(2, "little")
+            return bytes(buf)
+        buf = msg.pack(p)
+        self._frames[key] = (msg, buf)
+        return buf
 
     def packer(self, sysid: int) -> mavlink2.MAVLink:
         p = self.packers.get(sysid)
@@ -114,20 +134,25 @@ class MockFleet:
     retries stay on the wall clock, as a ground station's timeouts are); ``speedup`` (motion
     only: simulated seconds of motion per clock second, everything else on the clock); ``traffic`` (a
     :class:`gcs_planner.dwa.traffic.Traffic` or a TOML path: broadcast as ADSB_VEHICLE);
-    ``rate_hz`` (fast telemetry rate, default 20 Hz); ``limits`` (MultirotorLimits);
+    ``rate_hz`` (GLOBAL_POSITION_INT, LOCAL_POSITION_NED and ATTITUDE at this rate on every link;
+    default: PX4's measured rates per link, :mod:`sitl_mock.telemetry`); ``limits`` (MultirotorLimits);
     ``relay_peers`` (forward each vehicle's GLOBAL_POSITION_INT on the other vehicles' links);
     ``seed`` (fault and report-loss randomness); ``physics_hz`` (loop rate); the traffic as a real
     receiver delivers it (:mod:`sitl_mock.traffic_feed`): ``adsb_rate_hz`` (reports per aircraft
     and second, default 1), ``adsb_tslc_s`` (each report this old, default 1 s), ``adsb_loss``
     (fraction of reports dropped at random), ``adsb_port`` (a separate ground receiver sending to
-    127.0.0.1:adsb_port as system ``adsb_sysid``; the vehicles then forward no traffic);
+    127.0.0.1:adsb_port as system ``adsb_sysid``, component ``adsb_compid`` (156), with a HEARTBEAT
+    at 1 Hz unless ``adsb_heartbeat`` is False (a hand-made bridge may send none); the vehicles then
+    forward no traffic);
     ``traffic_clock``: when traffic time 0 is, ``"start"`` (the fleet's start, default) or
     ``"motion"`` (the first moment any vehicle flies horizontally faster than
     :data:`MOTION_SPEED_MPS`: the synchronized start of a mission, after the vertical take-off;
     until then the obstacles are broadcast at their t = 0 state).  :attr:`traffic_time_s`.
     ``signing_key`` (32 bytes: every vehicle signs what it sends and drops unsigned, wrongly
     signed and replayed messages, :mod:`sitl_mock.signing`; counted, :meth:`signing_counts`),
-    ``allow_unsigned`` (with a key: act on unsigned messages too, counted).
+    ``allow_unsigned`` (with a key: act on unsigned messages too, counted).  ``airborne_m``: every
+    vehicle starts flying, armed, that high above its home, holding (PX4 HOLD, ArduCopter BRAKE:
+    as after a flight that ended in a hold; :meth:`MockVehicle.place_airborne` per vehicle).
     """
 
     def __init__(self, n_vehicles: int = 3, flavour: Flavour | str = Flavour.PX4, *,
@@ -138,8 +163,9 @@ class MockFleet:
                  relay_peers: bool = True, seed: int = 0, physics_hz: float = 50.0,
                  adsb_rate_hz: float = 1.0, traffic_clock: str = "start", adsb_tslc_s: float = 1.0,
                  adsb_loss: float = 0.0, adsb_port: int | None = None,
-                 adsb_sysid: int = RECEIVER_SYSID, signing_key: bytes | None = None,
-                 allow_unsigned: bool = False, clock: Clock = REAL_CLOCK):
+                 adsb_sysid: int = RECEIVER_SYSID, adsb_heartbeat: bool = True,
+                 adsb_compid: int = RECEIVER_COMPID, signing_key: bytes | None = None,
+                 allow_unsigned: bool = False, airborne_m: float | None = None, clock: Clock = REAL_CLOCK):
         try:
             self.flavour = Flavour.parse(flavour)
         except ValueError as exc:
@@ -157,8 +183,12 @@ class MockFleet:
         if not 1 <= adsb_sysid <= 254 or sysid_base <= adsb_sysid < sysid_base + n_vehicles:
             raise ConfigError(f"adsb_sysid {adsb_sysid} must be 1..254 and no vehicle's sysid", field="adsb_sysid")
         self.adsb_model = ReceiverModel(rate_hz=adsb_rate_hz, tslc_s=adsb_tslc_s, loss=adsb_loss)
+        if not 0 <= adsb_compid <= 255:
+            raise ConfigError(f"adsb_compid {adsb_compid} must be 0..255", field="adsb_compid")
         self.adsb_port = adsb_port
         self.adsb_sysid = adsb_sysid
+        self.adsb_heartbeat = bool(adsb_heartbeat)
+        self.adsb_compid = int(adsb_compid)
         if speedup <= 0:
             raise ConfigError("speedup must be > 0", field="speedup")
         if homes is not None and len(homes) != n_vehicles:
@@ -174,7 +204,7 @@ class MockFleet:
         self.gcs_port = gcs_port
         self.sysid_base = sysid_base
         self.speedup = float(speedup)
-        self.rate_hz = float(rate_hz) if rate_hz else 20.0
+        self.rate_hz = float(rate_hz) if rate_hz else None  # None: PX4's measured rates per link
         self.limits = limits or MultirotorLimits()
         self.relay_peers = relay_peers
         self.physics_hz = float(physics_hz)
@@ -203,6 +233,11 @@ class MockFleet:
         for v in self.vehicles:
             v.signing = Verifier(signing_key, allow_unsigned=allow_unsigned) if signing_key else None
         self.traffic = self._load_traffic(traffic)
+        if airborne_m is not None:
+            if not (math.isfinite(airborne_m) and airborne_m > 0.5):
+                raise ConfigError(f"must be > 0.5 m, got {airborne_m:g}", field="airborne")
+            for v in self.vehicles:
+                v.place_airborne(float(airborne_m))
         self.links: list[Link] = []
         self.gcs_link: Link | None = None
         self._sel: selectors.BaseSelector | None = None
@@ -241,15 +276,15 @@ class MockFleet:
                 v.links.append(link)
                 self.links.append(link)
             if self.gcs_port is not None:
-                link = Link("gcs", self._socket(), (HOST, self.gcs_port), dict(self._by_sysid))
+                link = Link("gcs", self._socket(), (HOST, self.gcs_port), dict(self._by_sysid), kind="gcs")
                 for v in self.vehicles:
                     v.links.append(link)
                 self.links.append(link)
                 self.gcs_link = link
             if self.adsb_port is not None:
-                self.adsb_link = Link("adsb receiver", self._socket(), (HOST, self.adsb_port), {})
+                self.adsb_link = Link("adsb receiver", self._socket(), (HOST, self.adsb_port), {}, kind="adsb")
                 self.adsb_link.packers[self.adsb_sysid] = mavlink2.MAVLink(None, srcSystem=self.adsb_sysid,
-                                                                           srcComponent=RECEIVER_COMPID)
+                                                                           srcComponent=self.adsb_compid)
         except OSError as exc:
             self._close_sockets()
             raise LinkError(f"mock fleet: cannot open UDP sockets: {exc}") from exc
@@ -345,7 +380,9 @@ class MockFleet:
             out.append(f"shared GCS link (all sysids): {self.gcs_url()}{src}")
         if self.adsb_port is not None:
             src = f" from {HOST}:{self.adsb_link.local_port}" if self.adsb_link else ""
-            out.append(f"ADS-B ground receiver (sysid {self.adsb_sysid}, traffic only): {self.adsb_url()}{src}")
+            hb = "" if self.adsb_heartbeat else ", no HEARTBEAT"
+            out.append(f"ADS-B ground receiver (sysid {self.adsb_sysid} component {self.adsb_compid}{hb}, traffic only): "
+                       f"{self.adsb_url()}{src}")
         return out
 
     def wait_until(self, pred: Callable[[], Any], timeout_s: float, *, poll_s: float = 0.02,
@@ -375,7 +412,10 @@ class MockFleet:
             if vehicle.signing is not None or p.signing.sign_outgoing:  # follow SETUP_SIGNING
                 sign_outgoing(p, vehicle.signing.key if vehicle.signing else None, link.link_id,
                               vehicle.signing.timestamp if vehicle.signing else 0)
-            buf = msg.pack(p)
+                buf = msg.pack(p)
+            else:
+                buf = link.frame(vehicle.sysid, msg, p)
+            p.seq = (p.seq + 1) % 256  # as MAVLink.send: every sender's sequence number counts up
         if buf is None:
             return
         self._send_bytes(vehicle, link, buf, now)
@@ -501,7 +541,7 @@ class MockFleet:
                 self._handle(v, msg, link, now)
 
     def _handle(self, v: MockVehicle, msg, link: Link, now: float) -> None:
-        if v.signing is not None and not v.signing.accept(msg):
+        if checks(v, link) and not v.signing.accept(msg):
             return  # unsigned / wrongly signed / replayed: dropped, counted (sitl_mock.signing)
         try:
             v.handle(msg, link, now)
@@ -537,20 +577,26 @@ class MockFleet:
             sign_outgoing(p, self.signing_key, rx.link_id)
         return p
 
+    def _receiver_send(self, rx: Link, msg) -> None:
+        p = self._receiver_packer(rx)
+        buf = msg.pack(p)
+        p.seq = (p.seq + 1) % 256
+        self._sendto(rx, buf)
+
     def _feed_traffic(self, now: float) -> None:
         """The receiver's HEARTBEAT (1 Hz) and the traffic reports that are due (AdsbReporter)."""
         rx = self.adsb_link
-        if rx is not None and now >= self._next_receiver_hb:
+        if rx is not None and self.adsb_heartbeat and now >= self._next_receiver_hb:
             self._next_receiver_hb = now + 1.0
             hb = self.vehicles[0].mav.heartbeat_encode(RECEIVER_TYPE, RECEIVER_AUTOPILOT, 0, 0, 4)  # MAV_STATE_ACTIVE
-            self._sendto(rx, hb.pack(self._receiver_packer(rx)))
+            self._receiver_send(rx, hb)
         if self.traffic is not None and self.adsb.due(now):
             vs = self.vehicles
             origin = self.traffic.origin or vs[0].origin
             msgs = self.adsb.reports(self.traffic, self.traffic_time_s, origin, vs[0].mav)
             if rx is not None:  # a ground receiver: the vehicles have none
                 for m in msgs:
-                    self._sendto(rx, m.pack(self._receiver_packer(rx)))
+                    self._receiver_send(rx, m)
                 return
             for v in vs:
                 for link in v.links:

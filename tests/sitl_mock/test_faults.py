@@ -71,7 +71,7 @@ def test_validation_results(mock_fleet_factory):
         assert c.upload(bad) == UNSUPPORTED
         assert c.upload([MissionItem(seq=0, frame=0, command=5004, param1=0.0, mission_type=1,
                                      x=round(v.home[0] * 1e7), y=round(v.home[1] * 1e7))],
-                        mission_type=1) == INVALID_PARAM1  # a circle needs a radius
+                        mission_type=1) == ACCEPTED  # PX4 v1.16 takes a circle without radius (measured)
         assert c.upload([MissionItem(seq=0, frame=0, command=16, mission_type=1)],
                         mission_type=1) == UNSUPPORTED  # not a fence item
         c.mav.mission_count_send(1, 1, 60_000, 0)
@@ -87,7 +87,7 @@ def test_validation_results(mock_fleet_factory):
                              x=round(v.home[0] * 1e7), y=round(v.home[1] * 1e7), z=20.0)]
         assert c.upload(rally, mission_type=2) == ACCEPTED
         assert c.upload(waypoints(v.home, 2)) == ACCEPTED
-        assert [len(v.mission(t)) for t in (0, 1, 2)] == [2, 0, 1]
+        assert [len(v.mission(t)) for t in (0, 1, 2)] == [2, 1, 1]  # the zero-radius circle above was taken
         c.mav.mission_clear_all_send(1, 1, 255)
         assert c.wait("MISSION_ACK").type == ACCEPTED
         assert [len(v.mission(t)) for t in (0, 1, 2)] == [0, 0, 0]
@@ -146,12 +146,12 @@ def test_link_faults_outage_duplication_latency_refuse_arm(mock_fleet_factory):
         c.drain()
         v.faults.outage(0.8)
         t0 = time.monotonic()
-        m = c.wait("ATTITUDE", timeout_s=3.0)
+        m = c.wait("GLOBAL_POSITION_INT", timeout_s=3.0)
         assert time.monotonic() - t0 >= 0.7 and m is not None
         # duplication: every packet sent twice (same MAVLink sequence number)
         v.faults.dup_out = 1.0
         c.drain()
-        got = [m for m in (c.wait("ATTITUDE") for _ in range(4))]
+        got = [m for m in (c.wait("GLOBAL_POSITION_INT") for _ in range(4))]
         seqs = [m.get_seq() for m in got]
         assert seqs[0] == seqs[1] and seqs[2] == seqs[3]
         v.faults.dup_out = 0.0
