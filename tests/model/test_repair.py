@@ -71,6 +71,34 @@ def test_violations_say_who_where_and_how_much():
     assert severity(v) > severity([])
 
 
+def test_a_conflict_says_which_pair_how_close_and_how_far_inside():
+    """Layout 107's construction keeps two V wingmen in one lane near the goal: the description
+    names the pair by sysid, the segment, the closest approach and the metres inside the safety
+    distance, and those figures match the two paths sampled densely (shared times, straight
+    segments flown at constant speed)."""
+    pb = build_problem(_scenario(LAYOUTS["conflict-107"]))
+    x = construct_detour(pb, "index")
+    v, _ = violations(pb, x)
+    safety = float(pb.model.safety_distance_m)
+    wp = pb.decode(x[None])[0]
+    s = np.linspace(0.0, 1.0, 20_001)[:, None]
+    conflicts = [a for a in v if a.kind == "conflict"]
+    assert conflicts and all(a.zone == -1 and len(a.uavs) == 2 for a in conflicts)
+    for a in conflicts:
+        i, j, k = a.uavs[0], a.uavs[1], a.segment
+        pi = wp[i, k] + s * (wp[i, k + 1] - wp[i, k])
+        pj = wp[j, k] + s * (wp[j, k + 1] - wp[j, k])
+        closest = float(np.min(np.linalg.norm(pi - pj, axis=1)))
+        assert a.distance_m == pytest.approx(closest, abs=0.05) and closest < safety
+        assert a.miss_m == pytest.approx(safety - closest, abs=0.05) and a.miss_m > 0
+    text = describe(v, pb.enc.n_nodes - 1, limit=len(v))
+    for a in conflicts:
+        assert (f"sysid {a.uavs[0] + 1} and {a.uavs[1] + 1} pass {a.distance_m:.1f} m apart, "
+                f"{a.miss_m:.1f} m inside the safety distance (segment {a.segment + 1} of 11)") in text
+    assert "sysid 3 and 5 pass 247.7 m apart, 2.3 m inside the safety distance (segment 11 of 11)" in text
+    assert describe(v, 11, limit=1).endswith(f"; and {len(v) - 1} more")
+
+
 def test_aimed_search_clears_what_the_construction_could_not(layout):
     name, sc, pb = layout
     for order in ("index", "sweep"):
