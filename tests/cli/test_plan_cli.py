@@ -27,6 +27,12 @@ def test_plan_writes_the_four_files_and_result_reads_back(tmp_path):
     tree = json.loads((out / "result.json").read_text())
     assert tree["plan"]["scenario"]["name"] == "paper-5uav-v-11nfz"
     assert "fitness" in res.output and "crossings 0" in res.output and "result.json" in res.output
+    # a feasible staged plan: the repair stage did not run, and the line says what it could spend
+    from gcs_planner.planner import repair_budget_rows
+
+    assert plan.metrics["repair"]["needed"] is False and plan.nfev == 20 * 5 + 491
+    repair = [ln for ln in res.output.splitlines() if ln.startswith("repair ")]
+    assert repair == [f"repair     not needed (budget {repair_budget_rows(20, 5)} evaluations)"]
 
 
 def test_plan_no_plots_no_polish_named_scenario(tmp_path):
@@ -39,6 +45,7 @@ def test_plan_no_plots_no_polish_named_scenario(tmp_path):
     assert plan.algorithm == "gwo" and plan.nfev == 30 and plan.n_vehicles == 3
     assert plan.algorithm_params["stages"]["polish"] is False
     assert np.isfinite(plan.fitness)
+    assert "repair" not in plan.metrics and not any(ln.startswith("repair ") for ln in res.output.splitlines())
 
 
 def test_bad_scenario_path_exits_3_with_one_line(tmp_path):
@@ -101,3 +108,14 @@ def test_an_infeasible_plan_says_where_and_what_the_repair_spent(tmp_path):
     rec = read_plan(out / "result.json").metrics["repair"]
     assert rec["needed"] and not rec["feasible_after"] and 0 < rec["rows"] <= rec["budget_rows"]
     assert f"+{rec['rows']} evaluations of at most {rec['budget_rows']}" in repair[0]
+
+
+def test_the_repair_line_of_a_repaired_plan():
+    from gcs_planner.cli.plan_cmd import _repair_line
+
+    rec = {"needed": True, "feasible_after": True, "rows": 666, "restarts": 0, "wall_s": 0.2199,
+           "budget_rows": 15841, "before": "sysid 3 and 5 pass 247.6 m apart, 2.4 m inside the safety "
+           "distance (segment 11 of 11)", "after": ""}
+    assert _repair_line(rec) == ("repair     +666 evaluations of at most 15841, 0 restart(s), 0.22 s: sysid 3 and 5 "
+                                 "pass 247.6 m apart, 2.4 m inside the safety distance (segment 11 of 11) -> feasible")
+    assert _repair_line(None) == "" and _repair_line({}) == ""
