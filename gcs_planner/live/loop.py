@@ -59,6 +59,7 @@ from gcs_planner.live.controller import ControlOutput, Controller, DwaController
 from gcs_planner.live.replanning import EventFn, LiveReplanner, ReplanConfig
 from gcs_planner.live.record import FlightRecorder, LoopSampler
 from gcs_planner.live.run import FlightReport, VehicleReport, VehicleRun
+from gcs_planner.live.linkwatch import TrafficLinkWatch, link_warnings
 from gcs_planner.live import steps
 
 __all__ = [
@@ -70,6 +71,7 @@ log = logging.getLogger(__name__)
 
 
 StatusCallback = Callable[["LiveLoop"], None]
+STALL_WARN_S = 1.0  # a pause of the sender longer than this is said at the end (PX4's COM_OF_LOSS_T) [s]
 
 
 class LiveLoop:
@@ -113,6 +115,12 @@ class LiveLoop:
         self.limits = SetpointLimits(speed_max_mps=speed, vz_max_mps=cfg.vz_max_mps)
         self.t_plan_s = 0.0
         self.started = False
+        self.warnings: list[str] = []  # the fleet's, for the report (a silent traffic link, telemetry lost)
+        self._checked_n = 0  # vehicles past the checks before arming (_checked)
+        self.max_tick_gap_s = 0.0  # the longest interval between two sender ticks after the start [s] (a stall)
+        self.t_start_mono = math.inf  # monotonic time of the synchronized start [s]
+        vehicle_links = {id(lk) for lk in self.links.values()}
+        self.traffic_only_links = tuple(lk for lk in self.traffic_links if id(lk) not in vehicle_links)
         self._stop = asyncio.Event()
         self._build: asyncio.Future | None = None
         self._warming: asyncio.Future | None = None
@@ -160,9 +168,9 @@ class LiveLoop:
         build: asyncio.Future | None = None
         if self.controller is None:  # built (and warmed up) off the event loop, while the vehicles get ready
             build = asyncio.get_running_loop().run_in_executor(self._pool, DwaController, self.plan)
-        self._build = build
-        self._warming = self.replanner.start_warm_up()  # its kernels load now too, not when the stream runs
+        self._heavy = asyncio.ensure_future(self._heavy_work(build))
         status_task = asyncio.create_task(self._status_task(), name="live status")
+        watch_task = asyncio.create_task(self._watch_links(), name="live traffic-link watch")
         record_task = (asyncio.create_task(LoopSampler(self, self.recorder).run(), name="live record")
                        if self.recorder is not None else None)
         sender = asyncio.create_task(self._sender(), name="live sender")
@@ -186,12 +194,12 @@ class LiveLoop:
                     raise all_prep.exception()  # type: ignore[misc]
                 return self._report(interrupted=True)
             stop_wait.cancel()
-            if build is not None:
-                self.controller = await build
+            await self._heavy  # done before any vehicle streamed (_prepare)
             # synchronized start
             now = self.clock.now_s()
             for v in self.runs:
                 v.sm.to(VehicleState.FOLLOWING, now)
+            self.t_start_mono = now
             self.started = True
             self.t_plan_s = 0.0
             log.info("all %d vehicles in offboard: synchronized start", len(self.runs))
@@ -211,10 +219,10 @@ class LiveLoop:
                 await self.clock.sleep(0.05)
             return self._report(interrupted=interrupted)
         finally:
-            for t in (replans, planner, sender, status_task, record_task):
+            for t in (replans, planner, sender, status_task, record_task, watch_task, self._heavy):
                 if t is not None:
                     t.cancel()
-            for t in (replans, planner, sender, status_task, record_task):
+            for t in (replans, planner, sender, status_task, record_task, watch_task):
                 if t is not None:
                     try:
                         await t
@@ -230,14 +238,22 @@ class LiveLoop:
                 self.status(self)
 
     # ------------------------------------------------------------------ preparation
+    async def _heavy_work(self, build: "asyncio.Future | None") -> None:
+        """The one-off heavy work, done while the vehicles climb and before any of them streams
+        setpoints: the controller's build and first decision (numba loaded) and the replanner's
+        warm-up.  Measured (a starved machine, load 12): importing and loading numba in the worker
+        held the GIL for seconds, the sender stopped, and the autopilots left OFFBOARD (PX4 after
+        COM_OF_LOSS_T, 1 s) before the start."""
+        if build is not None:
+            self.controller = await build
+        await self.replanner.warm_up()
+
     async def _prepare(self, v: VehicleRun) -> None:
         cfg, link, s = self.cfg, v.link, v.sysid
         try:
             z_plan = float(self.plan.waypoints_m[v.index, 0, 2])
-            await steps.take_off(v, cfg, self.plan.origin.alt_m + z_plan, z_plan, after_health=self._check_avoidance)
-            for ready in (self._build, self._warming):  # the controller's first build and the replanner's
-                if ready is not None:  # warm-up load kernels (seconds of CPU in a cold process): done before
-                    await asyncio.shield(ready)  # the stream has to keep its rate
+            await steps.take_off(v, cfg, self.plan.origin.alt_m + z_plan, z_plan, after_health=self._checked)
+            await asyncio.shield(self._heavy)  # nothing heavy once the stream runs
             first_leg = self.plan.waypoints_m[v.index, 1] - self.plan.waypoints_m[v.index, 0]
             yaw = math.atan2(first_leg[0], first_leg[1])
             v.setpoint = Setpoint(vel_ned_mps=(0.0, 0.0, 0.0), yaw_rad=yaw, clipped=False, rejected=False)
@@ -254,6 +270,36 @@ class LiveLoop:
     async def _wait(self, v: VehicleRun, pred: Callable[[VehicleTelemetry], bool], timeout_s: float, what: str,
                     poll: Callable[[VehicleRun], object] | None = None) -> VehicleTelemetry:
         return await steps.wait_for(v, pred, timeout_s, what, poll=poll)  # type: ignore[arg-type]
+
+    async def _checked(self, v: VehicleRun) -> None:
+        """What must hold before any vehicle arms: the onboard-avoidance parameter, and a vehicle
+        already flying near its start; then wait until every vehicle got this far (so a refusal
+        stops the flight before anything moved)."""
+        await self._check_avoidance(v)
+        self._check_airborne(v)
+        self._checked_n += 1
+        while self._checked_n < len(self.runs):
+            await self.clock.sleep(0.05)
+
+    def _check_airborne(self, v: VehicleRun) -> None:
+        """A vehicle already flying continues from the air only when it is within
+        ``airborne_start_tol_m`` of its start node (horizontally) and at least ``airborne_min_alt_m``
+        above home; else FlightError naming its state (exit 7: the flight is refused)."""
+        tel = v.link.telemetry(v.sysid)
+        if tel is None or not steps.airborne(tel):
+            return
+        pos, _ = vehicle_enu(tel, self.plan.origin)
+        start = self.plan.waypoints_m[v.index, 0]
+        d = float(np.hypot(*(pos[:2] - start[:2])))
+        state = steps.describe_state(tel)
+        if d > self.cfg.airborne_start_tol_m:
+            raise FlightError(f"vehicle sysid {v.sysid} is already flying ({state}) {d:.1f} m from its start node: "
+                              f"fly it to the start (within {self.cfg.airborne_start_tol_m:g} m) or land it first")
+        if not tel.rel_alt_m >= self.cfg.airborne_min_alt_m:
+            raise FlightError(f"vehicle sysid {v.sysid} is already flying ({state}), lower than "
+                              f"{self.cfg.airborne_min_alt_m:g} m: land it or climb first")
+        if self.recorder is not None:
+            self.recorder.event("airborne_at_start", None, v.sysid, state=state, dist_start_m=round(d, 2))
 
     async def _check_avoidance(self, v: VehicleRun) -> None:
         name = AVOIDANCE_PARAM.get(v.flavour)
@@ -351,6 +397,8 @@ class LiveLoop:
                 if np.any(fresh & ~is_tr):
                     v.min_sep_fleet_m = min(v.min_sep_fleet_m, float(d[fresh & ~is_tr].min()))
         hb_age, pos_age = tel.heartbeat_age_s(now), tel.position_age_s(now)
+        if st in (VehicleState.FOLLOWING, VehicleState.FAILSAFE):
+            v.max_position_age_s = max(v.max_position_age_s, pos_age)
         if hb_age > 1.5 or pos_age > 0.5 * self.cfg.stale_s:  # a gap in the vehicle's own link
             v.t_own_gap_s = now
         left = tel.mode is not FlightMode.OFFBOARD and st is not VehicleState.OFFBOARD
@@ -371,7 +419,8 @@ class LiveLoop:
             reason = FailsafeReason.STALE_OWN
         elif self._stale_obstacle(v, obstacles):
             reason = FailsafeReason.STALE_OBSTACLE
-        if st is VehicleState.FOLLOWING and reason is None and v.dist_goal_m <= self.cfg.arrive_tol_m:
+        if st is VehicleState.FOLLOWING and reason is None and v.dist_goal_m <= self.cfg.arrive_tol_m \
+                and tel.t_position_s > self.t_start_mono:  # arrived by a position heard after the start
             v.sm.to(VehicleState.ARRIVED, now)
             log.info("vehicle sysid %d arrived (%.2f m from the goal at t = %.1f s)", v.sysid, v.dist_goal_m,
                      self.t_plan_s)
@@ -445,6 +494,7 @@ class LiveLoop:
         while True:
             now = self.clock.now_s()
             if self.started:
+                self.max_tick_gap_s = max(self.max_tick_gap_s, now - last)
                 active = [v for v in self.runs if v.sm.state in (VehicleState.FOLLOWING, VehicleState.FAILSAFE)]
                 if active and not all(v.sm.state is VehicleState.FAILSAFE for v in active):
                     self.t_plan_s += now - last
@@ -509,6 +559,27 @@ class LiveLoop:
                 v.control_mode, v.min_ttc_s = out.mode, out.min_ttc_s
             await self.clock.sleep(max(0.0, period - (self.clock.now_s() - t_cycle)))
 
+    def fleet_warning(self, message: str, kind: str = "warning", **fields) -> None:
+        """A warning of the fleet (no one vehicle's): on the console (log), in the report (kind
+        ``warning``) and in the flight record's events."""
+        if kind == "warning":
+            log.warning("%s", message)
+            self.warnings.append(message)
+        else:
+            log.info("%s", message)
+        if self.recorder is not None:
+            self.recorder.event(kind, self.t_plan_s if self.started else None, None, message=message, **fields)
+
+    async def _watch_links(self) -> None:
+        """Every traffic-only link must deliver ADSB_VEHICLE: warn when one is silent (linkwatch.py)."""
+        if not self.traffic_only_links:
+            return
+        watch = TrafficLinkWatch(self.traffic_only_links, self.clock.now_s(), silent_s=self.cfg.traffic_link_silent_s,
+                                 warn=lambda kind, url, msg: self.fleet_warning(msg, kind, link=url))
+        while True:
+            await self.clock.sleep(1.0)
+            watch.poll(self.clock.now_s())
+
     async def _status_task(self) -> None:
         if self.status is None:
             return
@@ -517,14 +588,20 @@ class LiveLoop:
             await self.clock.sleep(self.cfg.status_period_s)
 
     def _report(self, *, interrupted: bool) -> FlightReport:
+        stats = [(lk.url, lk.stats()) for lk in self.traffic_links]
+        lw = [w for w in link_warnings(stats) if w not in self.warnings]
+        if self.max_tick_gap_s > STALL_WARN_S:
+            lw.append(f"the setpoint stream stopped for {self.max_tick_gap_s:.1f} s once (this process did not run: "
+                      f"a machine too busy?); PX4 leaves OFFBOARD after COM_OF_LOSS_T (1 s) without setpoints")
         return FlightReport(
             vehicles=tuple(VehicleReport(
                 sysid=v.sysid, state=v.sm.state, reached_goal=v.sm.visited(VehicleState.ARRIVED),
                 dist_goal_m=v.dist_goal_m, min_sep_traffic_m=v.min_sep_traffic_m, min_sep_fleet_m=v.min_sep_fleet_m,
                 setpoints_sent=v.n_sent, setpoints_rejected=v.n_rejected, arm_refusals=tuple(v.arm_refusals),
-                failsafes=tuple(v.failsafes),
+                failsafes=tuple(v.failsafes), max_position_age_s=v.max_position_age_s,
                 warnings=tuple(v.warnings), error=v.sm.error) for v in self.runs),
-            duration_s=self.t_plan_s, interrupted=interrupted)
+            duration_s=self.t_plan_s, interrupted=interrupted, warnings=tuple(self.warnings) + tuple(lw),
+            link_stats=tuple(stats), max_tick_gap_s=self.max_tick_gap_s)
 
 
 def _traffic_mask(tracks: TrackSet) -> np.ndarray:

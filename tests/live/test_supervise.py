@@ -57,6 +57,7 @@ def _following_loop(traffic_links=()):
             v.sm.to(s, 0.0)
         v.streaming = True
     loop.started = True
+    loop.t_start_mono = 0.0  # the synchronized start (arrival counts positions heard after it)
     return plan, link, loop
 
 
