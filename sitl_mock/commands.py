@@ -24,7 +24,7 @@ import math
 from sitl_mock import telemetry as tm
 from sitl_mock.constants import (ACCEPTED, DENIED, FAILED, FORCE_MAGIC, GLOBAL_SP_FRAMES,
                                  TEMP_REJECTED, UNSUPPORTED)
-from sitl_mock.modes import MISSION_MODES, ApMode, Flavour, Px4Mode
+from sitl_mock.modes import LAND_MODES, MISSION_MODES, ApMode, Flavour, Px4Mode
 from sitl_mock.offboard import FRESH_SETPOINT_S, Setpoint
 
 log = logging.getLogger("sitl_mock.vehicle")  # the vehicle's log, as before the split
@@ -39,6 +39,8 @@ class CommandsMixin:
             return
         now = self.fleet.clock.now_s()
         leaving = self.mode
+        if mode in LAND_MODES and leaving not in LAND_MODES:
+            self._mode_before_land = leaving
         self.mode = mode
         self.mode_history.append((now, mode))
         self._hold = self.pos.copy()
@@ -84,6 +86,7 @@ class CommandsMixin:
                 self._takeoff_alt = None
             else:
                 self._takeoff_alt = max(-self.pos[2], self.params.get("MIS_TAKEOFF_ALT"))
+                self._takeoff_from_ground = self.on_ground
         self._set_mode(mode, "requested")
         return ACCEPTED
 
@@ -154,7 +157,11 @@ class CommandsMixin:
         self._takeoff_alt = None
         self._has_flown = False
         self.arm_history.append((self.fleet.clock.now_s(), False))
-        if self.flavour is Flavour.PX4 and self.mode in (Px4Mode.TAKEOFF, Px4Mode.LAND, Px4Mode.RTL):
+        if self.flavour is Flavour.PX4 and self.mode is Px4Mode.LAND and self._mode_before_land is Px4Mode.OFFBOARD:
+            # measured on PX4 v1.16 SITL: landed (NAV_LAND or AUTO.LAND from OFFBOARD) and disarmed, the
+            # heartbeat shows OFFBOARD again (only landings begun in OFFBOARD were measured)
+            self._set_mode(Px4Mode.OFFBOARD, "disarmed after landing: back to the mode before LAND")
+        elif self.flavour is Flavour.PX4 and self.mode in (Px4Mode.TAKEOFF, Px4Mode.LAND, Px4Mode.RTL):
             self._set_mode(Px4Mode.HOLD, "disarmed")
         self.send_heartbeat_now()
 
@@ -231,20 +238,23 @@ class CommandsMixin:
             return (ACCEPTED, m) if m is not None else (UNSUPPORTED, None)
         if cmd == 520:  # REQUEST_AUTOPILOT_CAPABILITIES
             return ACCEPTED, self.telemetry.autopilot_version()
-        if cmd == 511:  # SET_MESSAGE_INTERVAL
-            mid, us = _i(p[0]), _f(p[1])
+        if cmd == 511:  # SET_MESSAGE_INTERVAL: on the link it came in on (PX4 per MAVLink instance,
+            mid, us = _i(p[0]), _f(p[1])  # ArduPilot per serial port)
             if mid not in self.telemetry.builders or mid == tm.AUTOPILOT_VERSION:
-                return UNSUPPORTED, None
+                # measured (conformance streams.asked): ArduCopter DENIES what it cannot stream
+                return (DENIED if self.flavour is Flavour.ARDUPILOT else UNSUPPORTED), None
+            if self.flavour is Flavour.PX4 and mid == tm.MISSION_CURRENT:
+                return FAILED, None  # measured: PX4 v1.16 keeps MISSION_CURRENT at its own 1 Hz
             if us < 0:
-                self.telemetry.set_interval(mid, None)
+                self.telemetry.set_interval(mid, None, link)
             elif us == 0:
-                self.telemetry.set_interval(mid, tm.default_interval_for(mid, self.telemetry.rate_hz))
+                self.telemetry.set_interval(mid, self.telemetry.default_interval(mid, link), link)
             else:
-                self.telemetry.set_interval(mid, us / 1e6)
+                self.telemetry.set_interval(mid, us / 1e6, link)
             return ACCEPTED, None
         if cmd == 510:  # GET_MESSAGE_INTERVAL
             mid = _i(p[0])
-            iv = self.telemetry.intervals.get(mid)
+            iv = (self.telemetry.intervals_on(link) if link is not None else self.telemetry.intervals).get(mid)
             us = int(iv * 1e6) if iv else (0 if mid in self.telemetry.builders else -1)
             return ACCEPTED, self.mav.message_interval_encode(mid, us)
         return UNSUPPORTED, None
@@ -268,6 +278,7 @@ class CommandsMixin:
             if alt <= 0:
                 alt = max(1.0, self.params.get("PILOT_TKOFF_ALT") / 100.0)
             self._takeoff_alt = alt
+            self._takeoff_from_ground = True
             self._hold = self.pos.copy()
             return ACCEPTED
         # PX4: param7 is AMSL; missing (NaN) or below home: MIS_TAKEOFF_ALT above home
@@ -278,6 +289,7 @@ class CommandsMixin:
         if not (math.isfinite(rel) and rel > 0.5):
             rel = self.params.get("MIS_TAKEOFF_ALT")
         self._set_mode(Px4Mode.TAKEOFF, "takeoff command")
+        self._takeoff_from_ground = self.on_ground
         self._takeoff_alt = rel
         self._hold = self.pos.copy()
         return ACCEPTED

@@ -85,10 +85,12 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
         self._ground_since: float | None = None
         self.mode: Px4Mode | ApMode = Px4Mode.HOLD if flavour is Flavour.PX4 else ApMode.STABILIZE
         self.mode_history: list[tuple[float, Px4Mode | ApMode]] = [(self.boot_s, self.mode)]
+        self._mode_before_land: Px4Mode | ApMode | None = None  # the mode a landing began in
         self.arm_history: list[tuple[float, bool]] = []
         # behaviour sub-state
         self._hold = np.zeros(3)
         self._takeoff_alt: float | None = None  # target altitude above home [m]
+        self._takeoff_from_ground = True  # the take-off in progress began on the ground
         self._rtl_phase = 0
         self._yaw_target: float | None = None
         self._yaw_rate_cmd: float | None = None
@@ -175,6 +177,27 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
         with self._locked():
             self.params.set(name, value)
 
+    def place_airborne(self, alt_rel_m: float, mode: Px4Mode | ApMode | None = None) -> None:
+        """Start this vehicle flying: armed, ``alt_rel_m`` above home over it, holding, in ``mode``
+        (default PX4 HOLD = AUTO.LOITER, ArduCopter BRAKE), as a vehicle is after an earlier flight
+        that ended in a hold.  Call before the fleet starts, or under its lock."""
+        if not alt_rel_m > 0.5:
+            raise ValueError(f"alt_rel_m must be > 0.5 m, got {alt_rel_m}")
+        now = self.fleet.clock.now_s()
+        self.pos = np.array([self.pos[0], self.pos[1], -float(alt_rel_m)])
+        self.vel = np.zeros(3)
+        self._geo = None
+        self.armed = True
+        self.on_ground = False
+        self._has_flown = True
+        self._ground_since = None
+        self._takeoff_alt = None
+        self.arm_history.append((now, True))
+        self.mode = mode if mode is not None else (Px4Mode.HOLD if self.flavour is Flavour.PX4 else ApMode.BRAKE)
+        self.mode_history.append((now, self.mode))
+        self._hold = self.pos.copy()
+        self.send_heartbeat_now()
+
     # ------------------------------------------------------------------ helpers
     def uptime_s(self) -> float:
         return self.fleet.clock.now_s() - self.boot_s
@@ -198,8 +221,8 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
             return ON_GROUND
         if self.mode in LAND_MODES or (self.mode in RTL_MODES and self._rtl_phase == 3):
             return LANDING
-        if self._takeoff_alt is not None:
-            return TAKEOFF
+        if self._takeoff_alt is not None and self._takeoff_from_ground:
+            return TAKEOFF  # measured (conformance flying.again): a take-off begun in the air stays IN_AIR
         return IN_AIR
 
     def _p(self, px4: str, ap: str, ap_scale: float = 1.0, default: float = 0.0) -> float:
@@ -307,7 +330,7 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
         elif t == "SETUP_SIGNING":
             setup_signing(self, msg, link)
         elif t == "REQUEST_DATA_STREAM":
-            self._on_request_data_stream(msg)
+            self._on_request_data_stream(msg, link)
         elif t == "PING":
             if msg.target_system == 0:
                 self.reply(link, self.mav.ping_encode(msg.time_usec, msg.seq, peer[0], peer[1]))
@@ -323,16 +346,16 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
                                         len(self.params), self.params.index_of(p.name))
         self.reply(link, m)
 
-    def _on_request_data_stream(self, msg) -> None:
+    def _on_request_data_stream(self, msg, link=None) -> None:
         sid = int(msg.req_stream_id)
         groups = list(tm.DATA_STREAMS) if sid == 0 else [sid]
         rate = float(msg.req_message_rate)
         for g in groups:
             for mid in tm.DATA_STREAMS.get(g, ()):
                 if msg.start_stop and rate > 0:
-                    self.telemetry.set_interval(mid, 1.0 / rate)
+                    self.telemetry.set_interval(mid, 1.0 / rate, link)
                 else:
-                    self.telemetry.set_interval(mid, None)
+                    self.telemetry.set_interval(mid, None, link)
 
     # ------------------------------------------------------------------ control
     def control(self, now: float, dt_s: float) -> np.ndarray:
@@ -364,6 +387,12 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
         # hold-like modes: stay put in the air, idle on the ground
         if self.on_ground:
             return np.zeros(3)
+        if mode is ApMode.LOITER:
+            # a pilot's mode: with no RC override, SITL's throttle stick is at its minimum and the
+            # copter descends at PILOT_SPEED_UP (2.5 m/s) and lands, still armed (measured on the rig)
+            cmd = self._goto(np.array([self._hold[0], self._hold[1], 0.0]), self.cruise_mps())
+            cmd[2] = self.params.get("PILOT_SPEED_UP", 250.0) / 100.0
+            return cmd
         return self._goto(self._hold, self.cruise_mps())
 
     # ------------------------------------------------------------------ periodic
@@ -373,11 +402,14 @@ class MockVehicle(CommandsMixin, OffboardMixin, MissionExecMixin, FenceMixin, Fl
             self._hb_next = now + 1.0
             self._hb_pending = True
         self.flush_heartbeat()
-        for mid in self.telemetry.due(now):
-            m = self.telemetry.build(mid)
+        built: dict[int, object] = {}  # one message per id and tick, sent on every link it is due on
+        for link, mid in self.telemetry.due(now):
+            m = built.get(mid)
+            if m is None:
+                m = built[mid] = self.telemetry.build(mid, now)
             if m is not None:
-                self.emit(m)
-                if mid == tm.GLOBAL_POSITION_INT:
+                self.fleet.send(self, link, m)
+                if mid == tm.GLOBAL_POSITION_INT and link is self.links[0]:
                     self.fleet.relay_position(self, m)
         self.missions.tick(time.monotonic())  # retries as a ground station expects them: wall seconds
 

@@ -244,6 +244,12 @@ class LiveReplanner:
         active = np.array([v.sm.state in (VehicleState.FOLLOWING, VehicleState.FAILSAFE) for v in self.loop.runs])
         return ReplanState(pos_m=pos, vel_mps=vel, t_plan_s=t, active=active)
 
+    async def warm_up(self) -> None:
+        """The warm-up replan in the worker, once (the loop runs it while the vehicles climb)."""
+        warming = self.start_warm_up()
+        if warming is not None:
+            await warming
+
     def _warm_up(self) -> None:
         """The first replan pays one-off costs (the terrain resampled, kernels loaded): pay them now."""
         from gcs_planner.replan import ReplanState, plan_world, replan

@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"no probe matches {args.only} (have {', '.join(probes)})")
     if args.mock:
         return _mock(chosen, args.flavour or FLAVOURS)
-    rigs = Rigs(args.folder) if args.folder else None
+    rigs = Rigs(args.folder, only=tuple(args.flavour or FLAVOURS)) if args.folder else None
     if rigs is not None:
         install_signal_stop(rigs)
     facts = load_facts()
@@ -109,7 +109,7 @@ def _mock(chosen, flavours) -> int:
         for p in chosen:
             if flavour not in p.flavours:
                 continue
-            with mock_target(flavour, plan_homes(1)[0]) as t:
+            with mock_target(flavour, plan_homes(1)[0], **p.mock_fleet) as t:
                 obs = p.run(t)
             real = facts.get(p.name, {}).get(flavour)
             try:
