@@ -70,16 +70,16 @@ def streams_probe(t):
     return out
 
 
-def _compare_rates(mock: dict, real: dict, where: str) -> None:
+def _compare_rates(mock: dict, real: dict, where: str, names: tuple[str, str] = ("the mock", "the real autopilot")) -> None:
     m = {k: v for k, v in mock.items() if v >= MIN_COMPARED_HZ}
     r = {k: v for k, v in real.items() if v >= MIN_COMPARED_HZ}
     # a rate right at the threshold may fall either side of it: such types need not be in both
     edge = {k for k, v in {**mock, **real}.items() if abs(v - MIN_COMPARED_HZ) <= 0.3}
     missing, extra = sorted(set(r) - set(m) - edge), sorted(set(m) - set(r) - edge)
-    assert not missing and not extra, (f"{where}: the real autopilot sends {missing} (the mock does not), "
-                                       f"the mock sends {extra} (the real one does not)")
+    assert not missing and not extra, (f"{where}: {names[1]} sends {missing} ({names[0]} does not), "
+                                       f"{names[0]} sends {extra} ({names[1]} does not)")
     for k in sorted(set(m) & set(r)):
-        assert abs(m[k] - r[k]) <= max(0.5, RATE_TOL * r[k]), f"{where} {k}: mock {m[k]} Hz, real autopilot {r[k]} Hz"
+        assert abs(m[k] - r[k]) <= max(0.5, RATE_TOL * r[k]), f"{where} {k}: {names[0]} {m[k]} Hz, {names[1]} {r[k]} Hz"
 
 
 @streams_probe.comparing
@@ -103,8 +103,9 @@ def _(obs, flavour):
     assert r.get("GLOBAL_POSITION_INT", 0.0) >= 0.8 * 20.0, r  # what the loop needs
     quiet = {st.name for st in streams.QUIET}
     assert not quiet & {k for k, v in r.items() if v >= MIN_COMPARED_HZ}, r  # nothing unread above 1 Hz
-    assert {k for k, v in obs["restored"].items() if v >= MIN_COMPARED_HZ} == \
-        {k for k, v in un.items() if v >= MIN_COMPARED_HZ}, obs["restored"]  # left as found
+    # left as found: the same streams at the same rates (a 1-Hz stream measured 0.8 once and 1.0
+    # after: the threshold's edge, as between mock and real)
+    _compare_rates(obs["restored"], un, "streams after restoring the defaults", ("restored", "unasked"))
 
 
 # ------------------------------------------------------------------------------ flying
