@@ -86,18 +86,23 @@ class _Checker:
             self.fail(key, f"latitude/longitude out of range: {lat}, {lon}")
 
 
-def validate_plan_tree(tree: Any, path: str | Path | None = None, *, strict: bool = True) -> None:
-    """Check a ``.plan`` JSON tree against QGC's (and MAVSDK's) rules; raise MissionFormatError.
-
-    ``strict=True`` (what we write) additionally requires ``doJumpId`` 1..n in order and an
-    AltitudeMode consistent with the frame; ``strict=False`` (reading) accepts their absence."""
-    c = _Checker(path, strict)
+def _check_plan_header(c: "_Checker", tree: Any) -> None:
+    """A ``.plan``'s top level: a JSON object with ``fileType`` "Plan" and ``version`` 1."""
     if not isinstance(tree, dict):
         c.fail("(top level)", "expected a JSON object")
     ft = c.get(tree, "fileType", "", "str")
     if ft != "Plan":
         c.fail("fileType", f"unknown fileType {ft!r} (want 'Plan')")
     c.version(tree, "", 1)
+
+
+def validate_plan_tree(tree: Any, path: str | Path | None = None, *, strict: bool = True) -> None:
+    """Check a ``.plan`` JSON tree against QGC's (and MAVSDK's) rules; raise MissionFormatError.
+
+    ``strict=True`` (what we write) additionally requires ``doJumpId`` 1..n in order and an
+    AltitudeMode consistent with the frame; ``strict=False`` (reading) accepts their absence."""
+    c = _Checker(path, strict)
+    _check_plan_header(c, tree)
     c.get(tree, "groundStation", "", "str", required=strict)
     mission = c.get(tree, "mission", "", "dict")
     fence = c.get(tree, "geoFence", "", "dict")
@@ -206,12 +211,7 @@ def validate_plan_fence_tree(tree: Any, path: str | Path | None = None) -> None:
     ``geoFence`` rules of :func:`validate_plan_tree` (the mission may hold anything QGC saves,
     survey ComplexItems included)."""
     c = _Checker(path, False)
-    if not isinstance(tree, dict):
-        c.fail("(top level)", "expected a JSON object")
-    ft = c.get(tree, "fileType", "", "str")
-    if ft != "Plan":
-        c.fail("fileType", f"unknown fileType {ft!r} (want 'Plan')")
-    c.version(tree, "", 1)
+    _check_plan_header(c, tree)
     _check_geofence(c, c.get(tree, "geoFence", "", "dict"))
 
 
