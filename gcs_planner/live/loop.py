@@ -379,7 +379,8 @@ class LiveLoop:
             v.pos_m, v.vel_mps = vehicle_enu(tel, self.plan.origin)
             v.dist_goal_m = float(np.linalg.norm(v.goal_m - v.pos_m))
         st = v.sm.state
-        if st not in (VehicleState.FOLLOWING, VehicleState.FAILSAFE, VehicleState.OFFBOARD) or not self.started:
+        if st not in (VehicleState.FOLLOWING, VehicleState.FAILSAFE, VehicleState.OFFBOARD) or not self.started \
+                or v.ending is not None:  # being held or landed by this loop (arrival, stop, timeout)
             return
         obstacles = self._obstacles_for(v, fleet, traffic)
         if v.pos_m is not None and obstacles.n:
@@ -480,8 +481,9 @@ class LiveLoop:
                 tasks.append(v.ending)
             elif v.sm.state is VehicleState.DONE:
                 continue
-            elif self._needs_end(v):
-                tasks.append(asyncio.create_task(self._end(v, action), name=f"{action.value} sysid {v.sysid}"))
+            elif self._needs_end(v):  # v.ending: the supervisor leaves it alone (its HOLD is ours, not a takeover)
+                v.ending = asyncio.create_task(self._end(v, action), name=f"{action.value} sysid {v.sysid}")
+                tasks.append(v.ending)
             elif v.sm.can(VehicleState.DONE):
                 v.sm.to(VehicleState.DONE, self.clock.now_s())
         if tasks:

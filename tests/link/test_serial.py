@@ -48,8 +48,8 @@ def test_mission_and_fence_upload_over_a_serial_port():
         finally:
             link.close()
         assert r.n_items == 25 and f.n_items == 1
-        compare_items(mission, fleet.vehicle(1).mission(0), sysid=1, mission_type=0)
-        compare_items(fence, fleet.vehicle(1).mission(1), sysid=1, mission_type=1)
+        compare_items(mission, fleet.vehicle(1).mission(0), sysid=1, mission_type=0, flavour=12)  # MAV_AUTOPILOT_PX4: its storage rules
+        compare_items(fence, fleet.vehicle(1).mission(1), sysid=1, mission_type=1, flavour=12)  # MAV_AUTOPILOT_PX4: its storage rules
         assert bridge.to_vehicle_bytes > 25 * 20 and bridge.to_client_bytes > 0
 
 
