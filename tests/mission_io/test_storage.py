@@ -181,5 +181,11 @@ def test_the_mock_and_the_client_model_agree_exactly(it):
 def test_the_px4_mock_and_the_client_model_agree(it):
     mock, client = px4_stored(it), stored_form(it, PX4)
     assert held_mismatch(it, mock, PX4) is None
-    for a, b in zip(mock.params, client.params):
+    for k, (a, b) in enumerate(zip(mock.params, client.params)):
+        if k == 3 and it.command in (16, 17, 21, 22) and math.isfinite(a) and math.isfinite(b):
+            # a yaw in [0, 360): -1.9e-13 deg is 0 in the mock's float32 radians, 359.99999999999983 in
+            # the model's float64 degrees: the same heading (found by this test)
+            d = abs(a - b) % 360.0
+            assert min(d, 360.0 - d) <= 1e-4, (a, b)
+            continue
         assert (math.isnan(a) and math.isnan(b)) or a == pytest.approx(b, rel=1e-5, abs=1e-4)

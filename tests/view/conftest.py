@@ -49,10 +49,12 @@ def default_export(default_result, tmp_path_factory) -> Path:
     return out
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser_context():
-    """One headless Chromium (new empty user-data-dir) for the session, offline: every request that
-    is not a local file is refused and recorded in ``context.remote_requests``."""
+    """One headless Chromium (new empty user-data-dir) per test module, offline: every request that
+    is not a local file is refused and recorded in ``context.remote_requests``.  Module scope, not
+    session: Playwright's sync API keeps an asyncio loop running in this thread while it is open, and
+    every later ``asyncio.run`` in the same process (a worker of ``pytest -n``) would refuse to start."""
     exe = chromium_path()
     if exe is None:
         pytest.skip("no Chromium installed (apt-get install chromium)")
