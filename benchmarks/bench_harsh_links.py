@@ -38,7 +38,7 @@ from gcs_planner.errors import GcsPlannerError  # noqa: E402
 from mission_io.items import MissionItem, MissionType  # noqa: E402
 from mission_io.mavconn import MavConn  # noqa: E402
 from mission_io.transfer import Timeouts, download  # noqa: E402
-from mission_io.verified import VehicleUpload, upload_fleet  # noqa: E402
+from mission_io.verified import VehicleUpload, canonical_frame, upload_fleet  # noqa: E402
 from sitl_mock.fleet import MockFleet  # noqa: E402
 
 LAT0, LON0 = 473977418, 85455939
@@ -53,9 +53,12 @@ def mission(sysid: int, n: int, run: int) -> tuple[MissionItem, ...]:
 
 def key(it: MissionItem) -> tuple:
     """What a vehicle keeps of an item, flavour-neutrally: every field at MISSION_ITEM_INT's
-    precision (params and z are float32 on the wire), ``current`` left out."""
+    precision (params and z are float32 on the wire), the frame canonical (a download over
+    MISSION_ITEM_INT reads GLOBAL_RELATIVE_ALT_INT, 6, for a stored GLOBAL_RELATIVE_ALT, 3: the same
+    item), ``current`` left out."""
     f32 = [float(np.float32(v)) for v in (it.param1, it.param2, it.param3, it.param4, it.z)]
-    return (it.seq, it.frame, it.command, it.autocontinue, it.x, it.y, it.mission_type, *f32)
+    frame = canonical_frame(it).frame
+    return (it.seq, frame, it.command, it.autocontinue, it.x, it.y, it.mission_type, *f32)
 
 
 def same(a, b) -> bool:
