@@ -35,6 +35,20 @@ def pytest_sessionstart(session):
               f"and kernel source, {aot.aot_dir()})")
 
 
+def _sitl_enabled() -> bool:
+    return os.environ.get("GCS_SITL") == "1" or any(os.environ.get(e) for e in _NAMED["sitl"])
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto`` (pyproject's addopts): GCS_TEST_WORKERS workers, default 4 (most tests wait on
+    sockets and clocks, not on the CPU: 4 on 2 cores); 0 (one process, in file order, sitl tests
+    last) when the sitl tests run, so the real autopilots never fly beside the rest of the suite."""
+    if _sitl_enabled():
+        return 0
+    return int(os.environ.get("GCS_TEST_WORKERS", "4"))
+
+
 def pytest_collection_modifyitems(config, items):
     for name, env in _GATES.items():
         if os.environ.get(env) == "1" or any(os.environ.get(e) for e in _NAMED.get(name, ())):
