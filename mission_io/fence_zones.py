@@ -23,7 +23,7 @@ import numpy as np
 
 from gcs_planner.errors import ZoneFileError
 from gcs_planner.scenario.sources import read_geojson, read_kml
-from gcs_planner.scenario.sources.features import make_circle, make_polygon, read_text_file, refuse, zone_file
+from gcs_planner.scenario.sources.features import make_circle, make_polygon, read_text, read_text_file, refuse, zone_file
 from gcs_planner.scenario.sources.model import ZoneFile
 from gcs_planner.scenario.sources.props import PropertyError, ZoneProps
 from gcs_planner.scenario.sources.rings import RingError
@@ -65,11 +65,7 @@ def parse_plan_fence(text: str, path: str | Path = "<plan>") -> ZoneFile:
 
 def read_plan_fence(path: str | Path) -> ZoneFile:
     """:func:`parse_plan_fence` of a ``.plan`` file."""
-    data = read_text_file(path, ".plan file")
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ZoneFileError(f"not UTF-8 text (byte {exc.start})", path=path) from None
+    text = read_text(path, ".plan file")
     return parse_plan_fence(text, path)
 
 

@@ -242,3 +242,17 @@ def test_the_kind_comes_from_the_content_without_a_known_suffix(tmp_path):
     assert len(read_zone_file(g).zones) == 1 and len(read_zone_file(k).zones) == 1
     with pytest.raises(GcsPlannerError, match="unknown zone file kind"):
         read_zone_file(_write(tmp_path, "zones.bin", "hello"))
+
+
+def test_non_utf8_zone_files_are_refused_naming_the_byte_and_a_geojson_bom_is_read(tmp_path):
+    good = {"type": "Feature", "properties": {"ceiling_m": 80},
+            "geometry": {"type": "Polygon", "coordinates": [[[8.0, 47.0], [8.001, 47.0], [8.001, 47.001], [8.0, 47.0]]]}}
+    bom = tmp_path / "bom.geojson"
+    bom.write_bytes(b"\xef\xbb\xbf" + json.dumps(good).encode())
+    assert len(read_geojson(bom).zones) == 1
+    for name, reader in (("bad.geojson", read_geojson), ("bad.plan", read_plan_fence)):
+        p = tmp_path / name
+        p.write_bytes(b'{"type": "\xff"}')
+        with pytest.raises(ZoneFileError, match=r"not UTF-8 text \(byte 10\)") as exc:
+            reader(p)
+        assert name in str(exc.value)

@@ -12,7 +12,7 @@ from gcs_planner.scenario.sources.model import GeoCircle, GeoPolygon, ZoneFile
 from gcs_planner.scenario.sources.props import PropertyError, ZoneProps
 from gcs_planner.scenario.sources.rings import RingError, check_polygon, clean_ring, oriented
 
-__all__ = ["feature_label", "make_circle", "make_polygon", "read_text_file", "zone_file"]
+__all__ = ["feature_label", "make_circle", "make_polygon", "read_text", "read_text_file", "zone_file"]
 
 MAX_FILE_BYTES = 64 * 1024 * 1024  # a zone file larger than this is refused (airspace files are far smaller)
 
@@ -73,3 +73,13 @@ def read_text_file(path: str | Path, what: str) -> bytes:
         raise ZoneFileError(f"is a folder, not a {what}", path=p) from None
     except OSError as exc:
         raise ZoneFileError(f"cannot read: {exc.strerror}", path=p) from None
+
+
+def read_text(path: str | Path, what: str, encoding: str = "utf-8") -> str:
+    """A zone file's text (:func:`read_text_file`, decoded; ``utf-8-sig`` drops a BOM);
+    ZoneFileError naming the first byte that is not UTF-8."""
+    data = read_text_file(path, what)
+    try:
+        return data.decode(encoding)
+    except UnicodeDecodeError as exc:
+        raise ZoneFileError(f"not UTF-8 text (byte {exc.start})", path=path) from None

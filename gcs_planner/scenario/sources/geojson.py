@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs_planner.errors import ZoneFileError
-from gcs_planner.scenario.sources.features import (feature_label, make_circle, make_polygon, read_text_file, refuse,
+from gcs_planner.scenario.sources.features import (feature_label, make_circle, make_polygon, read_text, refuse,
                                                    zone_file)
 from gcs_planner.scenario.sources.model import GeoCircle, GeoPolygon, ZoneFile
 from gcs_planner.scenario.sources.props import PropertyError, ZoneProps, guess_name, read_props
@@ -160,9 +160,5 @@ def parse_geojson(text: str, path: str | Path = "<geojson>") -> ZoneFile:
 
 def read_geojson(path: str | Path) -> ZoneFile:
     """:func:`parse_geojson` of a file."""
-    data = read_text_file(path, "GeoJSON file")
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise ZoneFileError(f"not UTF-8 text (byte {exc.start})", path=path) from None
+    text = read_text(path, "GeoJSON file", "utf-8-sig")
     return parse_geojson(text, path)
